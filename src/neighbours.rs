@@ -1,0 +1,173 @@
+//! Cell-linked neighbour search, built once (particles never move).
+//!
+//! Particles are binned into cells of edge ≥ 2h; each fluid and wall particle collects
+//! the particles within r ≤ 2h (itself excluded) from the 3^D cells around its own,
+//! sorted by index. Dummies need no list: their PPE rows and velocities come from the
+//! boundary equations alone. The result is a CSR list over all particles (dummy rows empty).
+
+use crate::lattice::{Kind, Lattice};
+
+/// Neighbour lists in CSR form.
+#[derive(Debug, Clone)]
+pub struct Neighbours {
+    /// Row starts, one per particle plus one.
+    pub start: Vec<usize>,
+    /// Neighbour indices.
+    pub j: Vec<u32>,
+}
+
+impl Neighbours {
+    /// Neighbours of particle i.
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.j[self.start[i]..self.start[i + 1]]
+    }
+
+    /// Total pairs.
+    pub fn pairs(&self) -> usize {
+        self.j.len()
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.start.len() * 8 + self.j.len() * 4
+    }
+
+    /// Build by a cell-linked list over the lattice positions.
+    pub fn build<const D: usize>(lat: &Lattice<D>, support: f64) -> Self {
+        let n = lat.len();
+        let lo: [f64; D] = [-(lat.layers as f64) * lat.dp; D];
+        let hi: [f64; D] = std::array::from_fn(|a| (lat.cells[a] + lat.layers) as f64 * lat.dp);
+        let ncell: [usize; D] =
+            std::array::from_fn(|a| (((hi[a] - lo[a]) / support).floor() as usize).max(1));
+        let edge: [f64; D] = std::array::from_fn(|a| (hi[a] - lo[a]) / ncell[a] as f64);
+        let cell_of = |i: usize| -> [usize; D] {
+            std::array::from_fn(|a| {
+                (((lat.pos[a][i] - lo[a]) / edge[a]) as usize).min(ncell[a] - 1)
+            })
+        };
+        let flat = |c: [usize; D]| -> usize {
+            let mut f = 0;
+            for a in 0..D {
+                f = f * ncell[a] + c[a];
+            }
+            f
+        };
+        let total: usize = ncell.iter().product();
+        // Counting sort of particles by cell.
+        let mut cell_start = vec![0usize; total + 1];
+        let cells: Vec<u32> = (0..n).map(|i| flat(cell_of(i)) as u32).collect();
+        for &c in &cells {
+            cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..total {
+            cell_start[c + 1] += cell_start[c];
+        }
+        let mut fill = cell_start.clone();
+        let mut sorted = vec![0u32; n];
+        for (i, &c) in cells.iter().enumerate() {
+            sorted[fill[c as usize]] = i as u32;
+            fill[c as usize] += 1;
+        }
+        drop(cells);
+        let r2max = support * support * (1.0 + 1e-12);
+        let mut start = Vec::with_capacity(n + 1);
+        start.push(0);
+        let mut j = Vec::new();
+        let mut row: Vec<u32> = Vec::with_capacity(256);
+        for i in 0..n {
+            if lat.kind[i] != Kind::Dummy {
+                row.clear();
+                let c = cell_of(i);
+                for off in 0..3usize.pow(D as u32) {
+                    let mut nc = [0usize; D];
+                    let mut ok = true;
+                    let mut o = off;
+                    for a in 0..D {
+                        let d = (o % 3) as i64 - 1;
+                        o /= 3;
+                        let v = c[a] as i64 + d;
+                        if v < 0 || v >= ncell[a] as i64 {
+                            ok = false;
+                            break;
+                        }
+                        nc[a] = v as usize;
+                    }
+                    if !ok {
+                        continue;
+                    }
+                    let f = flat(nc);
+                    for &k in &sorted[cell_start[f]..cell_start[f + 1]] {
+                        let k = k as usize;
+                        if k == i {
+                            continue;
+                        }
+                        let r2: f64 = (0..D).map(|a| (lat.pos[a][i] - lat.pos[a][k]).powi(2)).sum();
+                        if r2 <= r2max {
+                            row.push(k as u32);
+                        }
+                    }
+                }
+                row.sort_unstable();
+                j.extend_from_slice(&row);
+            }
+            start.push(j.len());
+        }
+        j.shrink_to_fit();
+        Neighbours { start, j }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's neighbour counts (§4): 24 in 2D and 92 in 3D at h/dp = √2, 178 at √3.
+    #[test]
+    fn neighbour_counts_match_the_paper() {
+        for (hr, expect) in [(2f64.sqrt(), 24usize)] {
+            let dp = 0.1;
+            let lat = Lattice::<2>::new(dp, [10, 10], 3);
+            let nb = Neighbours::build(&lat, 2.0 * hr * dp);
+            for i in 0..lat.len() {
+                if lat.kind[i] != Kind::Dummy {
+                    assert_eq!(nb.of(i).len(), expect);
+                }
+            }
+        }
+        for (hr, layers, expect) in [(2f64.sqrt(), 3, 92usize), (3f64.sqrt(), 4, 178)] {
+            let dp = 0.1;
+            let lat = Lattice::<3>::new(dp, [9, 9, 9], layers);
+            let nb = Neighbours::build(&lat, 2.0 * hr * dp);
+            for i in 0..lat.len() {
+                if lat.kind[i] != Kind::Dummy {
+                    assert_eq!(nb.of(i).len(), expect, "h/dp = {hr}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn matches_brute_force() {
+        let dp = 0.1;
+        let lat = Lattice::<2>::new(dp, [7, 9], 3);
+        let s = 2.0 * 1.5 * dp;
+        let nb = Neighbours::build(&lat, s);
+        for i in 0..lat.len() {
+            if lat.kind[i] == Kind::Dummy {
+                assert!(nb.of(i).is_empty());
+                continue;
+            }
+            let brute: Vec<u32> = (0..lat.len())
+                .filter(|&k| {
+                    k != i && {
+                        let r2: f64 = (0..2).map(|a| (lat.pos[a][i] - lat.pos[a][k]).powi(2)).sum();
+                        r2 <= s * s * (1.0 + 1e-12)
+                    }
+                })
+                .map(|k| k as u32)
+                .collect();
+            assert_eq!(nb.of(i), &brute[..]);
+        }
+    }
+}

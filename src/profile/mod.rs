@@ -1,0 +1,462 @@
+//! Run profiles: plain data read from JSON (`profiles/*.json`).
+//!
+//! Every field is documented with its unit; unknown fields are rejected; methods are named
+//! enum variants. [`load`] parses with the field path kept on error, then [`check`] runs
+//! the cross-field checks. Quantities are non-dimensional (paper §4): lengths in units of
+//! L_ref, velocities of u_ref, times of L_ref/u_ref, density of ρ_ref.
+
+mod check;
+
+pub use check::check;
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use thiserror::Error;
+
+/// A bad profile: the field path and why.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("profile error at `{path}`: {reason}")]
+pub struct ProfileError {
+    /// Dotted path of the offending field (`particles.dp`), or `.` for the whole file.
+    pub path: String,
+    pub reason: String,
+}
+
+impl ProfileError {
+    pub fn new(path: impl Into<String>, reason: impl Into<String>) -> Self {
+        ProfileError {
+            path: path.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// One run of eisph.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    /// Name of the run; the default run directory is `runs/<name>`. Letters, digits, `-`, `_`.
+    pub name: String,
+    /// Number of spatial dimensions: 2 or 3.
+    pub dimensions: usize,
+    /// The flow being solved, with its boundary conditions.
+    pub case: Case,
+    /// The box [0, L_0] × [0, L_1] (× [0, L_2]).
+    pub domain: Domain,
+    /// The particle lattice and the kernel.
+    pub particles: Particles,
+    /// Fluid properties.
+    pub fluid: Fluid,
+    /// Time stepping.
+    pub time: Time,
+    /// Pressure reference.
+    #[serde(default)]
+    pub pressure: Pressure,
+    /// How the SPH operators are evaluated.
+    #[serde(default)]
+    pub operators: Operators,
+    /// The PPE solver (hypre GMRES + BoomerAMG).
+    #[serde(default)]
+    pub solver: SolverOptions,
+    /// What the run writes.
+    #[serde(default)]
+    pub output: Output,
+    /// Number of partitions (= MPI ranks = GPUs); must equal the `mpirun -np` count.
+    #[serde(default = "one_usize")]
+    pub partitions: usize,
+}
+
+fn one_usize() -> usize {
+    1
+}
+
+/// The flows eisph knows (DESIGN §1).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Case {
+    /// 2D Taylor–Green vortex, eq. 13–15: analytic Dirichlet velocity and pressure on the
+    /// walls, errors against the analytic solution.
+    TaylorGreen {
+        /// Wavenumber k (1/L_ref); 2π for the paper's unit square.
+        wavenumber: f64,
+    },
+    /// 3D Antuono (2020) Beltrami flow, eq. 16–19: analytic Dirichlet velocity and pressure.
+    Antuono {
+        /// Wavenumber k (1/L_ref); 2π in the paper.
+        wavenumber: f64,
+        /// Phase parameter R (dimensionless); 0 in the paper.
+        #[serde(default)]
+        phase_r: f64,
+    },
+    /// Lid-driven cavity: no-slip walls, the lid on the top face (y = L in 2D, z = L in 3D)
+    /// moving in +x, zero-Neumann pressure on every wall (pin one particle).
+    LidDrivenCavity {
+        /// Velocity profile of the lid.
+        lid: LidProfile,
+        /// Lid speed (u_ref); the Reynolds number uses it.
+        #[serde(default = "one_f64")]
+        lid_speed: f64,
+    },
+}
+
+fn one_f64() -> f64 {
+    1.0
+}
+
+/// Lid velocity profile.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LidProfile {
+    /// u = U on the lid (Ghia et al. 1982); the corners stay at rest.
+    Uniform,
+    /// u = U (1 − (2x − 1)¹⁴)² in 2D (eq. 20), and U (1 − (2x − 1)¹⁴)² (1 − (2y − 1)¹⁴)²
+    /// in 3D (x, y scaled by the domain length), following Lind & Stansby.
+    Regularised,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    /// Edge lengths of the box, one per dimension (L_ref); each a whole number of `dp`.
+    pub length: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Particles {
+    /// Particle spacing dp (L_ref), > 0.
+    pub dp: f64,
+    /// Smoothing length over spacing h/dp (dimensionless), ≥ 1; √2 (default) or √3 in the paper.
+    #[serde(default = "sqrt2")]
+    pub h_over_dp: f64,
+    /// Dummy layers outside each wall; default: the fewest that cover the support 2h.
+    #[serde(default)]
+    pub dummy_layers: Option<usize>,
+}
+
+fn sqrt2() -> f64 {
+    std::f64::consts::SQRT_2
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    /// Density ρ (ρ_ref), > 0.
+    #[serde(default = "one_f64")]
+    pub density: f64,
+    /// Reynolds number Re = u_ref L_ref / ν (dimensionless), > 0; u_ref is 1 for the
+    /// analytic cases and the lid speed for the cavity, L_ref the first domain length.
+    pub reynolds: f64,
+    /// Body force g per unit mass (u_ref²/L_ref), one component per dimension; default none.
+    #[serde(default)]
+    pub body_force: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// End time (L_ref/u_ref), > 0.
+    pub end_time: f64,
+    /// C in Δt = dp / (C u_max) (dimensionless), > 0; 20 in the paper, 10 for its cavity.
+    #[serde(default = "twenty")]
+    pub dt_factor: f64,
+    /// C_ν in Δt ≤ C_ν dp² / ν (dimensionless), > 0: the viscous limit of the explicit step.
+    #[serde(default = "viscous_default")]
+    pub viscous_dt_factor: f64,
+    /// Stop earlier once max |u^{n+1} − u^n| / Δt over the fluid falls below this
+    /// (u_ref²/L_ref); default: run to `end_time`.
+    #[serde(default)]
+    pub steady_tolerance: Option<f64>,
+    /// Stop with an error after this many steps; default: no limit.
+    #[serde(default)]
+    pub max_steps: Option<u64>,
+    /// A velocity magnitude above this (u_ref) is a blow-up and stops the run; default 100.
+    #[serde(default = "hundred")]
+    pub max_velocity: f64,
+}
+
+fn twenty() -> f64 {
+    20.0
+}
+fn hundred() -> f64 {
+    100.0
+}
+fn viscous_default() -> f64 {
+    0.125
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Pressure {
+    /// Position of one particle whose pressure is held at `pin_value` (L_ref, one
+    /// coordinate per dimension); the nearest fluid or wall particle is pinned. Needed
+    /// where every wall is Neumann (the cavity), else the PPE is singular.
+    #[serde(default)]
+    pub pin: Option<Vec<f64>>,
+    /// Pressure of the pinned particle (ρ_ref u_ref²).
+    #[serde(default)]
+    pub pin_value: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Operators {
+    /// Whether the kernel factor G_ij = W'(r)/r of each neighbour pair is stored (8 bytes
+    /// a pair, no kernel evaluation per step) or recomputed from positions every step.
+    #[serde(default)]
+    pub storage: CoefficientStorage,
+    /// Correction of the kernel gradient on the lattice.
+    #[serde(default)]
+    pub gradient_correction: GradientCorrection,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CoefficientStorage {
+    #[default]
+    Stored,
+    Recomputed,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientCorrection {
+    /// The paper's operators, eq. 4–5, as written.
+    #[default]
+    None,
+    /// Divide G by the lattice moment M = −Σ_j V_j G_ij x_ij,x² (one constant: every
+    /// particle that evaluates a sum has a full support on the same lattice), which makes
+    /// eq. 4 exact for linear fields and eq. 5 exact for quadratic ones.
+    Lattice,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolverOptions {
+    /// Krylov restart length of GMRES (vectors), ≥ 1.
+    #[serde(default = "restart_default")]
+    pub restart: u32,
+    /// Relative residual tolerance ‖r‖/‖b‖, in (0, 1).
+    #[serde(default = "tol_default")]
+    pub tolerance: f64,
+    /// Most GMRES iterations before the solve is an error, ≥ 1.
+    #[serde(default = "maxit_default")]
+    pub max_iterations: u32,
+    /// Run exactly this many GMRES iterations every step, whatever the residual (scaling
+    /// studies); `tolerance` is then not enforced.
+    #[serde(default)]
+    pub fixed_iterations: Option<u32>,
+    /// The BoomerAMG preconditioner.
+    #[serde(default)]
+    pub amg: AmgOptions,
+}
+
+fn restart_default() -> u32 {
+    30
+}
+fn tol_default() -> f64 {
+    1e-12
+}
+fn maxit_default() -> u32 {
+    500
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        SolverOptions {
+            restart: restart_default(),
+            tolerance: tol_default(),
+            max_iterations: maxit_default(),
+            fixed_iterations: None,
+            amg: AmgOptions::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AmgOptions {
+    #[serde(default)]
+    pub coarsening: Coarsening,
+    #[serde(default)]
+    pub interpolation: Interpolation,
+    #[serde(default)]
+    pub smoother: Smoother,
+    /// Smoother sweeps on each level, up and down, ≥ 1.
+    #[serde(default = "one_u32")]
+    pub sweeps: u32,
+    /// Most levels in the hierarchy, ≥ 2.
+    #[serde(default = "levels_default")]
+    pub max_levels: u32,
+    /// Strength-of-connection threshold, in (0, 1); 0.25 suits 2D, 0.5 often 3D.
+    #[serde(default = "theta_default")]
+    pub strong_threshold: f64,
+    /// Most interpolation entries a row (0: no limit).
+    #[serde(default)]
+    pub max_interp_elements: u32,
+    /// Cycle shape.
+    #[serde(default)]
+    pub cycle: Cycle,
+}
+
+fn one_u32() -> u32 {
+    1
+}
+fn levels_default() -> u32 {
+    25
+}
+fn theta_default() -> f64 {
+    0.25
+}
+
+impl Default for AmgOptions {
+    fn default() -> Self {
+        AmgOptions {
+            coarsening: Coarsening::default(),
+            interpolation: Interpolation::default(),
+            smoother: Smoother::default(),
+            sweeps: 1,
+            max_levels: levels_default(),
+            strong_threshold: theta_default(),
+            max_interp_elements: 0,
+            cycle: Cycle::default(),
+        }
+    }
+}
+
+/// BoomerAMG coarsening (hypre's `CoarsenType`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Coarsening {
+    /// Classical Ruge–Stüben with Falgout's parallel boundary treatment (6).
+    #[default]
+    Falgout,
+    /// Classical Ruge–Stüben, third pass on boundaries (3).
+    RugeStueben,
+    /// Parallel modified independent set (8).
+    Pmis,
+    /// Hybrid Ruge–Stüben + PMIS (10).
+    Hmis,
+}
+
+/// BoomerAMG interpolation (hypre's `InterpType`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Interpolation {
+    /// Modified classical (0).
+    #[default]
+    Classical,
+    /// Extended+i (6).
+    ExtendedI,
+    /// Extended (14).
+    Extended,
+}
+
+/// BoomerAMG smoother (hypre's `RelaxType`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Smoother {
+    /// Hybrid Gauss–Seidel / Jacobi, symmetric (6).
+    #[default]
+    SymmetricHybridGaussSeidel,
+    /// Hybrid Gauss–Seidel / Jacobi, forward (3).
+    HybridGaussSeidel,
+    /// ℓ1 Gauss–Seidel (8).
+    L1GaussSeidel,
+    /// ℓ1 Jacobi (18).
+    L1Jacobi,
+    /// Weighted Jacobi (0).
+    Jacobi,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Cycle {
+    #[default]
+    V,
+    W,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Write line profiles (`lines/*.csv`) at the end.
+    #[serde(default = "yes")]
+    pub lines: bool,
+    /// Show a progress bar on a terminal.
+    #[serde(default)]
+    pub progress: ProgressMode,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output {
+            lines: true,
+            progress: ProgressMode::Auto,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ProgressMode {
+    /// A bar on a terminal, nothing otherwise.
+    #[default]
+    Auto,
+    Never,
+}
+
+impl Profile {
+    /// Kinematic viscosity ν = u_ref L_ref / Re.
+    pub fn viscosity(&self) -> f64 {
+        let u_ref = match self.case {
+            Case::LidDrivenCavity { lid_speed, .. } => lid_speed,
+            Case::TaylorGreen { .. } | Case::Antuono { .. } => 1.0,
+        };
+        u_ref * self.domain.length[0] / self.fluid.reynolds
+    }
+
+    /// Smoothing length h.
+    pub fn h(&self) -> f64 {
+        self.particles.h_over_dp * self.particles.dp
+    }
+
+    /// Dummy layers used: given, or the fewest with layers·dp ≥ 2h.
+    pub fn dummy_layers(&self) -> usize {
+        self.particles.dummy_layers.unwrap_or_else(|| {
+            let need = 2.0 * self.particles.h_over_dp;
+            (need - 1e-9).ceil().max(1.0) as usize
+        })
+    }
+
+    /// Lattice cells per axis, L/dp (checked to be whole by [`check`]).
+    pub fn cells(&self) -> Vec<usize> {
+        self.domain
+            .length
+            .iter()
+            .map(|l| (l / self.particles.dp).round() as usize)
+            .collect()
+    }
+}
+
+/// Parse a profile from JSON text, keeping the field path on error; then check it.
+pub fn parse(text: &str) -> Result<Profile, ProfileError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let profile: Profile = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        ProfileError::new(path, e.into_inner().to_string())
+    })?;
+    check(&profile)?;
+    Ok(profile)
+}
+
+/// Read, parse and check a profile file.
+pub fn load(path: &Path) -> Result<Profile, ProfileError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ProfileError::new(".", format!("cannot read {}: {e}", path.display())))?;
+    parse(&text)
+}
