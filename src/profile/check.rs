@@ -32,14 +32,19 @@ fn vector_len(path: &str, v: &[f64], dim: usize) -> Result<(), ProfileError> {
 /// Every check that needs more than one field, or a range.
 pub fn check(p: &Profile) -> Result<(), ProfileError> {
     if p.name.is_empty()
+        || p.name.starts_with('.')
         || !p
             .name
             .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.')
     {
         return err(
             "name",
-            format!("must be letters, digits, '-' or '_' (it names the run directory), got {:?}", p.name),
+            format!(
+                "must be letters, digits, '-', '_' or '.', not starting with '.' (it names the \
+                 run directory), got {:?}",
+                p.name
+            ),
         );
     }
     let dim = p.dimensions;

@@ -35,7 +35,7 @@ impl ProfileError {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Profile {
-    /// Name of the run; the default run directory is `runs/<name>`. Letters, digits, `-`, `_`.
+    /// Name of the run; the default run directory is `runs/<name>`. Letters, digits, `-`, `_`, `.`.
     pub name: String,
     /// Number of spatial dimensions: 2 or 3.
     pub dimensions: usize,

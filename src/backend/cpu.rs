@@ -1,0 +1,139 @@
+//! The CPU backend: the reference implementation of [`Backend`].
+
+use super::{Backend, Velocity};
+use crate::bc::{self, Boundaries};
+use crate::cases::Flow;
+use crate::lattice::Kind;
+use crate::operators::Sph;
+use crate::ppe::Ppe;
+use crate::steps::{intermediate_velocity, project_velocity, set_rhs};
+
+/// One partition's particles and fields on the host.
+pub struct CpuBackend<'a, const D: usize> {
+    pub sph: &'a Sph<'a, D>,
+    pub bnd: &'a Boundaries,
+    pub flow: Flow,
+    pub ppe: &'a Ppe,
+    pub g: [f64; D],
+    pub u: [Vec<f64>; D],
+    pub ustar: [Vec<f64>; D],
+    pub p: Vec<f64>,
+    pub rhs: Vec<f64>,
+}
+
+impl<'a, const D: usize> CpuBackend<'a, D> {
+    pub fn new(
+        sph: &'a Sph<'a, D>,
+        bnd: &'a Boundaries,
+        flow: Flow,
+        ppe: &'a Ppe,
+        g: [f64; D],
+        u: [Vec<f64>; D],
+        p: Vec<f64>,
+    ) -> Self {
+        let n = sph.lat.len();
+        CpuBackend {
+            sph,
+            bnd,
+            flow,
+            ppe,
+            g,
+            ustar: u.clone(),
+            u,
+            p,
+            rhs: vec![0.0; n],
+        }
+    }
+
+    /// Bytes of the field arrays.
+    pub fn field_bytes(&self) -> usize {
+        (2 * D + 2) * self.p.len() * 8
+    }
+}
+
+impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+
+    fn velocity_bc(&mut self, which: Velocity, t: f64) {
+        let field = match which {
+            Velocity::Current => &mut self.u,
+            Velocity::Intermediate => &mut self.ustar,
+        };
+        bc::apply_velocity(self.sph.lat, self.bnd, &self.flow, field, t);
+    }
+
+    fn intermediate_velocity(&mut self, dt: f64) {
+        let nu = self.flow.nu;
+        let lat = self.sph.lat;
+        for i in 0..lat.len() {
+            if lat.kind[i] == Kind::Fluid {
+                let v = intermediate_velocity::at(self.sph, &self.u, nu, dt, i);
+                for a in 0..D {
+                    self.ustar[a][i] = v[a];
+                }
+            }
+        }
+    }
+
+    fn set_rhs(&mut self, dt: f64, t_next: f64) {
+        for i in 0..self.rhs.len() {
+            self.rhs[i] = set_rhs::at(
+                self.sph,
+                self.ppe.kind[i],
+                self.ppe.value[i],
+                &self.flow,
+                &self.ustar,
+                dt,
+                t_next,
+                i,
+            );
+        }
+    }
+
+    fn project_velocity(&mut self, dt: f64) -> f64 {
+        let lat = self.sph.lat;
+        let mut change = 0.0f64;
+        for i in 0..lat.len() {
+            if lat.kind[i] == Kind::Fluid {
+                let v = project_velocity::at(self.sph, &self.p, &self.ustar, self.flow.rho, &self.g, dt, i);
+                let mut d2 = 0.0;
+                for a in 0..D {
+                    d2 += (v[a] - self.u[a][i]).powi(2);
+                    self.u[a][i] = v[a];
+                }
+                change = change.max(d2.sqrt());
+            } else {
+                for a in 0..D {
+                    self.u[a][i] = self.ustar[a][i];
+                }
+            }
+        }
+        change
+    }
+
+    fn max_speed(&self) -> f64 {
+        let mut m = 0.0f64;
+        for i in 0..self.p.len() {
+            let s: f64 = (0..D).map(|a| self.u[a][i] * self.u[a][i]).sum();
+            if !s.is_finite() {
+                return f64::NAN;
+            }
+            m = m.max(s);
+        }
+        m.sqrt()
+    }
+
+    fn rhs(&self) -> &[f64] {
+        &self.rhs
+    }
+
+    fn pressure_mut(&mut self) -> &mut [f64] {
+        &mut self.p
+    }
+
+    fn fields(&self) -> (&[Vec<f64>; D], &[f64]) {
+        (&self.u, &self.p)
+    }
+}

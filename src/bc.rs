@@ -1,0 +1,186 @@
+//! Boundary conditions (paper §2.3, eq. 11–12): the one table, applied every step.
+//!
+//! Every wall particle lies on a boundary of one of three kinds; its dummies follow it.
+//!
+//! | boundary  | velocity at wall W   | velocity at dummy D        | pressure at wall W        | pressure row of dummy D                       |
+//! |-----------|----------------------|----------------------------|---------------------------|-----------------------------------------------|
+//! | Analytic  | u_exact(x_W, t)      | u_D = 2u_W − u_I (eq. 11)  | p_W = p_exact(x_W, t)     | p_D − 2p_W + p_I = 0 (eq. 11, Dirichlet)      |
+//! | NoSlip    | 0                    | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
+//! | Lid       | (lid(x_W), 0, 0)     | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
+//!
+//! n is the outward unit normal (x_D − x_W)/Δξ and Δξ = |x_D − x_W|. The Neumann value is
+//! ∂p/∂n = ρ g·n, the wall-normal momentum balance at a wall at rest (zero without body
+//! force). On a cavity, a wall particle shared by the lid and a side wall is NoSlip.
+//! I can itself be a wall particle (a dummy beside a corner): eq. 11 then reads the
+//! wall's value, which is set first.
+
+use crate::cases::{Flow, FlowKind};
+use crate::lattice::{Kind, Lattice};
+
+/// The kind of boundary a wall particle lies on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Boundary {
+    Analytic,
+    NoSlip,
+    Lid,
+}
+
+/// Velocity at a wall particle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WallVelocity {
+    Exact,
+    Zero,
+    Lid,
+}
+
+/// Pressure at a wall particle and in its dummies' rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PressureBc {
+    /// p_W given (eq. 11 for the dummies).
+    Dirichlet,
+    /// The wall solves the PPE; ∂p/∂n given (eq. 12 for the dummies).
+    Neumann,
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rule {
+    pub velocity: WallVelocity,
+    pub pressure: PressureBc,
+}
+
+/// The table above.
+pub fn rule(b: Boundary) -> Rule {
+    match b {
+        Boundary::Analytic => Rule {
+            velocity: WallVelocity::Exact,
+            pressure: PressureBc::Dirichlet,
+        },
+        Boundary::NoSlip => Rule {
+            velocity: WallVelocity::Zero,
+            pressure: PressureBc::Neumann,
+        },
+        Boundary::Lid => Rule {
+            velocity: WallVelocity::Lid,
+            pressure: PressureBc::Neumann,
+        },
+    }
+}
+
+/// The boundary a wall particle lies on, for a flow.
+pub fn boundary_of<const D: usize>(flow: &Flow, lat: &Lattice<D>, wall: usize) -> Boundary {
+    debug_assert_eq!(lat.kind[wall], Kind::Wall);
+    match flow.case {
+        FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => Boundary::Analytic,
+        FlowKind::Cavity { .. } => {
+            let top = D - 1;
+            let on_lid = lat.on_face(wall, top, true);
+            let on_side = (0..D).any(|a| lat.on_face(wall, a, false) || (a != top && lat.on_face(wall, a, true)));
+            if on_lid && !on_side {
+                Boundary::Lid
+            } else {
+                Boundary::NoSlip
+            }
+        }
+    }
+}
+
+/// The boundary of every wall particle and of every dummy's wall, built once.
+#[derive(Debug, Clone)]
+pub struct Boundaries {
+    /// Wall particles with their boundary.
+    pub walls: Vec<(u32, Boundary)>,
+    /// Boundary of each entry of `lattice.dummies` (that of its wall particle).
+    pub dummies: Vec<Boundary>,
+}
+
+impl Boundaries {
+    pub fn new<const D: usize>(flow: &Flow, lat: &Lattice<D>) -> Self {
+        let walls = (0..lat.len())
+            .filter(|&i| lat.kind[i] == Kind::Wall)
+            .map(|i| (i as u32, boundary_of(flow, lat, i)))
+            .collect();
+        let dummies = lat
+            .dummies
+            .iter()
+            .map(|d| boundary_of(flow, lat, d.wall as usize))
+            .collect();
+        Boundaries { walls, dummies }
+    }
+
+    /// Whether every wall is Neumann for the pressure (then it needs a pin).
+    pub fn all_neumann(&self) -> bool {
+        self.walls
+            .iter()
+            .all(|(_, b)| rule(*b).pressure == PressureBc::Neumann)
+    }
+}
+
+/// Velocity of a wall particle at x and t.
+pub fn wall_velocity<const D: usize>(b: Boundary, flow: &Flow, x: &[f64; D], t: f64) -> [f64; D] {
+    match rule(b).velocity {
+        WallVelocity::Exact => flow.exact::<D>(x, t).map(|(u, _)| u).unwrap_or([0.0; D]),
+        WallVelocity::Zero => [0.0; D],
+        WallVelocity::Lid => {
+            let mut u = [0.0; D];
+            u[0] = flow.lid_speed::<D>(x);
+            u
+        }
+    }
+}
+
+/// Set the velocity of every wall particle at time t, then every dummy by eq. 11.
+pub fn apply_velocity<const D: usize>(
+    lat: &Lattice<D>,
+    bnd: &Boundaries,
+    flow: &Flow,
+    u: &mut [Vec<f64>; D],
+    t: f64,
+) {
+    for &(w, b) in &bnd.walls {
+        let w = w as usize;
+        let v = wall_velocity::<D>(b, flow, &lat.x(w), t);
+        for a in 0..D {
+            u[a][w] = v[a];
+        }
+    }
+    for d in &lat.dummies {
+        let (i, w, s) = (d.dummy as usize, d.wall as usize, d.interp as usize);
+        for ua in u.iter_mut() {
+            ua[i] = 2.0 * ua[w] - ua[s];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::profile::LidProfile;
+
+    #[test]
+    fn cavity_boundaries_and_dummy_extrapolation() {
+        let lat = Lattice::<2>::new(0.1, [10, 10], 3);
+        let flow = Flow {
+            case: FlowKind::Cavity {
+                lid: LidProfile::Uniform,
+                speed: 1.0,
+            },
+            nu: 0.01,
+            rho: 1.0,
+            length: 1.0,
+        };
+        let bnd = Boundaries::new(&flow, &lat);
+        assert!(bnd.all_neumann());
+        let lids = bnd.walls.iter().filter(|(_, b)| *b == Boundary::Lid).count();
+        assert_eq!(lids, 9, "the lid without its two corners");
+        let mut u = [vec![0.3; lat.len()], vec![-0.2; lat.len()]];
+        apply_velocity(&lat, &bnd, &flow, &mut u, 0.0);
+        // Above the lid: u_D = 2·1 − u_I; beside a side wall: u_D = −u_I.
+        let d = lat.index([5, 12]);
+        let i = lat.index([5, 8]);
+        assert_eq!(u[0][d], 2.0 - u[0][i]);
+        let d = lat.index([-1, 4]);
+        assert_eq!(u[1][d], -u[1][lat.index([1, 4])]);
+        assert_eq!(u[0][lat.index([0, 10])], 0.0, "corner at rest");
+    }
+}

@@ -1,0 +1,185 @@
+//! The flows of the profiles: analytic solutions and lid profiles.
+//!
+//! Known typos in the paper's text, corrected here: eq. 16–18 decay as e^(−3νk²t) (the
+//! paper prints k³), and eq. 10's body force enters with the sign of eq. 7.
+
+use crate::profile::{Case, LidProfile, Profile};
+
+/// Everything the boundary conditions and errors need to know about the case.
+#[derive(Debug, Clone, Copy)]
+pub struct Flow {
+    pub case: FlowKind,
+    /// Kinematic viscosity ν.
+    pub nu: f64,
+    /// Density ρ.
+    pub rho: f64,
+    /// First domain length (the lid profile scales x by it).
+    pub length: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub enum FlowKind {
+    TaylorGreen { k: f64 },
+    Antuono { k: f64, theta: f64, phi: f64, psi: f64 },
+    Cavity { lid: LidProfile, speed: f64 },
+}
+
+impl Flow {
+    pub fn from_profile(p: &Profile) -> Self {
+        let case = match p.case {
+            Case::TaylorGreen { wavenumber } => FlowKind::TaylorGreen { k: wavenumber },
+            Case::Antuono {
+                wavenumber,
+                phase_r,
+            } => {
+                let psi = (phase_r / (1.0 + phase_r * phase_r).sqrt()).acos();
+                FlowKind::Antuono {
+                    k: wavenumber,
+                    theta: psi - 5.0 * std::f64::consts::PI / 6.0,
+                    phi: psi - std::f64::consts::PI / 6.0,
+                    psi,
+                }
+            }
+            Case::LidDrivenCavity { lid, lid_speed } => FlowKind::Cavity {
+                lid,
+                speed: lid_speed,
+            },
+        };
+        Flow {
+            case,
+            nu: p.viscosity(),
+            rho: p.fluid.density,
+            length: p.domain.length[0],
+        }
+    }
+
+    /// Whether an analytic solution exists (errors are then reported).
+    pub fn has_exact(&self) -> bool {
+        match self.case {
+            FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => true,
+            FlowKind::Cavity { .. } => false,
+        }
+    }
+
+    /// Whether the pressure is fixed absolutely (Dirichlet somewhere) rather than up to a
+    /// constant; a pinned cavity is absolute only relative to the pin.
+    pub fn pressure_is_absolute(&self) -> bool {
+        self.has_exact()
+    }
+
+    /// The analytic velocity and pressure at x and t, where they exist (D = 2 or 3).
+    pub fn exact<const D: usize>(&self, x: &[f64; D], t: f64) -> Option<([f64; D], f64)> {
+        match self.case {
+            FlowKind::TaylorGreen { k } => {
+                // Eq. 13–15.
+                let (x, y) = (x[0], x[1]);
+                let e = (-2.0 * self.nu * k * k * t).exp();
+                let mut u = [0.0; D];
+                u[0] = (k * x).cos() * (k * y).sin() * e;
+                u[1] = -(k * x).sin() * (k * y).cos() * e;
+                let p = -self.rho / 4.0 * ((2.0 * k * x).cos() + (2.0 * k * y).cos()) * e * e;
+                Some((u, p))
+            }
+            FlowKind::Antuono { k, theta, phi, psi } => {
+                // Eq. 16–19 with e^(−3νk²t).
+                let (x, y, z) = (x[0], x[1], x[2 % D]);
+                let a = 4.0 * 2f64.sqrt() / (3.0 * 3f64.sqrt());
+                let e = (-3.0 * self.nu * k * k * t).exp();
+                let c = |p: f64, q: f64, r: f64| {
+                    (k * p + theta).sin() * (k * q + phi).cos() * (k * r + psi).sin()
+                        - (k * r + theta).cos() * (k * p + phi).sin() * (k * q + psi).sin()
+                };
+                let mut u = [0.0; D];
+                u[0] = a * c(x, y, z) * e;
+                u[1] = a * c(y, z, x) * e;
+                if D == 3 {
+                    u[2] = a * c(z, x, y) * e;
+                }
+                let p = -self.rho / 2.0 * u.iter().map(|v| v * v).sum::<f64>();
+                Some((u, p))
+            }
+            FlowKind::Cavity { .. } => None,
+        }
+    }
+
+    /// The lid's x-velocity at x (cavity only).
+    pub fn lid_speed<const D: usize>(&self, x: &[f64; D]) -> f64 {
+        match self.case {
+            FlowKind::Cavity { lid, speed } => match lid {
+                LidProfile::Uniform => speed,
+                LidProfile::Regularised => {
+                    let f = |s: f64| (1.0 - (2.0 * s / self.length - 1.0).powi(14)).powi(2);
+                    // Eq. 20 along x; in 3D the same factor along y (the lid is z = L).
+                    let mut v = speed * f(x[0]);
+                    if D == 3 {
+                        v *= f(x[1]);
+                    }
+                    v
+                }
+            },
+            FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => 0.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Both analytic fields are divergence-free and solve the Navier–Stokes equations:
+    /// checked by central differences of the exact solution.
+    #[test]
+    fn analytic_solutions_solve_navier_stokes() {
+        let tg = Flow {
+            case: FlowKind::TaylorGreen { k: 2.0 * std::f64::consts::PI },
+            nu: 0.01,
+            rho: 1.3,
+            length: 1.0,
+        };
+        let psi = (0.0f64).acos();
+        let an = Flow {
+            case: FlowKind::Antuono {
+                k: 2.0 * std::f64::consts::PI,
+                theta: psi - 5.0 * std::f64::consts::PI / 6.0,
+                phi: psi - std::f64::consts::PI / 6.0,
+                psi,
+            },
+            nu: 0.02,
+            rho: 1.0,
+            length: 1.0,
+        };
+        residual::<2>(&tg);
+        residual::<3>(&an);
+    }
+
+    fn residual<const D: usize>(f: &Flow) {
+        let e = 1e-4;
+        let x0: [f64; D] = std::array::from_fn(|a| 0.31 + 0.17 * a as f64);
+        let t = 0.4;
+        let u = |x: [f64; D], t: f64| f.exact::<D>(&x, t).unwrap();
+        let shift = |a: usize, s: f64| {
+            let mut x = x0;
+            x[a] += s;
+            x
+        };
+        let (u0, _) = u(x0, t);
+        let mut div = 0.0;
+        for a in 0..D {
+            div += (u(shift(a, e), t).0[a] - u(shift(a, -e), t).0[a]) / (2.0 * e);
+        }
+        assert!(div.abs() < 1e-6, "div {div}");
+        for c in 0..D {
+            let dudt = (u(x0, t + e).0[c] - u(x0, t - e).0[c]) / (2.0 * e);
+            let mut adv = 0.0;
+            let mut lap = 0.0;
+            for a in 0..D {
+                let (up, um) = (u(shift(a, e), t).0[c], u(shift(a, -e), t).0[c]);
+                adv += u0[a] * (up - um) / (2.0 * e);
+                lap += (up - 2.0 * u0[c] + um) / (e * e);
+            }
+            let dpdx = (u(shift(c, e), t).1 - u(shift(c, -e), t).1) / (2.0 * e);
+            let r = dudt + adv + dpdx / f.rho - f.nu * lap;
+            assert!(r.abs() < 1e-4, "momentum residual {r} in component {c}");
+        }
+    }
+}

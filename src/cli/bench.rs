@@ -1,0 +1,223 @@
+//! `eisph bench`: measured figures of the CPU backend (not a test).
+//!
+//! For a 2D and a 3D problem: neighbour build, PPE assembly, each SPH step, solver set-up
+//! and one solve; the SPH steps as particle-steps per second and their compulsory memory
+//! traffic as a fraction of the copy bandwidth measured in the same run; peak RSS.
+
+use crate::backend::Backend;
+use crate::backend::Velocity;
+use crate::backend::cpu::CpuBackend;
+use crate::bc::Boundaries;
+use crate::cases::Flow;
+use crate::driver::{Geometry, pin_of};
+use crate::error::RunError;
+use crate::operators::Sph;
+use crate::ppe::Ppe;
+use crate::profile::{CoefficientStorage, Profile};
+use crate::solver::{HypreLibrary, LocalRows, PpeSolver};
+use mpi::topology::SimpleCommunicator;
+use serde::Serialize;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct StepFigure {
+    pub name: String,
+    pub seconds: f64,
+    pub particle_steps_per_second: f64,
+    /// Compulsory bytes: every input read once, every output written once.
+    pub bytes: f64,
+    pub bandwidth_gb_s: f64,
+    pub fraction_of_copy: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CaseFigures {
+    pub case: String,
+    pub storage: CoefficientStorage,
+    pub particles: usize,
+    pub fluid: usize,
+    pub neighbours_seconds: f64,
+    pub coefficients_seconds: f64,
+    pub ppe_assembly_seconds: f64,
+    pub solver_setup_seconds: f64,
+    pub solve_seconds: f64,
+    pub solve_iterations: u32,
+    pub steps: Vec<StepFigure>,
+    pub sph_step_seconds: f64,
+    pub peak_rss_bytes: Option<u64>,
+    pub peak_rss_bytes_per_particle: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub copy_bandwidth_gb_s: f64,
+    pub threads: usize,
+    pub cases: Vec<CaseFigures>,
+}
+
+/// Copy bandwidth: bytes read plus bytes written by a large copy, best of five.
+pub fn copy_bandwidth() -> f64 {
+    let n = 64 << 20; // 64 Mi f64 = 512 MiB each way
+    let src: Vec<f64> = (0..n).map(|i| i as f64).collect();
+    let mut dst = vec![0.0f64; n];
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t = Instant::now();
+        dst.copy_from_slice(&src);
+        best = best.min(t.elapsed().as_secs_f64());
+        std::hint::black_box(&dst);
+    }
+    (2 * n * 8) as f64 / best / 1e9
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Benchmark one profile (its `dp` sets the size).
+pub fn bench_case<const D: usize>(
+    p: &Profile,
+    comm: &SimpleCommunicator,
+    lib: &Arc<HypreLibrary>,
+    copy_gb_s: f64,
+    repeats: usize,
+) -> Result<CaseFigures, RunError> {
+    let flow = Flow::from_profile(p);
+    let t = Instant::now();
+    let geo = Geometry::<D>::build(p);
+    let neighbours_seconds = t.elapsed().as_secs_f64();
+    let lat = &geo.lat;
+    let t = Instant::now();
+    let sph = Sph::new(lat, &geo.nb, p.h(), p.operators.storage, p.operators.gradient_correction);
+    let coefficients_seconds = t.elapsed().as_secs_f64();
+    let bnd = Boundaries::new(&flow, lat);
+    let t = Instant::now();
+    let ppe = Ppe::assemble(&sph, &bnd, &flow, None, pin_of(p, lat));
+    let ppe_assembly_seconds = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut solver = PpeSolver::new(
+        Arc::clone(lib),
+        comm,
+        LocalRows {
+            first: 0,
+            row_start: &ppe.row_start,
+            col: &ppe.col,
+            val: &ppe.val,
+            global_rows: ppe.rows(),
+        },
+        &p.solver,
+    )?;
+    let solver_setup_seconds = t.elapsed().as_secs_f64();
+    let n = lat.len();
+    let mut u: [Vec<f64>; D] = std::array::from_fn(|_| vec![0.0; n]);
+    let mut p0 = vec![0.0; n];
+    for i in 0..n {
+        if let Some((ue, pe)) = flow.exact::<D>(&lat.x(i), 0.0) {
+            for a in 0..D {
+                u[a][i] = ue[a];
+            }
+            p0[i] = pe;
+        }
+    }
+    let g = [0.0; D];
+    let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, g, u, p0);
+    be.velocity_bc(Velocity::Current, 0.0);
+    let dt = p.particles.dp / (p.time.dt_factor * be.max_speed().max(1e-30));
+    let (mut iv, mut rhs, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    let mut solve = (0.0, 0u32);
+    for r in 0..repeats {
+        let t = Instant::now();
+        be.intermediate_velocity(dt);
+        iv.push(t.elapsed().as_secs_f64());
+        be.velocity_bc(Velocity::Intermediate, dt);
+        let t = Instant::now();
+        be.set_rhs(dt, dt);
+        rhs.push(t.elapsed().as_secs_f64());
+        if r == 0 {
+            let t = Instant::now();
+            let info = solver.solve(&be.rhs, &mut be.p, 0)?;
+            solve = (t.elapsed().as_secs_f64(), info.iterations);
+        }
+        let t = Instant::now();
+        std::hint::black_box(be.project_velocity(dt));
+        pv.push(t.elapsed().as_secs_f64());
+    }
+    let (fluid, _, _) = lat.counts();
+    let pairs = geo.nb.pairs() as f64;
+    let coef = match p.operators.storage {
+        CoefficientStorage::Stored => 8.0,
+        CoefficientStorage::Recomputed => 0.0,
+    };
+    let nf = n as f64;
+    let d = D as f64;
+    // Per step: neighbour indices (4 B a pair) and stored coefficients, row starts (8 B),
+    // positions (8D B) for every particle; then each step's own fields.
+    let common = pairs * (4.0 + coef) + nf * 8.0 + nf * 8.0 * d;
+    let bytes = [
+        ("intermediate velocity", common + nf * 8.0 * d + fluid as f64 * 8.0 * d + nf),
+        ("set RHS", common + nf * 8.0 * d + nf * 9.0 + nf * 8.0),
+        ("project velocity", common + nf * 8.0 + nf * 8.0 * d * 2.0 + nf * 8.0 * d),
+    ];
+    let times = [median(iv), median(rhs), median(pv)];
+    let steps: Vec<StepFigure> = bytes
+        .iter()
+        .zip(times)
+        .map(|((name, b), s)| {
+            let bw = b / s / 1e9;
+            StepFigure {
+                name: name.to_string(),
+                seconds: s,
+                particle_steps_per_second: fluid as f64 / s,
+                bytes: *b,
+                bandwidth_gb_s: bw,
+                fraction_of_copy: bw / copy_gb_s,
+            }
+        })
+        .collect();
+    let rss = crate::output::peak_rss_bytes();
+    Ok(CaseFigures {
+        case: p.name.clone(),
+        storage: p.operators.storage,
+        particles: n,
+        fluid,
+        neighbours_seconds,
+        coefficients_seconds,
+        ppe_assembly_seconds,
+        solver_setup_seconds,
+        solve_seconds: solve.0,
+        solve_iterations: solve.1,
+        sph_step_seconds: times.iter().sum(),
+        steps,
+        peak_rss_bytes: rss,
+        peak_rss_bytes_per_particle: rss.map(|r| r as f64 / n as f64),
+    })
+}
+
+/// Render the report as a markdown table.
+pub fn render(r: &BenchReport) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(s, "copy bandwidth (read + write): {:.2} GB/s, {} thread(s)\n", r.copy_bandwidth_gb_s, r.threads);
+    for c in &r.cases {
+        let _ = writeln!(s, "## {} ({} particles, {} fluid, coefficients {:?})", c.case, c.particles, c.fluid, c.storage);
+        let _ = writeln!(
+            s,
+            "neighbours {:.3} s | coefficients {:.3} s | PPE assembly {:.3} s | solver set-up {:.3} s | one solve {:.3} s ({} its)",
+            c.neighbours_seconds, c.coefficients_seconds, c.ppe_assembly_seconds, c.solver_setup_seconds, c.solve_seconds, c.solve_iterations
+        );
+        let _ = writeln!(s, "| step | time (s) | particle-steps/s | GB/s | of copy |\n|---|---|---|---|---|");
+        for st in &c.steps {
+            let _ = writeln!(
+                s,
+                "| {} | {:.4} | {:.3e} | {:.2} | {:.0} % |",
+                st.name, st.seconds, st.particle_steps_per_second, st.bandwidth_gb_s, 100.0 * st.fraction_of_copy
+            );
+        }
+        if let (Some(b), Some(bp)) = (c.peak_rss_bytes, c.peak_rss_bytes_per_particle) {
+            let _ = writeln!(s, "peak RSS {:.1} MiB = {:.0} B/particle (process high-water mark so far)\n", b as f64 / 1048576.0, bp);
+        }
+    }
+    s
+}

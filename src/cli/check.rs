@@ -1,0 +1,128 @@
+//! `eisph check PROFILE`: validate and print the resolved problem.
+
+use crate::bc::Boundaries;
+use crate::cases::Flow;
+use crate::driver::{Geometry, pin_of};
+use crate::operators::Sph;
+use crate::ppe::Ppe;
+use crate::profile::Profile;
+use serde::Serialize;
+
+/// The resolved problem, as `eisph check` prints it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Resolved {
+    pub name: String,
+    pub dimensions: usize,
+    pub particles: crate::output::ParticleCounts,
+    pub dummy_layers: usize,
+    pub h: f64,
+    pub viscosity: f64,
+    pub neighbours_min: usize,
+    pub neighbours_mean: f64,
+    pub neighbours_max: usize,
+    pub ppe_rows: usize,
+    pub ppe_nonzeros: usize,
+    pub pinned_particle: Option<usize>,
+    /// First Δt from the initial velocity (L_ref/u_ref).
+    pub first_dt: f64,
+    /// Bytes of each structure, and the estimated total.
+    pub memory_bytes: Vec<(String, u64)>,
+    pub memory_bytes_per_particle: f64,
+}
+
+pub fn resolve(p: &Profile) -> Resolved {
+    match p.dimensions {
+        2 => resolve_dim::<2>(p),
+        _ => resolve_dim::<3>(p),
+    }
+}
+
+fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
+    let flow = Flow::from_profile(p);
+    let geo = Geometry::<D>::build(p);
+    let lat = &geo.lat;
+    let sph = Sph::new(lat, &geo.nb, p.h(), p.operators.storage, p.operators.gradient_correction);
+    let bnd = Boundaries::new(&flow, lat);
+    let pin = pin_of(p, lat);
+    let ppe = Ppe::assemble(&sph, &bnd, &flow, p.fluid.body_force.as_deref(), pin);
+    let counts: Vec<usize> = (0..lat.len())
+        .filter(|&i| lat.kind[i] != crate::lattice::Kind::Dummy)
+        .map(|i| geo.nb.of(i).len())
+        .collect();
+    let n = lat.len() as u64;
+    let umax0 = (0..lat.len())
+        .filter_map(|i| flow.exact::<D>(&lat.x(i), 0.0))
+        .map(|(u, _)| u.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .fold(0.0f64, f64::max)
+        .max(match flow.case {
+            crate::cases::FlowKind::Cavity { speed, .. } => speed,
+            _ => 0.0,
+        });
+    let dp = p.particles.dp;
+    let mut first_dt = p.time.viscous_dt_factor * dp * dp / flow.nu;
+    if umax0 > 0.0 {
+        first_dt = first_dt.min(dp / (p.time.dt_factor * umax0));
+    }
+    let nnz = ppe.nnz() as u64;
+    let memory: Vec<(String, u64)> = vec![
+        ("positions and kinds".into(), n * (8 * D as u64 + 1)),
+        ("dummy links".into(), lat.dummies.len() as u64 * 12),
+        ("neighbour lists".into(), geo.nb.bytes() as u64),
+        ("stored kernel coefficients".into(), sph.coefficient_bytes() as u64),
+        ("fields u, u*, p, rhs".into(), n * 8 * (2 * D as u64 + 2)),
+        ("PPE rules (kind, scale)".into(), n * 9),
+        // hypre's ParCSR copy (8 B value + 4 B column a non-zero, row pointers) and an AMG
+        // hierarchy of about the same size again: an estimate, measured by `eisph run`.
+        ("hypre matrix + AMG (estimate)".into(), 2 * (nnz * 12 + n * 8)),
+    ];
+    let total: u64 = memory.iter().map(|(_, b)| b).sum();
+    let mut memory_bytes = memory;
+    memory_bytes.push(("total (estimate)".into(), total));
+    Resolved {
+        name: p.name.clone(),
+        dimensions: D,
+        particles: geo.counts(),
+        dummy_layers: lat.layers,
+        h: p.h(),
+        viscosity: flow.nu,
+        neighbours_min: counts.iter().copied().min().unwrap_or(0),
+        neighbours_mean: geo.mean_neighbours(),
+        neighbours_max: counts.iter().copied().max().unwrap_or(0),
+        ppe_rows: ppe.rows(),
+        ppe_nonzeros: ppe.nnz(),
+        pinned_particle: pin.map(|(i, _)| i),
+        first_dt,
+        memory_bytes_per_particle: total as f64 / n as f64,
+        memory_bytes,
+    }
+}
+
+/// Human-readable summary.
+pub fn render(r: &Resolved) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(s, "profile {} ({}D) is valid", r.name, r.dimensions);
+    let c = &r.particles;
+    let _ = writeln!(
+        s,
+        "particles      {} total: {} fluid, {} wall, {} dummy ({} dummy layers)",
+        c.total, c.fluid, c.wall, c.dummy, r.dummy_layers
+    );
+    let _ = writeln!(s, "kernel         h = {:.6}, viscosity ν = {:.6e}", r.h, r.viscosity);
+    let _ = writeln!(
+        s,
+        "neighbours     min {} / mean {:.2} / max {} per fluid or wall particle",
+        r.neighbours_min, r.neighbours_mean, r.neighbours_max
+    );
+    let _ = writeln!(s, "PPE            {} rows, {} non-zeros", r.ppe_rows, r.ppe_nonzeros);
+    if let Some(pin) = r.pinned_particle {
+        let _ = writeln!(s, "pin            particle {pin}");
+    }
+    let _ = writeln!(s, "first Δt       {:.6e}", r.first_dt);
+    let _ = writeln!(s, "memory (bytes, estimate)");
+    for (k, v) in &r.memory_bytes {
+        let _ = writeln!(s, "  {k:<32} {v:>14}");
+    }
+    let _ = writeln!(s, "  {:<32} {:>14.1}", "per particle", r.memory_bytes_per_particle);
+    s
+}

@@ -1,0 +1,4 @@
+//! The command line (clap): `run`, `check`, `bench`.
+
+pub mod bench;
+pub mod check;

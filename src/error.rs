@@ -1,0 +1,56 @@
+//! The run's error type and its exit codes: 2 for the user's bad input, 1 for a failed run.
+
+use crate::profile::ProfileError;
+use crate::solver::SolverError;
+use crate::solver::result::HypreError;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Profile(#[from] ProfileError),
+    #[error("{0}")]
+    Usage(String),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+    #[error(transparent)]
+    Hypre(#[from] HypreError),
+    #[error(
+        "step {step}, t = {time:.6}: blow-up: {what} (bound {bound}); the run stopped with the last good state in memory"
+    )]
+    BlowUp {
+        step: u64,
+        time: f64,
+        what: String,
+        bound: f64,
+    },
+    #[error("step {step}: reached time.max_steps before end_time (t = {time:.6} of {end_time})")]
+    MaxSteps { step: u64, time: f64, end_time: f64 },
+}
+
+impl RunError {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            RunError::Profile(_) | RunError::Usage(_) => 2,
+            RunError::Io { .. }
+            | RunError::Solver(_)
+            | RunError::Hypre(_)
+            | RunError::BlowUp { .. }
+            | RunError::MaxSteps { .. } => 1,
+        }
+    }
+
+    pub fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+        RunError::Io {
+            path: path.display().to_string(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,136 @@
+//! Line profiles (`lines/*.csv`): computed values along lines through the domain, with
+//! reference columns (the analytic solution, or Ghia et al. 1982 at their tabulated points).
+
+use crate::cases::Flow;
+use crate::lattice::Lattice;
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+/// Ghia, Ghia & Shin (1982), 2D cavity centre lines (Re 100 and 1000), embedded.
+pub const GHIA_CSV: &str = include_str!("../../reference/ghia1982.csv");
+
+/// One line of Ghia's table: (line name, coordinate, value at Re 100, value at Re 1000).
+pub fn ghia() -> Vec<(String, f64, f64, f64)> {
+    GHIA_CSV
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("line"))
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            Some((
+                f.first()?.to_string(),
+                f.get(1)?.parse().ok()?,
+                f.get(2)?.parse().ok()?,
+                f.get(3)?.parse().ok()?,
+            ))
+        })
+        .collect()
+}
+
+/// A CSV file of a line: name and content.
+pub struct LineFile {
+    pub name: String,
+    pub csv: String,
+}
+
+/// Lattice nodes along axis `along` through the point `at` (other coordinates), with
+/// values interpolated multilinearly where `at` falls between lattice lines.
+fn line_points<const D: usize>(lat: &Lattice<D>, along: usize, at: [f64; D]) -> Vec<[f64; D]> {
+    (0..=lat.cells[along])
+        .map(|k| {
+            let mut x = at;
+            x[along] = k as f64 * lat.dp;
+            x
+        })
+        .collect()
+}
+
+/// Lines for an analytic case: y = 0.5 in 2D, y = z = 0.5 in 3D (coordinates scaled by
+/// the domain), x varying.
+pub fn analytic_lines<const D: usize>(
+    lat: &Lattice<D>,
+    flow: &Flow,
+    u: &[Vec<f64>; D],
+    p: &[f64],
+    t: f64,
+) -> Vec<LineFile> {
+    let mid: [f64; D] = std::array::from_fn(|a| 0.5 * lat.cells[a] as f64 * lat.dp);
+    let names = ["u", "v", "w"];
+    let mut csv = String::from("x");
+    for n in names.iter().take(D) {
+        let _ = write!(csv, ",{n},{n}_exact");
+    }
+    csv.push_str(",speed,speed_exact,p,p_exact\n");
+    for x in line_points(lat, 0, mid) {
+        let (ue, pe) = flow.exact::<D>(&x, t).unwrap_or(([0.0; D], 0.0));
+        let uc: [f64; D] = std::array::from_fn(|a| lat.interpolate(&u[a], &x));
+        let _ = write!(csv, "{:.10}", x[0]);
+        for a in 0..D {
+            let _ = write!(csv, ",{:.12e},{:.12e}", uc[a], ue[a]);
+        }
+        let s = uc.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let se = ue.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let _ = writeln!(csv, ",{s:.12e},{se:.12e},{:.12e},{pe:.12e}", lat.interpolate(p, &x));
+    }
+    let name = if D == 2 { "y0.5" } else { "y0.5_z0.5" };
+    vec![LineFile {
+        name: format!("{name}.csv"),
+        csv,
+    }]
+}
+
+/// Cavity centre lines. 2D: u along x = 0.5 (y varying) and v along y = 0.5 (x varying),
+/// plus the comparison with Ghia at their points when Re is 100 or 1000 with a uniform
+/// lid. 3D: u along x = y = 0.5 (z varying) and w along y = z = 0.5 (x varying).
+/// Returns the files and the max |computed − Ghia| per line.
+pub fn cavity_lines<const D: usize>(
+    lat: &Lattice<D>,
+    u: &[Vec<f64>; D],
+    reynolds: Option<f64>,
+) -> (Vec<LineFile>, BTreeMap<String, f64>) {
+    let len: [f64; D] = std::array::from_fn(|a| lat.cells[a] as f64 * lat.dp);
+    let mid: [f64; D] = std::array::from_fn(|a| 0.5 * len[a]);
+    let top = D - 1;
+    // (file name, axis along which the line runs, velocity component)
+    let specs: [(&str, usize, usize); 2] = if D == 2 {
+        [("u_x0.5", 1, 0), ("v_y0.5", 0, 1)]
+    } else {
+        [("u_x0.5_y0.5", top, 0), ("w_y0.5_z0.5", 0, top)]
+    };
+    let mut files = Vec::new();
+    let mut errs = BTreeMap::new();
+    let table = ghia();
+    for (name, along, comp) in specs {
+        let mut csv = format!("coordinate,{}\n", ["u", "v", "w"][comp]);
+        for x in line_points(lat, along, mid) {
+            let _ = writeln!(csv, "{:.10},{:.12e}", x[along] / len[along], lat.interpolate(&u[comp], &x));
+        }
+        files.push(LineFile {
+            name: format!("{name}.csv"),
+            csv,
+        });
+        let re_col = match reynolds {
+            Some(r) if (r - 100.0).abs() < 1e-9 => Some(0),
+            Some(r) if (r - 1000.0).abs() < 1e-9 => Some(1),
+            _ => None,
+        };
+        if let (2, Some(col)) = (D, re_col) {
+            let mut csv = String::from("coordinate,computed,ghia1982\n");
+            let mut worst = 0.0f64;
+            for (line, c, r100, r1000) in table.iter().filter(|r| r.0 == name) {
+                let _ = line;
+                let mut x = mid;
+                x[along] = c * len[along];
+                let v = lat.interpolate(&u[comp], &x);
+                let r = if col == 0 { *r100 } else { *r1000 };
+                worst = worst.max((v - r).abs());
+                let _ = writeln!(csv, "{c:.4},{v:.8},{r:.5}");
+            }
+            files.push(LineFile {
+                name: format!("{name}_ghia.csv"),
+                csv,
+            });
+            errs.insert(name.to_string(), worst);
+        }
+    }
+    (files, errs)
+}

@@ -1,0 +1,265 @@
+//! The pressure Poisson equation (paper eq. 9, §3.2.3): assembled once, in CSR.
+//!
+//! One unknown per particle (fluid, wall and dummy), global numbering. Rows:
+//! - fluid, and walls that solve the PPE (Neumann boundaries):
+//!   Σ_j c_ij (p_i − p_j) = (1/Δt) ∇·u*_i with c_ij = V_j (1/ρ_i + 1/ρ_j) G_ij (eq. 5);
+//! - walls with a Dirichlet pressure: p_W = p_bc(t);
+//! - dummies (the table in [`crate::bc`]): p_D − 2p_W + p_I = 0 (eq. 11) or
+//!   p_D − p_I = 2Δξ ρ g·n (eq. 12);
+//! - the pinned particle, if any: p = pin value.
+//!
+//! Every row is then scaled so that its diagonal is 1 (row scaling, §3.2.3); the scale is
+//! kept so that the right-hand side, rebuilt each step, gets the same factor.
+
+use crate::bc::{self, Boundaries, PressureBc};
+use crate::cases::Flow;
+use crate::lattice::{Kind, Lattice};
+use crate::operators::Sph;
+
+/// What a row's right-hand side is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum RowKind {
+    /// scale · (∇·u*)/Δt
+    Laplace,
+    /// p_exact(x, t^{n+1})
+    WallDirichlet,
+    /// 0
+    DummyDirichlet,
+    /// 2Δξ ρ g·n (kept in `value`)
+    DummyNeumann,
+    /// the pin value (kept in `value`)
+    Pin,
+}
+
+/// The assembled, row-scaled PPE.
+#[derive(Debug, Clone)]
+pub struct Ppe {
+    pub row_start: Vec<usize>,
+    pub col: Vec<u32>,
+    pub val: Vec<f64>,
+    pub kind: Vec<RowKind>,
+    /// Laplace rows: 1/diagonal; DummyNeumann and Pin rows: their right-hand side.
+    pub value: Vec<f64>,
+    /// The pinned particle.
+    pub pin: Option<usize>,
+}
+
+impl Ppe {
+    pub fn rows(&self) -> usize {
+        self.kind.len()
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.col.len()
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.row_start.len() * 8 + self.col.len() * 12 + self.kind.len() * 9
+    }
+
+    /// Assemble. `pin` is the particle whose pressure is held, if any.
+    pub fn assemble<const D: usize>(
+        sph: &Sph<'_, D>,
+        bnd: &Boundaries,
+        flow: &Flow,
+        body_force: Option<&[f64]>,
+        pin: Option<(usize, f64)>,
+    ) -> Self {
+        let lat: &Lattice<D> = sph.lat;
+        let n = lat.len();
+        let mut row_start = Vec::with_capacity(n + 1);
+        row_start.push(0);
+        let mut col: Vec<u32> = Vec::with_capacity(sph.nb.pairs() + n);
+        let mut val: Vec<f64> = Vec::with_capacity(sph.nb.pairs() + n);
+        let mut kind = Vec::with_capacity(n);
+        let mut value = Vec::with_capacity(n);
+        let mut wall_cursor = 0usize;
+        let mut dummy_cursor = 0usize;
+        let two_over_rho = 2.0 / flow.rho;
+        let mut row: Vec<(u32, f64)> = Vec::with_capacity(256);
+        for i in 0..n {
+            row.clear();
+            let wall_bc = (lat.kind[i] == Kind::Wall).then(|| {
+                let (w, b) = bnd.walls[wall_cursor];
+                debug_assert_eq!(w as usize, i);
+                wall_cursor += 1;
+                bc::rule(b).pressure
+            });
+            let (k, v) = if pin.is_some_and(|(p, _)| p == i) {
+                row.push((i as u32, 1.0));
+                (RowKind::Pin, pin.map_or(0.0, |(_, v)| v))
+            } else {
+                match (lat.kind[i], wall_bc) {
+                    (Kind::Fluid, _) | (Kind::Wall, Some(PressureBc::Neumann)) => {
+                        let mut diag = 0.0;
+                        sph.for_each_pair(i, |j, _, vg| {
+                            let c = two_over_rho * vg;
+                            diag += c;
+                            row.push((j as u32, -c));
+                        });
+                        row.push((i as u32, diag));
+                        let s = 1.0 / diag;
+                        for e in row.iter_mut() {
+                            e.1 *= s;
+                        }
+                        (RowKind::Laplace, s)
+                    }
+                    (Kind::Wall, _) => {
+                        row.push((i as u32, 1.0));
+                        (RowKind::WallDirichlet, 0.0)
+                    }
+                    (Kind::Dummy, _) => {
+                        let d = lat.dummies[dummy_cursor];
+                        let b = bnd.dummies[dummy_cursor];
+                        debug_assert_eq!(d.dummy as usize, i);
+                        row.push((i as u32, 1.0));
+                        match bc::rule(b).pressure {
+                            PressureBc::Dirichlet => {
+                                row.push((d.wall, -2.0));
+                                row.push((d.interp, 1.0));
+                                (RowKind::DummyDirichlet, 0.0)
+                            }
+                            PressureBc::Neumann => {
+                                row.push((d.interp, -1.0));
+                                let (dxi, nrm) = lat.dummy_geometry(&d);
+                                let gn: f64 = body_force
+                                    .map_or(0.0, |g| (0..D).map(|a| g[a] * nrm[a]).sum());
+                                (RowKind::DummyNeumann, 2.0 * dxi * flow.rho * gn)
+                            }
+                        }
+                    }
+                }
+            };
+            if lat.kind[i] == Kind::Dummy {
+                dummy_cursor += 1;
+            }
+            row.sort_unstable_by_key(|e| e.0);
+            for &(c, x) in &row {
+                col.push(c);
+                val.push(x);
+            }
+            row_start.push(col.len());
+            kind.push(k);
+            value.push(v);
+        }
+        Ppe {
+            row_start,
+            col,
+            val,
+            kind,
+            value,
+            pin: pin.map(|(p, _)| p),
+        }
+    }
+
+    /// y = A x.
+    pub fn matvec(&self, x: &[f64]) -> Vec<f64> {
+        (0..self.rows())
+            .map(|i| {
+                (self.row_start[i]..self.row_start[i + 1])
+                    .map(|k| self.val[k] * x[self.col[k] as usize])
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// The diagonal entry of row i.
+    pub fn diagonal(&self, i: usize) -> f64 {
+        (self.row_start[i]..self.row_start[i + 1])
+            .find(|&k| self.col[k] as usize == i)
+            .map_or(0.0, |k| self.val[k])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cases::FlowKind;
+    use crate::neighbours::Neighbours;
+    use crate::profile::{CoefficientStorage, GradientCorrection, LidProfile};
+
+    fn cavity_flow() -> Flow {
+        Flow {
+            case: FlowKind::Cavity {
+                lid: LidProfile::Uniform,
+                speed: 1.0,
+            },
+            nu: 0.01,
+            rho: 1.0,
+            length: 1.0,
+        }
+    }
+
+    fn tg_flow() -> Flow {
+        Flow {
+            case: FlowKind::TaylorGreen {
+                k: 2.0 * std::f64::consts::PI,
+            },
+            nu: 0.001,
+            rho: 1.0,
+            length: 1.0,
+        }
+    }
+
+    #[test]
+    fn unit_diagonal_and_boundary_rows() {
+        let dp = 0.1;
+        let hr = 2f64.sqrt();
+        let lat = Lattice::<2>::new(dp, [10, 10], 3);
+        let nb = Neighbours::build(&lat, 2.0 * hr * dp);
+        let sph = Sph::new(&lat, &nb, hr * dp, CoefficientStorage::Stored, GradientCorrection::None);
+        for flow in [cavity_flow(), tg_flow()] {
+            let bnd = Boundaries::new(&flow, &lat);
+            let g = [0.0, -9.81];
+            let ppe = Ppe::assemble(&sph, &bnd, &flow, Some(&g), None);
+            assert_eq!(ppe.rows(), lat.len());
+            for i in 0..ppe.rows() {
+                assert!((ppe.diagonal(i) - 1.0).abs() < 1e-14, "row {i}");
+            }
+            for (d, b) in lat.dummies.iter().zip(&bnd.dummies) {
+                let i = d.dummy as usize;
+                let r = ppe.row_start[i]..ppe.row_start[i + 1];
+                let entries: Vec<(u32, f64)> = r.map(|k| (ppe.col[k], ppe.val[k])).collect();
+                match bc::rule(*b).pressure {
+                    PressureBc::Dirichlet => {
+                        assert_eq!(ppe.kind[i], RowKind::DummyDirichlet);
+                        assert!(entries.contains(&(d.wall, -2.0)) && entries.contains(&(d.interp, 1.0)));
+                        assert_eq!(entries.len(), 3);
+                    }
+                    PressureBc::Neumann => {
+                        assert_eq!(ppe.kind[i], RowKind::DummyNeumann);
+                        assert_eq!(entries.len(), 2);
+                        // Hydrostatic check: p = ρ g·x satisfies p_D − p_I = 2Δξ ρ g·n.
+                        let p = |j: usize| 1.0 * (g[0] * lat.pos[0][j] + g[1] * lat.pos[1][j]);
+                        let lhs = p(i) - p(d.interp as usize);
+                        assert!((lhs - ppe.value[i]).abs() < 1e-12, "{lhs} vs {}", ppe.value[i]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Without a pin the all-Neumann matrix annihilates constants (singular); the pin
+    /// replaces one row by the identity, which removes the null space.
+    #[test]
+    fn all_neumann_is_singular_until_pinned() {
+        let dp = 0.1;
+        let hr = 2f64.sqrt();
+        let lat = Lattice::<2>::new(dp, [10, 10], 3);
+        let nb = Neighbours::build(&lat, 2.0 * hr * dp);
+        let sph = Sph::new(&lat, &nb, hr * dp, CoefficientStorage::Stored, GradientCorrection::None);
+        let flow = cavity_flow();
+        let bnd = Boundaries::new(&flow, &lat);
+        let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);
+        let ones = vec![1.0; lat.len()];
+        let r = ppe.matvec(&ones);
+        assert!(r.iter().all(|v| v.abs() < 1e-12));
+        let pin = lat.nearest_inside(&[0.0, 0.5]);
+        let ppe = Ppe::assemble(&sph, &bnd, &flow, None, Some((pin, 0.0)));
+        let r = ppe.matvec(&ones);
+        assert_eq!(r[pin], 1.0);
+        assert_eq!(ppe.kind[pin], RowKind::Pin);
+    }
+}

@@ -1,0 +1,414 @@
+//! The PPE solver: hypre's GMRES preconditioned by BoomerAMG, on an MPI communicator.
+//!
+//! Three layers, as cudarc does: [`sys`] (raw declarations), [`result`] (each call's
+//! error code checked) and this module's RAII types, whose `Drop` never panics. Each rank
+//! owns a contiguous block of global rows. The AMG hierarchy is built once, in
+//! [`PpeSolver::new`]; [`PpeSolver::solve`] runs GMRES with the previous pressure as
+//! initial guess and returns [`SolveInfo`] or a [`SolverError`] carrying the numbers.
+
+pub mod result;
+pub mod sys;
+
+use crate::profile::{Coarsening, Cycle, Interpolation, SolverOptions, Smoother};
+use mpi::raw::AsRaw;
+use mpi::topology::Communicator;
+use result::HypreError;
+use std::ffi::c_void;
+use std::ptr;
+use std::sync::Arc;
+use thiserror::Error;
+
+/// Solver parameters: the profile's `solver` section.
+pub type SolverParams = SolverOptions;
+
+/// What one solve did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveInfo {
+    pub iterations: u32,
+    /// Final relative residual ‖r‖/‖b‖.
+    pub residual: f64,
+}
+
+/// Why a solve failed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SolverError {
+    #[error("rank {rank}: {source}")]
+    Hypre {
+        rank: i32,
+        #[source]
+        source: HypreError,
+    },
+    #[error(
+        "rank {rank}, step {step}: the PPE solve did not converge: relative residual {residual:.3e} \
+         after {iterations} iterations (tolerance {tolerance:.1e})"
+    )]
+    NotConverged {
+        rank: i32,
+        step: u64,
+        iterations: u32,
+        residual: f64,
+        tolerance: f64,
+    },
+    #[error("rank {rank}, step {step}: the PPE solve gave a non-finite pressure (relative residual {residual:.3e})")]
+    NonFinite { rank: i32, step: u64, residual: f64 },
+}
+
+/// hypre's library state: `HYPRE_Init` on creation, `HYPRE_Finalize` when the last user
+/// (every solver holds one) is dropped. Create after MPI is initialised.
+pub struct HypreLibrary(());
+
+impl HypreLibrary {
+    pub fn init() -> Result<Arc<Self>, HypreError> {
+        // SAFETY: called once MPI is initialised; no arguments.
+        unsafe { result::HYPRE_Init() }?;
+        Ok(Arc::new(HypreLibrary(())))
+    }
+}
+
+impl Drop for HypreLibrary {
+    fn drop(&mut self) {
+        // SAFETY: every hypre object holds an Arc to this value, so none is alive now.
+        if let Err(e) = unsafe { result::HYPRE_Finalize() } {
+            tracing::warn!("{e}");
+        }
+    }
+}
+
+/// The local rows of the PPE on this rank, global numbering.
+#[derive(Debug, Clone, Copy)]
+pub struct LocalRows<'a> {
+    /// Global index of the first row.
+    pub first: usize,
+    pub row_start: &'a [usize],
+    pub col: &'a [u32],
+    pub val: &'a [f64],
+    /// Total rows over all ranks.
+    pub global_rows: usize,
+}
+
+impl LocalRows<'_> {
+    pub fn len(&self) -> usize {
+        self.row_start.len() - 1
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+struct IjMatrix(sys::HYPRE_IJMatrix);
+impl Drop for IjMatrix {
+    fn drop(&mut self) {
+        // SAFETY: created by HYPRE_IJMatrixCreate and destroyed only here.
+        if let Err(e) = unsafe { result::HYPRE_IJMatrixDestroy(self.0) } {
+            tracing::warn!("{e}");
+        }
+    }
+}
+
+struct IjVector(sys::HYPRE_IJVector);
+impl Drop for IjVector {
+    fn drop(&mut self) {
+        // SAFETY: created by HYPRE_IJVectorCreate and destroyed only here.
+        if let Err(e) = unsafe { result::HYPRE_IJVectorDestroy(self.0) } {
+            tracing::warn!("{e}");
+        }
+    }
+}
+
+struct Amg(sys::HYPRE_Solver);
+impl Drop for Amg {
+    fn drop(&mut self) {
+        // SAFETY: created by HYPRE_BoomerAMGCreate and destroyed only here, after the GMRES
+        // that uses it (field order in PpeSolver).
+        if let Err(e) = unsafe { result::HYPRE_BoomerAMGDestroy(self.0) } {
+            tracing::warn!("{e}");
+        }
+    }
+}
+
+struct Gmres(sys::HYPRE_Solver);
+impl Drop for Gmres {
+    fn drop(&mut self) {
+        // SAFETY: created by HYPRE_ParCSRGMRESCreate and destroyed only here.
+        if let Err(e) = unsafe { result::HYPRE_ParCSRGMRESDestroy(self.0) } {
+            tracing::warn!("{e}");
+        }
+    }
+}
+
+fn coarsen_code(c: Coarsening) -> i32 {
+    match c {
+        Coarsening::Falgout => 6,
+        Coarsening::RugeStueben => 3,
+        Coarsening::Pmis => 8,
+        Coarsening::Hmis => 10,
+    }
+}
+fn interp_code(i: Interpolation) -> i32 {
+    match i {
+        Interpolation::Classical => 0,
+        Interpolation::ExtendedI => 6,
+        Interpolation::Extended => 14,
+    }
+}
+fn relax_code(s: Smoother) -> i32 {
+    match s {
+        Smoother::SymmetricHybridGaussSeidel => 6,
+        Smoother::HybridGaussSeidel => 3,
+        Smoother::L1GaussSeidel => 8,
+        Smoother::L1Jacobi => 18,
+        Smoother::Jacobi => 0,
+    }
+}
+fn cycle_code(c: Cycle) -> i32 {
+    match c {
+        Cycle::V => 1,
+        Cycle::W => 2,
+    }
+}
+
+/// GMRES + BoomerAMG over the PPE rows of one rank. Field order = drop order: the
+/// solvers go before the matrix and vectors they reference, and hypre last.
+pub struct PpeSolver {
+    gmres: Gmres,
+    _amg: Amg,
+    a: IjMatrix,
+    b: IjVector,
+    x: IjVector,
+    _lib: Arc<HypreLibrary>,
+    rank: i32,
+    first: i32,
+    indices: Vec<i32>,
+    params: SolverParams,
+}
+
+impl PpeSolver {
+    /// Build the distributed matrix from this rank's rows and set up AMG once.
+    pub fn new<C: Communicator + AsRaw<Raw = sys::MPI_Comm>>(
+        lib: Arc<HypreLibrary>,
+        comm: &C,
+        rows: LocalRows<'_>,
+        params: &SolverParams,
+    ) -> Result<Self, SolverError> {
+        let rank = comm.rank();
+        let h = |source| SolverError::Hypre { rank, source };
+        let raw = comm.as_raw();
+        let n = rows.len();
+        let first = rows.first as i32;
+        let last = first + n as i32 - 1;
+        let mut a: sys::HYPRE_IJMatrix = ptr::null_mut();
+        // SAFETY: `a` receives a new matrix handle; the range is this rank's rows.
+        unsafe { result::HYPRE_IJMatrixCreate(raw, first, last, first, last, &mut a) }.map_err(h)?;
+        let a = IjMatrix(a);
+        let (mut diag, mut offd) = (vec![0i32; n], vec![0i32; n]);
+        for r in 0..n {
+            for &c in &rows.col[rows.row_start[r]..rows.row_start[r + 1]] {
+                let c = c as i32;
+                if c >= first && c <= last {
+                    diag[r] += 1;
+                } else {
+                    offd[r] += 1;
+                }
+            }
+        }
+        let mut ncols: Vec<i32> = (0..n)
+            .map(|r| (rows.row_start[r + 1] - rows.row_start[r]) as i32)
+            .collect();
+        let row_ids: Vec<i32> = (first..=last).collect();
+        let cols: Vec<i32> = rows.col.iter().map(|&c| c as i32).collect();
+        // SAFETY: `a.0` is live; diag/offd/ncols/row_ids have n entries, cols and values
+        // have Σ ncols entries, as hypre reads them.
+        unsafe {
+            result::HYPRE_IJMatrixSetObjectType(a.0, sys::HYPRE_PARCSR).map_err(h)?;
+            result::HYPRE_IJMatrixSetDiagOffdSizes(a.0, diag.as_ptr(), offd.as_ptr()).map_err(h)?;
+            result::HYPRE_IJMatrixInitialize(a.0).map_err(h)?;
+            result::HYPRE_IJMatrixSetValues(
+                a.0,
+                n as i32,
+                ncols.as_mut_ptr(),
+                row_ids.as_ptr(),
+                cols.as_ptr(),
+                rows.val.as_ptr(),
+            )
+            .map_err(h)?;
+            result::HYPRE_IJMatrixAssemble(a.0).map_err(h)?;
+        }
+        drop((cols, diag, offd, ncols));
+        let new_vector = || -> Result<IjVector, HypreError> {
+            let mut v: sys::HYPRE_IJVector = ptr::null_mut();
+            // SAFETY: `v` receives a new vector handle over this rank's rows.
+            unsafe {
+                result::HYPRE_IJVectorCreate(raw, first, last, &mut v)?;
+                let v = IjVector(v);
+                result::HYPRE_IJVectorSetObjectType(v.0, sys::HYPRE_PARCSR)?;
+                result::HYPRE_IJVectorInitialize(v.0)?;
+                result::HYPRE_IJVectorAssemble(v.0)?;
+                Ok(v)
+            }
+        };
+        let b = new_vector().map_err(h)?;
+        let x = new_vector().map_err(h)?;
+
+        let mut amg: sys::HYPRE_Solver = ptr::null_mut();
+        let mut gmres: sys::HYPRE_Solver = ptr::null_mut();
+        let am = &params.amg;
+        // SAFETY: the solver handles are created here and configured with scalar options.
+        let (amg, gmres) = unsafe {
+            result::HYPRE_BoomerAMGCreate(&mut amg).map_err(h)?;
+            let amg = Amg(amg);
+            result::HYPRE_BoomerAMGSetCoarsenType(amg.0, coarsen_code(am.coarsening)).map_err(h)?;
+            result::HYPRE_BoomerAMGSetInterpType(amg.0, interp_code(am.interpolation)).map_err(h)?;
+            result::HYPRE_BoomerAMGSetRelaxType(amg.0, relax_code(am.smoother)).map_err(h)?;
+            result::HYPRE_BoomerAMGSetNumSweeps(amg.0, am.sweeps as i32).map_err(h)?;
+            result::HYPRE_BoomerAMGSetMaxLevels(amg.0, am.max_levels as i32).map_err(h)?;
+            result::HYPRE_BoomerAMGSetStrongThreshold(amg.0, am.strong_threshold).map_err(h)?;
+            result::HYPRE_BoomerAMGSetPMaxElmts(amg.0, am.max_interp_elements as i32).map_err(h)?;
+            result::HYPRE_BoomerAMGSetCycleType(amg.0, cycle_code(am.cycle)).map_err(h)?;
+            // As a preconditioner: one cycle, no tolerance.
+            result::HYPRE_BoomerAMGSetMaxIter(amg.0, 1).map_err(h)?;
+            result::HYPRE_BoomerAMGSetTol(amg.0, 0.0).map_err(h)?;
+            result::HYPRE_BoomerAMGSetPrintLevel(amg.0, 0).map_err(h)?;
+            result::HYPRE_ParCSRGMRESCreate(raw, &mut gmres).map_err(h)?;
+            let gmres = Gmres(gmres);
+            result::HYPRE_ParCSRGMRESSetKDim(gmres.0, params.restart as i32).map_err(h)?;
+            result::HYPRE_ParCSRGMRESSetPrintLevel(gmres.0, 0).map_err(h)?;
+            result::HYPRE_ParCSRGMRESSetLogging(gmres.0, 1).map_err(h)?;
+            result::HYPRE_ParCSRGMRESSetPrecond(
+                gmres.0,
+                Some(sys::HYPRE_BoomerAMGSolve),
+                Some(sys::HYPRE_BoomerAMGSetup),
+                amg.0,
+            )
+            .map_err(h)?;
+            (amg, gmres)
+        };
+        let mut s = PpeSolver {
+            gmres,
+            _amg: amg,
+            a,
+            b,
+            x,
+            _lib: lib,
+            rank,
+            first,
+            indices: row_ids,
+            params: params.clone(),
+        };
+        s.set_iteration_mode().map_err(h)?;
+        let (pa, pb, px) = s.objects().map_err(h)?;
+        // SAFETY: the ParCSR objects belong to the live IJ objects of `s`. This builds
+        // the AMG hierarchy, once.
+        unsafe { result::HYPRE_ParCSRGMRESSetup(s.gmres.0, pa, pb, px) }.map_err(h)?;
+        Ok(s)
+    }
+
+    fn set_iteration_mode(&mut self) -> Result<(), HypreError> {
+        let (tol, maxit) = match self.params.fixed_iterations {
+            Some(k) => (0.0, k),
+            None => (self.params.tolerance, self.params.max_iterations),
+        };
+        // SAFETY: scalar options on a live solver.
+        unsafe {
+            result::HYPRE_ParCSRGMRESSetTol(self.gmres.0, tol)?;
+            result::HYPRE_ParCSRGMRESSetAbsoluteTol(self.gmres.0, 0.0)?;
+            result::HYPRE_ParCSRGMRESSetMaxIter(self.gmres.0, maxit as i32)
+        }
+    }
+
+    fn objects(
+        &self,
+    ) -> Result<(sys::HYPRE_ParCSRMatrix, sys::HYPRE_ParVector, sys::HYPRE_ParVector), HypreError> {
+        let (mut pa, mut pb, mut px): (*mut c_void, *mut c_void, *mut c_void) =
+            (ptr::null_mut(), ptr::null_mut(), ptr::null_mut());
+        // SAFETY: the IJ objects are assembled; each call writes one pointer.
+        unsafe {
+            result::HYPRE_IJMatrixGetObject(self.a.0, &mut pa)?;
+            result::HYPRE_IJVectorGetObject(self.b.0, &mut pb)?;
+            result::HYPRE_IJVectorGetObject(self.x.0, &mut px)?;
+        }
+        Ok((pa, pb, px))
+    }
+
+    /// Rank that owns this solver.
+    pub fn rank(&self) -> i32 {
+        self.rank
+    }
+
+    /// First global row of this rank.
+    pub fn first_row(&self) -> usize {
+        self.first as usize
+    }
+
+    /// Solve A x = b for this rank's rows; `x` holds the initial guess and receives the
+    /// solution. Collective over the communicator.
+    pub fn solve(&mut self, b: &[f64], x: &mut [f64], step: u64) -> Result<SolveInfo, SolverError> {
+        let rank = self.rank;
+        let h = |source| SolverError::Hypre { rank, source };
+        let n = self.indices.len();
+        assert_eq!(b.len(), n, "right-hand side length");
+        assert_eq!(x.len(), n, "solution length");
+        // SAFETY: indices, b and x hold n entries each; the vectors span these rows.
+        unsafe {
+            result::HYPRE_IJVectorInitialize(self.b.0).map_err(h)?;
+            result::HYPRE_IJVectorSetValues(self.b.0, n as i32, self.indices.as_ptr(), b.as_ptr())
+                .map_err(h)?;
+            result::HYPRE_IJVectorAssemble(self.b.0).map_err(h)?;
+            result::HYPRE_IJVectorInitialize(self.x.0).map_err(h)?;
+            result::HYPRE_IJVectorSetValues(self.x.0, n as i32, self.indices.as_ptr(), x.as_ptr())
+                .map_err(h)?;
+            result::HYPRE_IJVectorAssemble(self.x.0).map_err(h)?;
+        }
+        let (pa, pb, px) = self.objects().map_err(h)?;
+        // SAFETY: the objects belong to this solver's live IJ matrix and vectors.
+        let solved = unsafe { result::HYPRE_ParCSRGMRESSolve(self.gmres.0, pa, pb, px) };
+        let (mut its, mut res) = (0i32, 0f64);
+        // SAFETY: each call writes one scalar.
+        unsafe {
+            result::HYPRE_ParCSRGMRESGetNumIterations(self.gmres.0, &mut its).map_err(h)?;
+            result::HYPRE_ParCSRGMRESGetFinalRelativeResidualNorm(self.gmres.0, &mut res)
+                .map_err(h)?;
+        }
+        let info = SolveInfo {
+            iterations: its as u32,
+            residual: res,
+        };
+        let fixed = self.params.fixed_iterations.is_some();
+        match solved {
+            Ok(()) => {}
+            Err(e) if e.is_convergence_only() => {
+                if !fixed {
+                    return Err(SolverError::NotConverged {
+                        rank,
+                        step,
+                        iterations: info.iterations,
+                        residual: res,
+                        tolerance: self.params.tolerance,
+                    });
+                }
+            }
+            Err(e) => return Err(h(e)),
+        }
+        // SAFETY: indices and x hold n entries.
+        unsafe {
+            result::HYPRE_IJVectorGetValues(self.x.0, n as i32, self.indices.as_ptr(), x.as_mut_ptr())
+                .map_err(h)?;
+        }
+        if !res.is_finite() || x.iter().any(|v| !v.is_finite()) {
+            return Err(SolverError::NonFinite {
+                rank,
+                step,
+                residual: res,
+            });
+        }
+        if !fixed && res > self.params.tolerance {
+            return Err(SolverError::NotConverged {
+                rank,
+                step,
+                iterations: info.iterations,
+                residual: res,
+                tolerance: self.params.tolerance,
+            });
+        }
+        Ok(info)
+    }
+}

@@ -1,0 +1,27 @@
+//! Step 1, eq. 8: u*_i = u_i + (ν∇²u_i − (u_i·∇)u_i) Δt, on fluid particles.
+//! One pass over the neighbours gives the Laplacian (eq. 5) and the gradient (eq. 4) of
+//! every component.
+
+use crate::operators::Sph;
+
+/// u*_i for fluid particle i.
+#[inline]
+pub fn at<const D: usize>(sph: &Sph<'_, D>, u: &[Vec<f64>; D], nu: f64, dt: f64, i: usize) -> [f64; D] {
+    let ui: [f64; D] = std::array::from_fn(|a| u[a][i]);
+    let mut lap = [0.0; D];
+    let mut grad = [[0.0; D]; D]; // grad[c][d] = ∂u_c/∂x_d
+    sph.for_each_pair(i, |j, xij, vg| {
+        for c in 0..D {
+            let duc = u[c][j] - ui[c];
+            lap[c] -= 2.0 * vg * duc;
+            let g = duc * vg;
+            for d in 0..D {
+                grad[c][d] += g * xij[d];
+            }
+        }
+    });
+    std::array::from_fn(|c| {
+        let adv: f64 = (0..D).map(|d| ui[d] * grad[c][d]).sum();
+        ui[c] + (nu * lap[c] - adv) * dt
+    })
+}

@@ -1,0 +1,86 @@
+//! Broken profiles: each exits 2 with a message naming the field, none panics.
+
+mod common;
+
+/// (file, field path the message must name)
+const CASES: &[(&str, &str)] = &[
+    ("unknown_field.json", "particles"),
+    ("dp_negative.json", "particles.dp"),
+    ("dp_zero.json", "particles.dp"),
+    ("h_over_dp_small.json", "particles.h_over_dp"),
+    ("end_time_zero.json", "time.end_time"),
+    ("end_time_negative.json", "time.end_time"),
+    ("three_d_fields_in_2d.json", "domain.length"),
+    ("body_force_3d_in_2d.json", "fluid.body_force"),
+    ("support_wider_than_dummies.json", "particles.dummy_layers"),
+    ("antuono_in_2d.json", "case.type"),
+    ("cavity_without_pin.json", "pressure.pin"),
+    ("dp_not_dividing_domain.json", "particles.dp"),
+    ("wrong_type.json", "particles.dp"),
+    ("unknown_smoother.json", "solver.amg.smoother"),
+    ("truncated.json", "`"),
+];
+
+#[test]
+fn every_broken_profile_exits_2_naming_its_field() {
+    let dir = common::repo().join("tests/profiles/bad");
+    let n = std::fs::read_dir(&dir).unwrap().count();
+    assert_eq!(n, CASES.len(), "every file in tests/profiles/bad has a case here");
+    let tmp = tempfile::tempdir().unwrap();
+    for (file, field) in CASES {
+        let path = dir.join(file);
+        for cmd in ["check", "run"] {
+            let o = common::run(&[cmd, path.to_str().unwrap()], tmp.path());
+            let t = common::text(&o);
+            assert_eq!(o.status.code(), Some(2), "{cmd} {file}: {t}");
+            assert!(!t.contains("panicked"), "{cmd} {file} panicked: {t}");
+            assert!(t.contains(&format!("`{}", field.trim_matches('`'))), "{cmd} {file} must name `{field}`: {t}");
+        }
+    }
+    // Nothing was written for a rejected profile.
+    assert!(!tmp.path().join("runs").exists());
+}
+
+#[test]
+fn the_shipped_profiles_are_valid() {
+    for name in ["tgv2d", "tgv3d", "ldc2d", "ldc3d"] {
+        let path = common::repo().join("profiles").join(format!("{name}.json"));
+        let o = common::run(&["check", path.to_str().unwrap()], &common::repo());
+        assert!(o.status.success(), "{name}: {}", common::text(&o));
+        assert!(common::text(&o).contains("is valid"));
+    }
+}
+
+#[test]
+fn a_run_directory_is_not_overwritten_without_force() {
+    let tmp = tempfile::tempdir().unwrap();
+    let v = common::profile_with("tgv2d", |v| {
+        v["name"] = "short".into();
+        v["particles"]["dp"] = 0.05.into();
+        v["time"]["end_time"] = 0.01.into();
+    });
+    let m = common::run_profile(tmp.path(), &v);
+    assert_eq!(m["status"], "completed");
+    for key in ["particles", "steps", "wall_seconds", "dt", "solver_iterations", "solver_residual", "errors"] {
+        assert!(!m[key].is_null(), "metrics.json has {key}");
+    }
+    assert_eq!(m["dt"].as_array().unwrap().len() as u64, m["steps"].as_u64().unwrap());
+    let out = tmp.path().join("runs/short");
+    assert!(out.join("profile.json").exists() && out.join("lines/y0.5.csv").exists());
+    let before = std::fs::read(out.join("metrics.json")).unwrap();
+    let prof = tmp.path().join("short.json");
+    let o = common::run(&["run", prof.to_str().unwrap(), "--out", out.to_str().unwrap()], tmp.path());
+    assert_eq!(o.status.code(), Some(2), "{}", common::text(&o));
+    assert!(common::text(&o).contains("--force"));
+    assert_eq!(std::fs::read(out.join("metrics.json")).unwrap(), before, "untouched");
+    let o = common::run(
+        &["run", prof.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force", "--quiet"],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", common::text(&o));
+    // The resolved profile holds every default and reads back as the same run.
+    let resolved = std::fs::read_to_string(out.join("profile.json")).unwrap();
+    let p = eisph::profile::parse(&resolved).unwrap();
+    assert_eq!(p.solver.tolerance, 1e-12);
+    assert_eq!(p.particles.dp, 0.05);
+}

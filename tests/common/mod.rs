@@ -1,0 +1,66 @@
+//! Helpers shared by the integration tests: run the built binary, directly or under
+//! `mpirun -np N`, and read what it wrote.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn eisph() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_eisph"))
+}
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Run `eisph ARGS` in `cwd`.
+pub fn run(args: &[&str], cwd: &Path) -> Output {
+    Command::new(eisph())
+        .args(args)
+        .current_dir(cwd)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("eisph starts")
+}
+
+/// Run `mpirun -np N eisph ARGS` in `cwd` (oversubscribed, allowed as root).
+pub fn mpirun(n: usize, args: &[&str], cwd: &Path) -> Output {
+    let mut c = Command::new("mpirun");
+    c.args(["--oversubscribe", "--allow-run-as-root", "-np", &n.to_string()])
+        .arg(eisph())
+        .args(args)
+        .current_dir(cwd)
+        .env("RUST_LOG", "warn");
+    c.output().expect("mpirun starts")
+}
+
+pub fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A profile from `profiles/NAME.json` with edits applied to its JSON.
+pub fn profile_with(name: &str, edit: impl FnOnce(&mut serde_json::Value)) -> serde_json::Value {
+    let text = std::fs::read_to_string(repo().join("profiles").join(format!("{name}.json"))).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    edit(&mut v);
+    v
+}
+
+/// Write a profile into `dir` and run it; returns the parsed metrics.
+pub fn run_profile(dir: &Path, v: &serde_json::Value) -> serde_json::Value {
+    let name = v["name"].as_str().unwrap().to_string();
+    let path = dir.join(format!("{name}.json"));
+    std::fs::write(&path, serde_json::to_string_pretty(v).unwrap()).unwrap();
+    let out = dir.join("runs").join(&name);
+    let o = run(
+        &["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"],
+        dir,
+    );
+    assert!(o.status.success(), "run {name} failed: {}", text(&o));
+    let m = std::fs::read_to_string(out.join("metrics.json")).unwrap();
+    serde_json::from_str(&m).unwrap()
+}
