@@ -5,6 +5,7 @@
 //! | boundary  | velocity at wall W   | velocity at dummy D        | pressure at wall W        | pressure row of dummy D                       |
 //! |-----------|----------------------|----------------------------|---------------------------|-----------------------------------------------|
 //! | Analytic  | u_exact(x_W, t)      | u_D = 2u_W − u_I (eq. 11)  | p_W = p_exact(x_W, t)     | p_D − 2p_W + p_I = 0 (eq. 11, Dirichlet)      |
+//! | AnalyticExactDummies | u_exact(x_W, t) | u_D = u_exact(x_D, t) | p_W = p_exact(x_W, t)     | p_D − 2p_W + p_I = 0 (eq. 11, Dirichlet)      |
 //! | NoSlip    | 0                    | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
 //! | Lid       | (lid(x_W), 0, 0)     | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
 //!
@@ -13,14 +14,29 @@
 //! force). On a cavity, a wall particle shared by the lid and a side wall is NoSlip.
 //! I can itself be a wall particle (a dummy beside a corner): eq. 11 then reads the
 //! wall's value, which is set first.
+//!
+//! Why an analytic boundary may give its dummies the exact velocity rather than eq. 11
+//! (`dummy_velocity: "exact"` in the profile's case): the
+//! projection moves u_I by −Δt∇p_I/ρ, so the next step's eq. 11 moves u_D by +Δt∇p_I/ρ,
+//! a change the PPE did not see. That puts a divergence of order |∇p·n|/h into the
+//! next right-hand side near the wall, and the pressure error then grows as dp shrinks
+//! (measured on the 3D Antuono flow: relative L2 0.44 at dp = 0.1 and 1.77 at 0.05 with
+//! eq. 11). The 2D Taylor–Green flow hides this because ∂p/∂n = 0 on its walls. The
+//! exact field's discrete divergence on the lattice is at round-off (4.6e-15 at dp = 0.1,
+//! Antuono), so exact dummies give the PPE a consistent right-hand side: 0.52 → 0.053
+//! over the same spacings. On the 2D Taylor–Green flow eq. 11 is the better choice (its
+//! pressure error falls at order 2.5 with eq. 11 and stalls near 7 % with exact dummies),
+//! so eq. 11 stays the default, as in the paper.
 
 use crate::cases::{Flow, FlowKind};
 use crate::lattice::{Kind, Lattice};
+use crate::profile::DummyVelocityMode;
 
 /// The kind of boundary a wall particle lies on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Boundary {
     Analytic,
+    AnalyticExactDummies,
     NoSlip,
     Lid,
 }
@@ -31,6 +47,15 @@ pub enum WallVelocity {
     Exact,
     Zero,
     Lid,
+}
+
+/// Velocity at a dummy particle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DummyVelocity {
+    /// u_D = u_exact(x_D, t).
+    Exact,
+    /// u_D = 2u_W − u_I (eq. 11).
+    Extrapolated,
 }
 
 /// Pressure at a wall particle and in its dummies' rows.
@@ -46,6 +71,7 @@ pub enum PressureBc {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Rule {
     pub velocity: WallVelocity,
+    pub dummy_velocity: DummyVelocity,
     pub pressure: PressureBc,
 }
 
@@ -54,14 +80,22 @@ pub fn rule(b: Boundary) -> Rule {
     match b {
         Boundary::Analytic => Rule {
             velocity: WallVelocity::Exact,
+            dummy_velocity: DummyVelocity::Extrapolated,
+            pressure: PressureBc::Dirichlet,
+        },
+        Boundary::AnalyticExactDummies => Rule {
+            velocity: WallVelocity::Exact,
+            dummy_velocity: DummyVelocity::Exact,
             pressure: PressureBc::Dirichlet,
         },
         Boundary::NoSlip => Rule {
             velocity: WallVelocity::Zero,
+            dummy_velocity: DummyVelocity::Extrapolated,
             pressure: PressureBc::Neumann,
         },
         Boundary::Lid => Rule {
             velocity: WallVelocity::Lid,
+            dummy_velocity: DummyVelocity::Extrapolated,
             pressure: PressureBc::Neumann,
         },
     }
@@ -71,11 +105,15 @@ pub fn rule(b: Boundary) -> Rule {
 pub fn boundary_of<const D: usize>(flow: &Flow, lat: &Lattice<D>, wall: usize) -> Boundary {
     debug_assert_eq!(lat.kind[wall], Kind::Wall);
     match flow.case {
-        FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => Boundary::Analytic,
+        FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => match flow.dummy_velocity {
+            DummyVelocityMode::Extrapolated => Boundary::Analytic,
+            DummyVelocityMode::Exact => Boundary::AnalyticExactDummies,
+        },
         FlowKind::Cavity { .. } => {
             let top = D - 1;
             let on_lid = lat.on_face(wall, top, true);
-            let on_side = (0..D).any(|a| lat.on_face(wall, a, false) || (a != top && lat.on_face(wall, a, true)));
+            let on_side = (0..D)
+                .any(|a| lat.on_face(wall, a, false) || (a != top && lat.on_face(wall, a, true)));
             if on_lid && !on_side {
                 Boundary::Lid
             } else {
@@ -129,7 +167,7 @@ pub fn wall_velocity<const D: usize>(b: Boundary, flow: &Flow, x: &[f64; D], t: 
     }
 }
 
-/// Set the velocity of every wall particle at time t, then every dummy by eq. 11.
+/// Set the velocity of every wall particle at time t, then every dummy by its rule.
 pub fn apply_velocity<const D: usize>(
     lat: &Lattice<D>,
     bnd: &Boundaries,
@@ -144,10 +182,20 @@ pub fn apply_velocity<const D: usize>(
             u[a][w] = v[a];
         }
     }
-    for d in &lat.dummies {
+    for (d, b) in lat.dummies.iter().zip(&bnd.dummies) {
         let (i, w, s) = (d.dummy as usize, d.wall as usize, d.interp as usize);
-        for ua in u.iter_mut() {
-            ua[i] = 2.0 * ua[w] - ua[s];
+        match rule(*b).dummy_velocity {
+            DummyVelocity::Extrapolated => {
+                for ua in u.iter_mut() {
+                    ua[i] = 2.0 * ua[w] - ua[s];
+                }
+            }
+            DummyVelocity::Exact => {
+                let v = flow.exact::<D>(&lat.x(i), t).map_or([0.0; D], |(v, _)| v);
+                for a in 0..D {
+                    u[a][i] = v[a];
+                }
+            }
         }
     }
 }
@@ -168,10 +216,15 @@ mod tests {
             nu: 0.01,
             rho: 1.0,
             length: 1.0,
+            dummy_velocity: crate::profile::DummyVelocityMode::Extrapolated,
         };
         let bnd = Boundaries::new(&flow, &lat);
         assert!(bnd.all_neumann());
-        let lids = bnd.walls.iter().filter(|(_, b)| *b == Boundary::Lid).count();
+        let lids = bnd
+            .walls
+            .iter()
+            .filter(|(_, b)| *b == Boundary::Lid)
+            .count();
         assert_eq!(lids, 9, "the lid without its two corners");
         let mut u = [vec![0.3; lat.len()], vec![-0.2; lat.len()]];
         apply_velocity(&lat, &bnd, &flow, &mut u, 0.0);

@@ -3,7 +3,7 @@
 //! Known typos in the paper's text, corrected here: eq. 16–18 decay as e^(−3νk²t) (the
 //! paper prints k³), and eq. 10's body force enters with the sign of eq. 7.
 
-use crate::profile::{Case, LidProfile, Profile};
+use crate::profile::{Case, DummyVelocityMode, LidProfile, Profile};
 
 /// Everything the boundary conditions and errors need to know about the case.
 #[derive(Debug, Clone, Copy)]
@@ -15,41 +15,64 @@ pub struct Flow {
     pub rho: f64,
     /// First domain length (the lid profile scales x by it).
     pub length: f64,
+    /// Dummy velocity rule of analytic boundaries.
+    pub dummy_velocity: DummyVelocityMode,
 }
 
 #[derive(Debug, Clone, Copy)]
 pub enum FlowKind {
-    TaylorGreen { k: f64 },
-    Antuono { k: f64, theta: f64, phi: f64, psi: f64 },
-    Cavity { lid: LidProfile, speed: f64 },
+    TaylorGreen {
+        k: f64,
+    },
+    Antuono {
+        k: f64,
+        theta: f64,
+        phi: f64,
+        psi: f64,
+    },
+    Cavity {
+        lid: LidProfile,
+        speed: f64,
+    },
 }
 
 impl Flow {
     pub fn from_profile(p: &Profile) -> Self {
-        let case = match p.case {
-            Case::TaylorGreen { wavenumber } => FlowKind::TaylorGreen { k: wavenumber },
+        let (case, dummy_velocity) = match p.case {
+            Case::TaylorGreen {
+                wavenumber,
+                dummy_velocity,
+            } => (FlowKind::TaylorGreen { k: wavenumber }, dummy_velocity),
             Case::Antuono {
                 wavenumber,
                 phase_r,
+                dummy_velocity,
             } => {
                 let psi = (phase_r / (1.0 + phase_r * phase_r).sqrt()).acos();
-                FlowKind::Antuono {
-                    k: wavenumber,
-                    theta: psi - 5.0 * std::f64::consts::PI / 6.0,
-                    phi: psi - std::f64::consts::PI / 6.0,
-                    psi,
-                }
+                (
+                    FlowKind::Antuono {
+                        k: wavenumber,
+                        theta: psi - 5.0 * std::f64::consts::PI / 6.0,
+                        phi: psi - std::f64::consts::PI / 6.0,
+                        psi,
+                    },
+                    dummy_velocity,
+                )
             }
-            Case::LidDrivenCavity { lid, lid_speed } => FlowKind::Cavity {
-                lid,
-                speed: lid_speed,
-            },
+            Case::LidDrivenCavity { lid, lid_speed } => (
+                FlowKind::Cavity {
+                    lid,
+                    speed: lid_speed,
+                },
+                DummyVelocityMode::Extrapolated,
+            ),
         };
         Flow {
             case,
             nu: p.viscosity(),
             rho: p.fluid.density,
             length: p.domain.length[0],
+            dummy_velocity,
         }
     }
 
@@ -131,10 +154,13 @@ mod tests {
     #[test]
     fn analytic_solutions_solve_navier_stokes() {
         let tg = Flow {
-            case: FlowKind::TaylorGreen { k: 2.0 * std::f64::consts::PI },
+            case: FlowKind::TaylorGreen {
+                k: 2.0 * std::f64::consts::PI,
+            },
             nu: 0.01,
             rho: 1.3,
             length: 1.0,
+            dummy_velocity: DummyVelocityMode::Extrapolated,
         };
         let psi = (0.0f64).acos();
         let an = Flow {
@@ -147,6 +173,7 @@ mod tests {
             nu: 0.02,
             rho: 1.0,
             length: 1.0,
+            dummy_velocity: DummyVelocityMode::Extrapolated,
         };
         residual::<2>(&tg);
         residual::<3>(&an);

@@ -80,7 +80,11 @@ mod tests {
             let mut s = 0.0;
             for i in 0..n {
                 let r = (i as f64 + 0.5) * dr;
-                let shell = if dim == 2 { 2.0 * PI * r } else { 4.0 * PI * r * r };
+                let shell = if dim == 2 {
+                    2.0 * PI * r
+                } else {
+                    4.0 * PI * r * r
+                };
                 s += k.w(r) * shell * dr;
             }
             assert!((s - 1.0).abs() < 1e-8, "{dim}D integral {s}");

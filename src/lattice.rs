@@ -183,8 +183,9 @@ impl<const D: usize> Lattice<D> {
 
     /// The particle nearest to x among fluid and wall particles.
     pub fn nearest_inside(&self, x: &[f64]) -> usize {
-        let c: [i64; D] =
-            std::array::from_fn(|a| ((x[a] / self.dp).round() as i64).clamp(0, self.cells[a] as i64));
+        let c: [i64; D] = std::array::from_fn(|a| {
+            ((x[a] / self.dp).round() as i64).clamp(0, self.cells[a] as i64)
+        });
         self.index(c)
     }
 

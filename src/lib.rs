@@ -1,18 +1,21 @@
 //! eisph: Eulerian incompressible SPH with an implicit AMG-preconditioned GMRES pressure
 //! solve (hypre). See `DESIGN.md` in the shared folder and the README.
+// Structure-of-arrays loops index several arrays (one per component) by the same
+// index; iterator forms of them read worse and compile to the same code.
+#![allow(clippy::needless_range_loop)]
 
+pub mod backend;
+pub mod bc;
+pub mod cases;
+pub mod cli;
+pub mod driver;
+pub mod error;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;
 pub mod operators;
-pub mod profile;
-pub mod bc;
-pub mod cases;
-pub mod ppe;
-pub mod solver;
-pub mod backend;
-pub mod steps;
-pub mod driver;
-pub mod error;
 pub mod output;
-pub mod cli;
+pub mod ppe;
+pub mod profile;
+pub mod solver;
+pub mod steps;

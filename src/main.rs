@@ -11,7 +11,11 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 #[derive(Parser)]
-#[command(name = "eisph", version, about = "Eulerian incompressible SPH with an implicit AMG-GMRES pressure solve")]
+#[command(
+    name = "eisph",
+    version,
+    about = "Eulerian incompressible SPH with an implicit AMG-GMRES pressure solve"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -98,7 +102,10 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             let p = profile::load(&profile)?;
             let r = check::resolve(&p);
             if json {
-                println!("{}", serde_json::to_string_pretty(&r).expect("serialisable"));
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&r).expect("serialisable")
+                );
             } else {
                 print!("{}", check::render(&r));
             }
@@ -220,7 +227,9 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             if let Some(j) = json {
                 eisph::output::rundir::write_atomic(
                     &j,
-                    serde_json::to_string_pretty(&report).expect("serialisable").as_bytes(),
+                    serde_json::to_string_pretty(&report)
+                        .expect("serialisable")
+                        .as_bytes(),
                 )?;
             }
             drop(Arc::clone(&lib));

@@ -102,7 +102,9 @@ impl Neighbours {
                         if k == i {
                             continue;
                         }
-                        let r2: f64 = (0..D).map(|a| (lat.pos[a][i] - lat.pos[a][k]).powi(2)).sum();
+                        let r2: f64 = (0..D)
+                            .map(|a| (lat.pos[a][i] - lat.pos[a][k]).powi(2))
+                            .sum();
                         if r2 <= r2max {
                             row.push(k as u32);
                         }
@@ -161,7 +163,9 @@ mod tests {
             let brute: Vec<u32> = (0..lat.len())
                 .filter(|&k| {
                     k != i && {
-                        let r2: f64 = (0..2).map(|a| (lat.pos[a][i] - lat.pos[a][k]).powi(2)).sum();
+                        let r2: f64 = (0..2)
+                            .map(|a| (lat.pos[a][i] - lat.pos[a][k]).powi(2))
+                            .sum();
                         r2 <= s * s * (1.0 + 1e-12)
                     }
                 })

@@ -198,17 +198,35 @@ mod tests {
         // At h/dp = √2 the lattice sum is 1.0063 (2D) and 1.0042 (3D): a property of the
         // lattice, checked here against values computed independently.
         let (lat, nb) = setup2(0.05, 2.5);
-        let s = Sph::new(&lat, &nb, 2.5 * 0.05, CoefficientStorage::Stored, GradientCorrection::None);
+        let s = Sph::new(
+            &lat,
+            &nb,
+            2.5 * 0.05,
+            CoefficientStorage::Stored,
+            GradientCorrection::None,
+        );
         let one = vec![1.0; lat.len()];
         let c = lat.index([10, 10]);
         assert!((s.interpolate(c, &one) - 1.0).abs() < 1e-3);
         let (lat, nb) = setup2(0.05, 2f64.sqrt());
-        let s = Sph::new(&lat, &nb, 2f64.sqrt() * 0.05, CoefficientStorage::Stored, GradientCorrection::None);
+        let s = Sph::new(
+            &lat,
+            &nb,
+            2f64.sqrt() * 0.05,
+            CoefficientStorage::Stored,
+            GradientCorrection::None,
+        );
         let v = s.interpolate(lat.index([10, 10]), &one);
         assert!((v - 1.006_346_999_557).abs() < 1e-9, "{v}");
         let lat3 = Lattice::<3>::new(0.1, [10, 10, 10], 4);
         let nb3 = Neighbours::build(&lat3, 2.0 * 2.0 * 0.1);
-        let s3 = Sph::new(&lat3, &nb3, 0.2, CoefficientStorage::Stored, GradientCorrection::None);
+        let s3 = Sph::new(
+            &lat3,
+            &nb3,
+            0.2,
+            CoefficientStorage::Stored,
+            GradientCorrection::None,
+        );
         let one3 = vec![1.0; lat3.len()];
         assert!((s3.interpolate(lat3.index([5, 5, 5]), &one3) - 1.0).abs() < 1e-3);
     }

@@ -124,8 +124,8 @@ impl Ppe {
                             PressureBc::Neumann => {
                                 row.push((d.interp, -1.0));
                                 let (dxi, nrm) = lat.dummy_geometry(&d);
-                                let gn: f64 = body_force
-                                    .map_or(0.0, |g| (0..D).map(|a| g[a] * nrm[a]).sum());
+                                let gn: f64 =
+                                    body_force.map_or(0.0, |g| (0..D).map(|a| g[a] * nrm[a]).sum());
                                 (RowKind::DummyNeumann, 2.0 * dxi * flow.rho * gn)
                             }
                         }
@@ -189,6 +189,7 @@ mod tests {
             nu: 0.01,
             rho: 1.0,
             length: 1.0,
+            dummy_velocity: crate::profile::DummyVelocityMode::Extrapolated,
         }
     }
 
@@ -200,6 +201,7 @@ mod tests {
             nu: 0.001,
             rho: 1.0,
             length: 1.0,
+            dummy_velocity: crate::profile::DummyVelocityMode::Extrapolated,
         }
     }
 
@@ -209,7 +211,13 @@ mod tests {
         let hr = 2f64.sqrt();
         let lat = Lattice::<2>::new(dp, [10, 10], 3);
         let nb = Neighbours::build(&lat, 2.0 * hr * dp);
-        let sph = Sph::new(&lat, &nb, hr * dp, CoefficientStorage::Stored, GradientCorrection::None);
+        let sph = Sph::new(
+            &lat,
+            &nb,
+            hr * dp,
+            CoefficientStorage::Stored,
+            GradientCorrection::None,
+        );
         for flow in [cavity_flow(), tg_flow()] {
             let bnd = Boundaries::new(&flow, &lat);
             let g = [0.0, -9.81];
@@ -225,7 +233,9 @@ mod tests {
                 match bc::rule(*b).pressure {
                     PressureBc::Dirichlet => {
                         assert_eq!(ppe.kind[i], RowKind::DummyDirichlet);
-                        assert!(entries.contains(&(d.wall, -2.0)) && entries.contains(&(d.interp, 1.0)));
+                        assert!(
+                            entries.contains(&(d.wall, -2.0)) && entries.contains(&(d.interp, 1.0))
+                        );
                         assert_eq!(entries.len(), 3);
                     }
                     PressureBc::Neumann => {
@@ -234,7 +244,11 @@ mod tests {
                         // Hydrostatic check: p = ρ g·x satisfies p_D − p_I = 2Δξ ρ g·n.
                         let p = |j: usize| 1.0 * (g[0] * lat.pos[0][j] + g[1] * lat.pos[1][j]);
                         let lhs = p(i) - p(d.interp as usize);
-                        assert!((lhs - ppe.value[i]).abs() < 1e-12, "{lhs} vs {}", ppe.value[i]);
+                        assert!(
+                            (lhs - ppe.value[i]).abs() < 1e-12,
+                            "{lhs} vs {}",
+                            ppe.value[i]
+                        );
                     }
                 }
             }
@@ -249,7 +263,13 @@ mod tests {
         let hr = 2f64.sqrt();
         let lat = Lattice::<2>::new(dp, [10, 10], 3);
         let nb = Neighbours::build(&lat, 2.0 * hr * dp);
-        let sph = Sph::new(&lat, &nb, hr * dp, CoefficientStorage::Stored, GradientCorrection::None);
+        let sph = Sph::new(
+            &lat,
+            &nb,
+            hr * dp,
+            CoefficientStorage::Stored,
+            GradientCorrection::None,
+        );
         let flow = cavity_flow();
         let bnd = Boundaries::new(&flow, &lat);
         let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);

@@ -25,7 +25,11 @@ const CASES: &[(&str, &str)] = &[
 fn every_broken_profile_exits_2_naming_its_field() {
     let dir = common::repo().join("tests/profiles/bad");
     let n = std::fs::read_dir(&dir).unwrap().count();
-    assert_eq!(n, CASES.len(), "every file in tests/profiles/bad has a case here");
+    assert_eq!(
+        n,
+        CASES.len(),
+        "every file in tests/profiles/bad has a case here"
+    );
     let tmp = tempfile::tempdir().unwrap();
     for (file, field) in CASES {
         let path = dir.join(file);
@@ -34,7 +38,10 @@ fn every_broken_profile_exits_2_naming_its_field() {
             let t = common::text(&o);
             assert_eq!(o.status.code(), Some(2), "{cmd} {file}: {t}");
             assert!(!t.contains("panicked"), "{cmd} {file} panicked: {t}");
-            assert!(t.contains(&format!("`{}", field.trim_matches('`'))), "{cmd} {file} must name `{field}`: {t}");
+            assert!(
+                t.contains(&format!("`{}", field.trim_matches('`'))),
+                "{cmd} {file} must name `{field}`: {t}"
+            );
         }
     }
     // Nothing was written for a rejected profile.
@@ -61,20 +68,50 @@ fn a_run_directory_is_not_overwritten_without_force() {
     });
     let m = common::run_profile(tmp.path(), &v);
     assert_eq!(m["status"], "completed");
-    for key in ["particles", "steps", "wall_seconds", "dt", "solver_iterations", "solver_residual", "errors"] {
+    for key in [
+        "particles",
+        "steps",
+        "wall_seconds",
+        "dt",
+        "solver_iterations",
+        "solver_residual",
+        "errors",
+    ] {
         assert!(!m[key].is_null(), "metrics.json has {key}");
     }
-    assert_eq!(m["dt"].as_array().unwrap().len() as u64, m["steps"].as_u64().unwrap());
+    assert_eq!(
+        m["dt"].as_array().unwrap().len() as u64,
+        m["steps"].as_u64().unwrap()
+    );
     let out = tmp.path().join("runs/short");
     assert!(out.join("profile.json").exists() && out.join("lines/y0.5.csv").exists());
     let before = std::fs::read(out.join("metrics.json")).unwrap();
     let prof = tmp.path().join("short.json");
-    let o = common::run(&["run", prof.to_str().unwrap(), "--out", out.to_str().unwrap()], tmp.path());
+    let o = common::run(
+        &[
+            "run",
+            prof.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        tmp.path(),
+    );
     assert_eq!(o.status.code(), Some(2), "{}", common::text(&o));
     assert!(common::text(&o).contains("--force"));
-    assert_eq!(std::fs::read(out.join("metrics.json")).unwrap(), before, "untouched");
+    assert_eq!(
+        std::fs::read(out.join("metrics.json")).unwrap(),
+        before,
+        "untouched"
+    );
     let o = common::run(
-        &["run", prof.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force", "--quiet"],
+        &[
+            "run",
+            prof.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--force",
+            "--quiet",
+        ],
         tmp.path(),
     );
     assert!(o.status.success(), "{}", common::text(&o));

@@ -1,4 +1,5 @@
 //! The PPE and hypre solve on a manufactured Poisson problem, in one process (MPI
+#![allow(clippy::needless_range_loop)]
 //! singleton). One test function: MPI is initialised once per process.
 
 use eisph::bc::Boundaries;
@@ -36,6 +37,7 @@ fn manufactured(
         nu: 0.01,
         rho: 1.0,
         length: 1.0,
+        dummy_velocity: eisph::profile::DummyVelocityMode::Extrapolated,
     };
     let bnd = Boundaries::new(&flow, &lat);
     let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);
@@ -64,7 +66,12 @@ fn manufactured(
     let info = solver.solve(&b, &mut x, 0).unwrap();
     // The solution satisfies the assembled system to the tolerance.
     let r = ppe.matvec(&x);
-    let rn: f64 = r.iter().zip(&b).map(|(a, c)| (a - c).powi(2)).sum::<f64>().sqrt();
+    let rn: f64 = r
+        .iter()
+        .zip(&b)
+        .map(|(a, c)| (a - c).powi(2))
+        .sum::<f64>()
+        .sqrt();
     let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
     assert!(rn / bn < 1e-11, "residual {}", rn / bn);
     let (mut e, mut nrm) = (0.0, 0.0);
@@ -88,7 +95,9 @@ fn manufactured_poisson_and_solver_errors() {
     let (e1, it1, r1) = manufactured(&lib, &world, 0.05, GradientCorrection::Lattice);
     let (e2, it2, r2) = manufactured(&lib, &world, 0.025, GradientCorrection::Lattice);
     let order = (e1 / e2).log2();
-    eprintln!("manufactured Poisson, lattice-corrected: {e1:.3e} ({it1} its, {r1:.1e}) -> {e2:.3e} ({it2} its, {r2:.1e}), order {order:.2}");
+    eprintln!(
+        "manufactured Poisson, lattice-corrected: {e1:.3e} ({it1} its, {r1:.1e}) -> {e2:.3e} ({it2} its, {r2:.1e}), order {order:.2}"
+    );
     assert!(r1 <= 1e-12 && r2 <= 1e-12);
     assert!(order > 1.8, "order {order}");
     assert!(e2 < 2e-3, "error {e2}");
@@ -101,12 +110,19 @@ fn manufactured_poisson_and_solver_errors() {
     let hr = 2f64.sqrt();
     let lat = Lattice::<2>::new(0.05, [20, 20], 3);
     let nb = Neighbours::build(&lat, 2.0 * hr * 0.05);
-    let sph = Sph::new(&lat, &nb, hr * 0.05, CoefficientStorage::Stored, GradientCorrection::None);
+    let sph = Sph::new(
+        &lat,
+        &nb,
+        hr * 0.05,
+        CoefficientStorage::Stored,
+        GradientCorrection::None,
+    );
     let flow = Flow {
         case: FlowKind::TaylorGreen { k: 2.0 * PI },
         nu: 0.01,
         rho: 1.0,
         length: 1.0,
+        dummy_velocity: eisph::profile::DummyVelocityMode::Extrapolated,
     };
     let bnd = Boundaries::new(&flow, &lat);
     let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);
@@ -122,7 +138,9 @@ fn manufactured_poisson_and_solver_errors() {
         ..SolverOptions::default()
     };
     let mut s = PpeSolver::new(Arc::clone(&lib), &world, rows, &opts).unwrap();
-    let b: Vec<f64> = (0..lat.len()).map(|i| ((i * 7919) % 13) as f64 - 6.0).collect();
+    let b: Vec<f64> = (0..lat.len())
+        .map(|i| ((i * 7919) % 13) as f64 - 6.0)
+        .collect();
     let mut x = vec![0.0; lat.len()];
     match s.solve(&b, &mut x, 41) {
         Err(SolverError::NotConverged {

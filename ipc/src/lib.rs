@@ -87,7 +87,9 @@ const HEADER: usize = 4 + 1 + 1 + 8 + 4;
 pub enum IpcError {
     #[error("handle bytes are malformed: {0}")]
     Malformed(&'static str),
-    #[error("handle describes {found_len} elements of {found:?}, the importer expected {expected_len} of {expected:?}")]
+    #[error(
+        "handle describes {found_len} elements of {found:?}, the importer expected {expected_len} of {expected:?}"
+    )]
     Mismatch {
         expected: ElemType,
         expected_len: u64,

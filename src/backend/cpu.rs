@@ -97,7 +97,15 @@ impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
         let mut change = 0.0f64;
         for i in 0..lat.len() {
             if lat.kind[i] == Kind::Fluid {
-                let v = project_velocity::at(self.sph, &self.p, &self.ustar, self.flow.rho, &self.g, dt, i);
+                let v = project_velocity::at(
+                    self.sph,
+                    &self.p,
+                    &self.ustar,
+                    self.flow.rho,
+                    &self.g,
+                    dt,
+                    i,
+                );
                 let mut d2 = 0.0;
                 for a in 0..D {
                     d2 += (v[a] - self.u[a][i]).powi(2);
@@ -115,7 +123,12 @@ impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
 
     fn max_speed(&self) -> f64 {
         let mut m = 0.0f64;
+        let kind = &self.sph.lat.kind;
         for i in 0..self.p.len() {
+            if kind[i] == Kind::Dummy {
+                // Dummies carry extrapolated values (above a lid, 2U − u_I), not the flow.
+                continue;
+            }
             let s: f64 = (0..D).map(|a| self.u[a][i] * self.u[a][i]).sum();
             if !s.is_finite() {
                 return f64::NAN;

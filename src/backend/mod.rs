@@ -25,7 +25,7 @@ pub trait Backend<const D: usize> {
     fn set_rhs(&mut self, dt: f64, t_next: f64);
     /// Eq. 10 on the fluid; returns max_i |u^{n+1}_i − uⁿ_i| over the fluid.
     fn project_velocity(&mut self, dt: f64) -> f64;
-    /// max |u| over all particles (for Δt); NaN if any velocity is not finite.
+    /// max |u| over fluid and wall particles (for Δt); NaN if any velocity is not finite.
     fn max_speed(&self) -> f64;
     /// The right-hand side, one entry per PPE row.
     fn rhs(&self) -> &[f64];

@@ -90,7 +90,13 @@ pub fn bench_case<const D: usize>(
     let neighbours_seconds = t.elapsed().as_secs_f64();
     let lat = &geo.lat;
     let t = Instant::now();
-    let sph = Sph::new(lat, &geo.nb, p.h(), p.operators.storage, p.operators.gradient_correction);
+    let sph = Sph::new(
+        lat,
+        &geo.nb,
+        p.h(),
+        p.operators.storage,
+        p.operators.gradient_correction,
+    );
     let coefficients_seconds = t.elapsed().as_secs_f64();
     let bnd = Boundaries::new(&flow, lat);
     let t = Instant::now();
@@ -156,9 +162,15 @@ pub fn bench_case<const D: usize>(
     // positions (8D B) for every particle; then each step's own fields.
     let common = pairs * (4.0 + coef) + nf * 8.0 + nf * 8.0 * d;
     let bytes = [
-        ("intermediate velocity", common + nf * 8.0 * d + fluid as f64 * 8.0 * d + nf),
+        (
+            "intermediate velocity",
+            common + nf * 8.0 * d + fluid as f64 * 8.0 * d + nf,
+        ),
         ("set RHS", common + nf * 8.0 * d + nf * 9.0 + nf * 8.0),
-        ("project velocity", common + nf * 8.0 + nf * 8.0 * d * 2.0 + nf * 8.0 * d),
+        (
+            "project velocity",
+            common + nf * 8.0 + nf * 8.0 * d * 2.0 + nf * 8.0 * d,
+        ),
     ];
     let times = [median(iv), median(rhs), median(pv)];
     let steps: Vec<StepFigure> = bytes
@@ -199,24 +211,49 @@ pub fn bench_case<const D: usize>(
 pub fn render(r: &BenchReport) -> String {
     use std::fmt::Write;
     let mut s = String::new();
-    let _ = writeln!(s, "copy bandwidth (read + write): {:.2} GB/s, {} thread(s)\n", r.copy_bandwidth_gb_s, r.threads);
+    let _ = writeln!(
+        s,
+        "copy bandwidth (read + write): {:.2} GB/s, {} thread(s)\n",
+        r.copy_bandwidth_gb_s, r.threads
+    );
     for c in &r.cases {
-        let _ = writeln!(s, "## {} ({} particles, {} fluid, coefficients {:?})", c.case, c.particles, c.fluid, c.storage);
+        let _ = writeln!(
+            s,
+            "## {} ({} particles, {} fluid, coefficients {:?})",
+            c.case, c.particles, c.fluid, c.storage
+        );
         let _ = writeln!(
             s,
             "neighbours {:.3} s | coefficients {:.3} s | PPE assembly {:.3} s | solver set-up {:.3} s | one solve {:.3} s ({} its)",
-            c.neighbours_seconds, c.coefficients_seconds, c.ppe_assembly_seconds, c.solver_setup_seconds, c.solve_seconds, c.solve_iterations
+            c.neighbours_seconds,
+            c.coefficients_seconds,
+            c.ppe_assembly_seconds,
+            c.solver_setup_seconds,
+            c.solve_seconds,
+            c.solve_iterations
         );
-        let _ = writeln!(s, "| step | time (s) | particle-steps/s | GB/s | of copy |\n|---|---|---|---|---|");
+        let _ = writeln!(
+            s,
+            "| step | time (s) | particle-steps/s | GB/s | of copy |\n|---|---|---|---|---|"
+        );
         for st in &c.steps {
             let _ = writeln!(
                 s,
                 "| {} | {:.4} | {:.3e} | {:.2} | {:.0} % |",
-                st.name, st.seconds, st.particle_steps_per_second, st.bandwidth_gb_s, 100.0 * st.fraction_of_copy
+                st.name,
+                st.seconds,
+                st.particle_steps_per_second,
+                st.bandwidth_gb_s,
+                100.0 * st.fraction_of_copy
             );
         }
         if let (Some(b), Some(bp)) = (c.peak_rss_bytes, c.peak_rss_bytes_per_particle) {
-            let _ = writeln!(s, "peak RSS {:.1} MiB = {:.0} B/particle (process high-water mark so far)\n", b as f64 / 1048576.0, bp);
+            let _ = writeln!(
+                s,
+                "peak RSS {:.1} MiB = {:.0} B/particle (process high-water mark so far)\n",
+                b as f64 / 1048576.0,
+                bp
+            );
         }
     }
     s

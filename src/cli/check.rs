@@ -41,7 +41,13 @@ fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
     let flow = Flow::from_profile(p);
     let geo = Geometry::<D>::build(p);
     let lat = &geo.lat;
-    let sph = Sph::new(lat, &geo.nb, p.h(), p.operators.storage, p.operators.gradient_correction);
+    let sph = Sph::new(
+        lat,
+        &geo.nb,
+        p.h(),
+        p.operators.storage,
+        p.operators.gradient_correction,
+    );
     let bnd = Boundaries::new(&flow, lat);
     let pin = pin_of(p, lat);
     let ppe = Ppe::assemble(&sph, &bnd, &flow, p.fluid.body_force.as_deref(), pin);
@@ -68,12 +74,18 @@ fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
         ("positions and kinds".into(), n * (8 * D as u64 + 1)),
         ("dummy links".into(), lat.dummies.len() as u64 * 12),
         ("neighbour lists".into(), geo.nb.bytes() as u64),
-        ("stored kernel coefficients".into(), sph.coefficient_bytes() as u64),
+        (
+            "stored kernel coefficients".into(),
+            sph.coefficient_bytes() as u64,
+        ),
         ("fields u, u*, p, rhs".into(), n * 8 * (2 * D as u64 + 2)),
         ("PPE rules (kind, scale)".into(), n * 9),
         // hypre's ParCSR copy (8 B value + 4 B column a non-zero, row pointers) and an AMG
         // hierarchy of about the same size again: an estimate, measured by `eisph run`.
-        ("hypre matrix + AMG (estimate)".into(), 2 * (nnz * 12 + n * 8)),
+        (
+            "hypre matrix + AMG (estimate)".into(),
+            2 * (nnz * 12 + n * 8),
+        ),
     ];
     let total: u64 = memory.iter().map(|(_, b)| b).sum();
     let mut memory_bytes = memory;
@@ -108,13 +120,21 @@ pub fn render(r: &Resolved) -> String {
         "particles      {} total: {} fluid, {} wall, {} dummy ({} dummy layers)",
         c.total, c.fluid, c.wall, c.dummy, r.dummy_layers
     );
-    let _ = writeln!(s, "kernel         h = {:.6}, viscosity ν = {:.6e}", r.h, r.viscosity);
+    let _ = writeln!(
+        s,
+        "kernel         h = {:.6}, viscosity ν = {:.6e}",
+        r.h, r.viscosity
+    );
     let _ = writeln!(
         s,
         "neighbours     min {} / mean {:.2} / max {} per fluid or wall particle",
         r.neighbours_min, r.neighbours_mean, r.neighbours_max
     );
-    let _ = writeln!(s, "PPE            {} rows, {} non-zeros", r.ppe_rows, r.ppe_nonzeros);
+    let _ = writeln!(
+        s,
+        "PPE            {} rows, {} non-zeros",
+        r.ppe_rows, r.ppe_nonzeros
+    );
     if let Some(pin) = r.pinned_particle {
         let _ = writeln!(s, "pin            particle {pin}");
     }
@@ -123,6 +143,10 @@ pub fn render(r: &Resolved) -> String {
     for (k, v) in &r.memory_bytes {
         let _ = writeln!(s, "  {k:<32} {v:>14}");
     }
-    let _ = writeln!(s, "  {:<32} {:>14.1}", "per particle", r.memory_bytes_per_particle);
+    let _ = writeln!(
+        s,
+        "  {:<32} {:>14.1}",
+        "per particle", r.memory_bytes_per_particle
+    );
     s
 }

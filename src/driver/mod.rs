@@ -13,7 +13,7 @@ use crate::neighbours::Neighbours;
 use crate::operators::Sph;
 use crate::output::{self, Errors, Metrics, ParticleCounts, ReferenceComparison, RunDir};
 use crate::ppe::Ppe;
-use crate::profile::{Case, ProgressMode, Profile};
+use crate::profile::{Case, Profile, ProgressMode};
 use crate::solver::{HypreLibrary, LocalRows, PpeSolver};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpi::topology::SimpleCommunicator;
@@ -85,7 +85,12 @@ pub struct RunOutcome {
 }
 
 /// Run a profile in this process, writing into `dir`.
-pub fn run(p: &Profile, dir: &RunDir, comm: &SimpleCommunicator, opts: &RunOptions) -> Result<RunOutcome, RunError> {
+pub fn run(
+    p: &Profile,
+    dir: &RunDir,
+    comm: &SimpleCommunicator,
+    opts: &RunOptions,
+) -> Result<RunOutcome, RunError> {
     match p.dimensions {
         2 => run_dim::<2>(p, dir, comm, opts),
         3 => run_dim::<3>(p, dir, comm, opts),
@@ -111,7 +116,13 @@ fn initial_fields<const D: usize>(lat: &Lattice<D>, flow: &Flow) -> ([Vec<f64>; 
 }
 
 /// Relative L2 errors over the fluid at time t.
-pub fn errors<const D: usize>(lat: &Lattice<D>, flow: &Flow, u: &[Vec<f64>; D], p: &[f64], t: f64) -> Option<Errors> {
+pub fn errors<const D: usize>(
+    lat: &Lattice<D>,
+    flow: &Flow,
+    u: &[Vec<f64>; D],
+    p: &[f64],
+    t: f64,
+) -> Option<Errors> {
     if !flow.has_exact() {
         return None;
     }
@@ -161,7 +172,13 @@ fn run_dim<const D: usize>(
     let flow = Flow::from_profile(p);
     let geo = Geometry::<D>::build(p);
     let lat = &geo.lat;
-    let sph = Sph::new(lat, &geo.nb, p.h(), p.operators.storage, p.operators.gradient_correction);
+    let sph = Sph::new(
+        lat,
+        &geo.nb,
+        p.h(),
+        p.operators.storage,
+        p.operators.gradient_correction,
+    );
     let bnd = Boundaries::new(&flow, lat);
     let g = body_force::<D>(p);
     let pin = pin_of(p, lat);
@@ -271,7 +288,10 @@ fn run_dim<const D: usize>(
         its.push(info.iterations);
         res.push(info.residual);
         bar.set_position((1000.0 * t / end) as u64);
-        bar.set_message(format!("step {step} t = {t:.4} solver its {}", info.iterations));
+        bar.set_message(format!(
+            "step {step} t = {t:.4} solver its {}",
+            info.iterations
+        ));
         if let Some(tol) = p.time.steady_tolerance
             && change / dt < tol
         {

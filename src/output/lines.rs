@@ -69,7 +69,11 @@ pub fn analytic_lines<const D: usize>(
         }
         let s = uc.iter().map(|v| v * v).sum::<f64>().sqrt();
         let se = ue.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let _ = writeln!(csv, ",{s:.12e},{se:.12e},{:.12e},{pe:.12e}", lat.interpolate(p, &x));
+        let _ = writeln!(
+            csv,
+            ",{s:.12e},{se:.12e},{:.12e},{pe:.12e}",
+            lat.interpolate(p, &x)
+        );
     }
     let name = if D == 2 { "y0.5" } else { "y0.5_z0.5" };
     vec![LineFile {
@@ -102,7 +106,12 @@ pub fn cavity_lines<const D: usize>(
     for (name, along, comp) in specs {
         let mut csv = format!("coordinate,{}\n", ["u", "v", "w"][comp]);
         for x in line_points(lat, along, mid) {
-            let _ = writeln!(csv, "{:.10},{:.12e}", x[along] / len[along], lat.interpolate(&u[comp], &x));
+            let _ = writeln!(
+                csv,
+                "{:.10},{:.12e}",
+                x[along] / len[along],
+                lat.interpolate(&u[comp], &x)
+            );
         }
         files.push(LineFile {
             name: format!("{name}.csv"),

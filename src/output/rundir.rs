@@ -43,7 +43,10 @@ impl RunDir {
 /// half-written file and a crash leaves the previous version in place.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let mut f = std::fs::File::create(&tmp).map_err(|e| RunError::io(&tmp, e))?;
     f.write_all(bytes).map_err(|e| RunError::io(&tmp, e))?;

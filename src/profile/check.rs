@@ -52,15 +52,19 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
         return err("dimensions", format!("must be 2 or 3, got {dim}"));
     }
     match &p.case {
-        Case::TaylorGreen { wavenumber } => {
+        Case::TaylorGreen { wavenumber, .. } => {
             if dim != 2 {
-                return err("case.type", "taylor_green is a 2D case: set `dimensions` to 2");
+                return err(
+                    "case.type",
+                    "taylor_green is a 2D case: set `dimensions` to 2",
+                );
             }
             positive("case.wavenumber", *wavenumber)?;
         }
         Case::Antuono {
             wavenumber,
             phase_r,
+            ..
         } => {
             if dim != 3 {
                 return err("case.type", "antuono is a 3D case: set `dimensions` to 3");
@@ -179,7 +183,10 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
         return err("solver.restart", "must be ≥ 1");
     }
     if !(s.tolerance > 0.0 && s.tolerance < 1.0) {
-        return err("solver.tolerance", format!("must lie in (0, 1), got {}", s.tolerance));
+        return err(
+            "solver.tolerance",
+            format!("must lie in (0, 1), got {}", s.tolerance),
+        );
     }
     if s.max_iterations == 0 {
         return err("solver.max_iterations", "must be ≥ 1");

@@ -79,6 +79,9 @@ pub enum Case {
     TaylorGreen {
         /// Wavenumber k (1/L_ref); 2π for the paper's unit square.
         wavenumber: f64,
+        /// Velocity of the dummy particles (see the table in `bc`).
+        #[serde(default)]
+        dummy_velocity: DummyVelocityMode,
     },
     /// 3D Antuono (2020) Beltrami flow, eq. 16–19: analytic Dirichlet velocity and pressure.
     Antuono {
@@ -87,6 +90,9 @@ pub enum Case {
         /// Phase parameter R (dimensionless); 0 in the paper.
         #[serde(default)]
         phase_r: f64,
+        /// Velocity of the dummy particles (see the table in `bc`).
+        #[serde(default)]
+        dummy_velocity: DummyVelocityMode,
     },
     /// Lid-driven cavity: no-slip walls, the lid on the top face (y = L in 2D, z = L in 3D)
     /// moving in +x, zero-Neumann pressure on every wall (pin one particle).
@@ -101,6 +107,17 @@ pub enum Case {
 
 fn one_f64() -> f64 {
     1.0
+}
+
+/// How an analytic case sets the velocity of its dummy particles.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DummyVelocityMode {
+    /// u_D = 2u_W − u_I (eq. 11), as in the paper.
+    #[default]
+    Extrapolated,
+    /// u_D = u_exact(x_D, t): consistent where ∂p/∂n ≠ 0 on the walls (Antuono).
+    Exact,
 }
 
 /// Lid velocity profile.

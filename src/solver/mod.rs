@@ -9,7 +9,7 @@
 pub mod result;
 pub mod sys;
 
-use crate::profile::{Coarsening, Cycle, Interpolation, SolverOptions, Smoother};
+use crate::profile::{Coarsening, Cycle, Interpolation, Smoother, SolverOptions};
 use mpi::raw::AsRaw;
 use mpi::topology::Communicator;
 use result::HypreError;
@@ -49,7 +49,9 @@ pub enum SolverError {
         residual: f64,
         tolerance: f64,
     },
-    #[error("rank {rank}, step {step}: the PPE solve gave a non-finite pressure (relative residual {residual:.3e})")]
+    #[error(
+        "rank {rank}, step {step}: the PPE solve gave a non-finite pressure (relative residual {residual:.3e})"
+    )]
     NonFinite { rank: i32, step: u64, residual: f64 },
 }
 
@@ -198,7 +200,8 @@ impl PpeSolver {
         let last = first + n as i32 - 1;
         let mut a: sys::HYPRE_IJMatrix = ptr::null_mut();
         // SAFETY: `a` receives a new matrix handle; the range is this rank's rows.
-        unsafe { result::HYPRE_IJMatrixCreate(raw, first, last, first, last, &mut a) }.map_err(h)?;
+        unsafe { result::HYPRE_IJMatrixCreate(raw, first, last, first, last, &mut a) }
+            .map_err(h)?;
         let a = IjMatrix(a);
         let (mut diag, mut offd) = (vec![0i32; n], vec![0i32; n]);
         for r in 0..n {
@@ -257,7 +260,8 @@ impl PpeSolver {
             result::HYPRE_BoomerAMGCreate(&mut amg).map_err(h)?;
             let amg = Amg(amg);
             result::HYPRE_BoomerAMGSetCoarsenType(amg.0, coarsen_code(am.coarsening)).map_err(h)?;
-            result::HYPRE_BoomerAMGSetInterpType(amg.0, interp_code(am.interpolation)).map_err(h)?;
+            result::HYPRE_BoomerAMGSetInterpType(amg.0, interp_code(am.interpolation))
+                .map_err(h)?;
             result::HYPRE_BoomerAMGSetRelaxType(amg.0, relax_code(am.smoother)).map_err(h)?;
             result::HYPRE_BoomerAMGSetNumSweeps(amg.0, am.sweeps as i32).map_err(h)?;
             result::HYPRE_BoomerAMGSetMaxLevels(amg.0, am.max_levels as i32).map_err(h)?;
@@ -317,7 +321,14 @@ impl PpeSolver {
 
     fn objects(
         &self,
-    ) -> Result<(sys::HYPRE_ParCSRMatrix, sys::HYPRE_ParVector, sys::HYPRE_ParVector), HypreError> {
+    ) -> Result<
+        (
+            sys::HYPRE_ParCSRMatrix,
+            sys::HYPRE_ParVector,
+            sys::HYPRE_ParVector,
+        ),
+        HypreError,
+    > {
         let (mut pa, mut pb, mut px): (*mut c_void, *mut c_void, *mut c_void) =
             (ptr::null_mut(), ptr::null_mut(), ptr::null_mut());
         // SAFETY: the IJ objects are assembled; each call writes one pointer.
@@ -390,8 +401,13 @@ impl PpeSolver {
         }
         // SAFETY: indices and x hold n entries.
         unsafe {
-            result::HYPRE_IJVectorGetValues(self.x.0, n as i32, self.indices.as_ptr(), x.as_mut_ptr())
-                .map_err(h)?;
+            result::HYPRE_IJVectorGetValues(
+                self.x.0,
+                n as i32,
+                self.indices.as_ptr(),
+                x.as_mut_ptr(),
+            )
+            .map_err(h)?;
         }
         if !res.is_finite() || x.iter().any(|v| !v.is_finite()) {
             return Err(SolverError::NonFinite {

@@ -24,7 +24,12 @@ pub const HYPRE_PARCSR: HYPRE_Int = 5555;
 pub const HYPRE_ERROR_CONV: HYPRE_Int = 256;
 
 pub type HYPRE_PtrToParSolverFcn = Option<
-    unsafe extern "C" fn(HYPRE_Solver, HYPRE_ParCSRMatrix, HYPRE_ParVector, HYPRE_ParVector) -> HYPRE_Int,
+    unsafe extern "C" fn(
+        HYPRE_Solver,
+        HYPRE_ParCSRMatrix,
+        HYPRE_ParVector,
+        HYPRE_ParVector,
+    ) -> HYPRE_Int,
 >;
 
 #[link(name = "HYPRE")]

@@ -6,7 +6,13 @@ use crate::operators::Sph;
 
 /// u*_i for fluid particle i.
 #[inline]
-pub fn at<const D: usize>(sph: &Sph<'_, D>, u: &[Vec<f64>; D], nu: f64, dt: f64, i: usize) -> [f64; D] {
+pub fn at<const D: usize>(
+    sph: &Sph<'_, D>,
+    u: &[Vec<f64>; D],
+    nu: f64,
+    dt: f64,
+    i: usize,
+) -> [f64; D] {
     let ui: [f64; D] = std::array::from_fn(|a| u[a][i]);
     let mut lap = [0.0; D];
     let mut grad = [[0.0; D]; D]; // grad[c][d] = ∂u_c/∂x_d

@@ -26,11 +26,16 @@ pub fn run(args: &[&str], cwd: &Path) -> Output {
 /// Run `mpirun -np N eisph ARGS` in `cwd` (oversubscribed, allowed as root).
 pub fn mpirun(n: usize, args: &[&str], cwd: &Path) -> Output {
     let mut c = Command::new("mpirun");
-    c.args(["--oversubscribe", "--allow-run-as-root", "-np", &n.to_string()])
-        .arg(eisph())
-        .args(args)
-        .current_dir(cwd)
-        .env("RUST_LOG", "warn");
+    c.args([
+        "--oversubscribe",
+        "--allow-run-as-root",
+        "-np",
+        &n.to_string(),
+    ])
+    .arg(eisph())
+    .args(args)
+    .current_dir(cwd)
+    .env("RUST_LOG", "warn");
     c.output().expect("mpirun starts")
 }
 
@@ -44,7 +49,8 @@ pub fn text(o: &Output) -> String {
 
 /// A profile from `profiles/NAME.json` with edits applied to its JSON.
 pub fn profile_with(name: &str, edit: impl FnOnce(&mut serde_json::Value)) -> serde_json::Value {
-    let text = std::fs::read_to_string(repo().join("profiles").join(format!("{name}.json"))).unwrap();
+    let text =
+        std::fs::read_to_string(repo().join("profiles").join(format!("{name}.json"))).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     edit(&mut v);
     v
@@ -57,7 +63,13 @@ pub fn run_profile(dir: &Path, v: &serde_json::Value) -> serde_json::Value {
     std::fs::write(&path, serde_json::to_string_pretty(v).unwrap()).unwrap();
     let out = dir.join("runs").join(&name);
     let o = run(
-        &["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"],
+        &[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ],
         dir,
     );
     assert!(o.status.success(), "run {name} failed: {}", text(&o));

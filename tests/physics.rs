@@ -1,0 +1,87 @@
+//! Physics of whole runs through the binary: convergence orders of the analytic cases,
+//! and the 2D cavity against Ghia, Ghia & Shin (1982).
+
+mod common;
+
+fn l2(m: &serde_json::Value, key: &str) -> f64 {
+    m["errors"][key].as_f64().unwrap()
+}
+
+fn order(e_coarse: f64, e_fine: f64) -> f64 {
+    (e_coarse / e_fine).log2()
+}
+
+/// 2D Taylor–Green, Re = 1000, t = 0.1: observed velocity order ≥ 1.5 between dp = 0.04,
+/// 0.02 and 0.01, and the pressure within 12 % (relative L2) at every spacing.
+///
+/// The pressure order is not asserted: at fixed C the pressure error at t = 0.1 changes
+/// non-monotonically with C and dp (a slowly damped pressure transient of the
+/// approximate projection; see docs/performance.md, "open defects"). This test pins what
+/// holds today, so that a fix shows up as a tighter bound here.
+#[test]
+fn taylor_green_2d_converges_at_second_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut errs = Vec::new();
+    for dp in [0.04, 0.02, 0.01] {
+        let v = common::profile_with("tgv2d", |v| {
+            v["name"] = format!("tgv2d-{dp}").into();
+            v["particles"]["dp"] = dp.into();
+            v["time"]["end_time"] = 0.1.into();
+        });
+        let m = common::run_profile(tmp.path(), &v);
+        assert!(
+            m["solver_residual"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|r| r.as_f64().unwrap() <= 1e-12)
+        );
+        errs.push((l2(&m, "velocity_l2"), l2(&m, "pressure_l2")));
+    }
+    eprintln!("TGV 2D errors at dp 0.04, 0.02, 0.01: {errs:?}");
+    for w in errs.windows(2) {
+        let ou = order(w[0].0, w[1].0);
+        assert!(ou >= 1.5, "velocity order {ou}: {errs:?}");
+    }
+    assert!(errs.iter().all(|e| e.1 < 0.12), "pressure: {errs:?}");
+    assert!(errs[2].0 < 4e-4, "velocity at dp = 0.01: {errs:?}");
+}
+
+/// 2D cavity, Re = 100, dp = 1/64, to steady state: centre lines within 0.02 of Ghia,
+/// Ghia & Shin (1982) at their tabulated points.
+#[test]
+fn cavity_2d_matches_ghia_at_re_100() {
+    let tmp = tempfile::tempdir().unwrap();
+    let v = common::profile_with("ldc2d", |_| {});
+    let m = common::run_profile(tmp.path(), &v);
+    assert_eq!(m["steady_state_reached"], true, "steady by t = 30");
+    let errs = &m["reference"]["max_abs_error"];
+    eprintln!("cavity Re 100 vs Ghia: {errs} after {} steps", m["steps"]);
+    for line in ["u_x0.5", "v_y0.5"] {
+        let e = errs[line].as_f64().unwrap();
+        assert!(e < 0.02, "{line}: max |u - Ghia| = {e}");
+    }
+    let csv = std::fs::read_to_string(tmp.path().join("runs/ldc2d/lines/u_x0.5_ghia.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 18, "17 tabulated points and a header");
+}
+
+/// 3D Antuono flow, Re = 50: errors fall at an observed order ≥ 1.5 between dp = 0.1
+/// and 0.05.
+#[test]
+fn antuono_3d_converges() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut errs = Vec::new();
+    for dp in [0.1, 0.05] {
+        let v = common::profile_with("tgv3d", |v| {
+            v["name"] = format!("tgv3d-{dp}").into();
+            v["particles"]["dp"] = dp.into();
+            v["time"]["end_time"] = 0.05.into();
+        });
+        let m = common::run_profile(tmp.path(), &v);
+        errs.push((l2(&m, "velocity_l2"), l2(&m, "pressure_l2")));
+    }
+    eprintln!("Antuono 3D errors at dp 0.1, 0.05: {errs:?}");
+    let (ou, op) = (order(errs[0].0, errs[1].0), order(errs[0].1, errs[1].1));
+    assert!(ou >= 1.5, "velocity order {ou}: {errs:?}");
+    assert!(op >= 1.5, "pressure order {op}: {errs:?}");
+}
