@@ -1,6 +1,6 @@
 //! The PPE and hypre solve on a manufactured Poisson problem, in one process (MPI
-#![allow(clippy::needless_range_loop)]
 //! singleton). One test function: MPI is initialised once per process.
+#![allow(clippy::needless_range_loop)]
 
 use eisph::bc::Boundaries;
 use eisph::cases::{Flow, FlowKind};
