@@ -60,6 +60,10 @@ enum Command {
         /// Coefficient storage to measure: stored, recomputed, or both.
         #[arg(long, default_value = "both")]
         storage: String,
+        /// Which problems: 2d, 3d or 2d,3d. Peak RSS is the process high-water mark, so it
+        /// is exact only for the first case a process runs: run one case per call for it.
+        #[arg(long, default_value = "2d,3d")]
+        cases: String,
         /// Repetitions of each SPH step (the median is reported).
         #[arg(long, default_value_t = 5)]
         repeats: usize,
@@ -186,9 +190,16 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             dp2d,
             dp3d,
             storage,
+            cases: which,
             repeats,
             json,
         } => {
+            let (do2, do3) = (which.contains("2d"), which.contains("3d"));
+            if !(do2 || do3) || which.split(',').any(|c| c != "2d" && c != "3d") {
+                return Err(RunError::Usage(format!(
+                    "--cases: expected 2d, 3d or 2d,3d, got {which:?}"
+                )));
+            }
             let storages = match storage.as_str() {
                 "stored" => vec![CoefficientStorage::Stored],
                 "recomputed" => vec![CoefficientStorage::Recomputed],
@@ -208,15 +219,28 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                 .ok_or_else(|| RunError::Usage("MPI was already initialised".into()))?;
             let world = universe.world();
             let lib = eisph::solver::HypreLibrary::init()?;
-            let copy = bench::copy_bandwidth();
             let mut cases = Vec::new();
             for st in storages {
-                let mut q2 = p2.clone();
-                q2.operators.storage = st;
-                cases.push(bench::bench_case::<2>(&q2, &world, &lib, copy, repeats)?);
-                let mut q3 = p3.clone();
-                q3.operators.storage = st;
-                cases.push(bench::bench_case::<3>(&q3, &world, &lib, copy, repeats)?);
+                if do2 {
+                    let mut q2 = p2.clone();
+                    q2.operators.storage = st;
+                    cases.push(bench::bench_case::<2>(&q2, &world, &lib, repeats)?);
+                }
+                if do3 {
+                    let mut q3 = p3.clone();
+                    q3.operators.storage = st;
+                    cases.push(bench::bench_case::<3>(&q3, &world, &lib, repeats)?);
+                }
+            }
+            // Measured after the cases, so that its buffers stay out of their peak RSS.
+            let copy = bench::copy_bandwidth();
+            for (k, c) in cases.iter_mut().enumerate() {
+                c.set_copy_bandwidth(copy);
+                if k > 0 {
+                    // The high-water mark of a later case includes the earlier ones.
+                    c.peak_rss_bytes = None;
+                    c.peak_rss_bytes_per_particle = None;
+                }
             }
             let report = bench::BenchReport {
                 copy_bandwidth_gb_s: copy,

@@ -81,7 +81,6 @@ pub fn bench_case<const D: usize>(
     p: &Profile,
     comm: &SimpleCommunicator,
     lib: &Arc<HypreLibrary>,
-    copy_gb_s: f64,
     repeats: usize,
 ) -> Result<CaseFigures, RunError> {
     let flow = Flow::from_profile(p);
@@ -176,16 +175,13 @@ pub fn bench_case<const D: usize>(
     let steps: Vec<StepFigure> = bytes
         .iter()
         .zip(times)
-        .map(|((name, b), s)| {
-            let bw = b / s / 1e9;
-            StepFigure {
-                name: name.to_string(),
-                seconds: s,
-                particle_steps_per_second: fluid as f64 / s,
-                bytes: *b,
-                bandwidth_gb_s: bw,
-                fraction_of_copy: bw / copy_gb_s,
-            }
+        .map(|((name, b), s)| StepFigure {
+            name: name.to_string(),
+            seconds: s,
+            particle_steps_per_second: fluid as f64 / s,
+            bytes: *b,
+            bandwidth_gb_s: b / s / 1e9,
+            fraction_of_copy: f64::NAN,
         })
         .collect();
     let rss = crate::output::peak_rss_bytes();
@@ -205,6 +201,15 @@ pub fn bench_case<const D: usize>(
         peak_rss_bytes: rss,
         peak_rss_bytes_per_particle: rss.map(|r| r as f64 / n as f64),
     })
+}
+
+impl CaseFigures {
+    /// Fill in each step's fraction of the copy bandwidth.
+    pub fn set_copy_bandwidth(&mut self, copy_gb_s: f64) {
+        for s in &mut self.steps {
+            s.fraction_of_copy = s.bandwidth_gb_s / copy_gb_s;
+        }
+    }
 }
 
 /// Render the report as a markdown table.
@@ -250,7 +255,7 @@ pub fn render(r: &BenchReport) -> String {
         if let (Some(b), Some(bp)) = (c.peak_rss_bytes, c.peak_rss_bytes_per_particle) {
             let _ = writeln!(
                 s,
-                "peak RSS {:.1} MiB = {:.0} B/particle (process high-water mark so far)\n",
+                "peak RSS {:.1} MiB = {:.0} B/particle (process high-water mark: this case, solver included)\n",
                 b as f64 / 1048576.0,
                 bp
             );
