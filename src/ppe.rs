@@ -154,6 +154,17 @@ impl Ppe {
         }
     }
 
+    /// All rows, as the solver takes them (one rank owns them all).
+    pub fn local_rows(&self) -> crate::solver::LocalRows<'_> {
+        crate::solver::LocalRows {
+            first: 0,
+            row_start: &self.row_start,
+            col: &self.col,
+            val: &self.val,
+            global_rows: self.rows(),
+        }
+    }
+
     /// y = A x.
     pub fn matvec(&self, x: &[f64]) -> Vec<f64> {
         (0..self.rows())

@@ -9,7 +9,7 @@ use eisph::neighbours::Neighbours;
 use eisph::operators::Sph;
 use eisph::ppe::{Ppe, RowKind};
 use eisph::profile::{CoefficientStorage, GradientCorrection, SolverOptions};
-use eisph::solver::{HypreLibrary, LocalRows, PpeSolver, SolverError};
+use eisph::solver::{HypreLibrary, PpeSolver, SolverError};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -52,13 +52,7 @@ fn manufactured(
     let mut solver = PpeSolver::new(
         Arc::clone(lib),
         comm,
-        LocalRows {
-            first: 0,
-            row_start: &ppe.row_start,
-            col: &ppe.col,
-            val: &ppe.val,
-            global_rows: ppe.rows(),
-        },
+        ppe.local_rows(),
         &SolverOptions::default(),
     )
     .unwrap();
@@ -126,13 +120,7 @@ fn manufactured_poisson_and_solver_errors() {
     };
     let bnd = Boundaries::new(&flow, &lat);
     let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);
-    let rows = LocalRows {
-        first: 0,
-        row_start: &ppe.row_start,
-        col: &ppe.col,
-        val: &ppe.val,
-        global_rows: ppe.rows(),
-    };
+    let rows = ppe.local_rows();
     let opts = SolverOptions {
         max_iterations: 2,
         ..SolverOptions::default()

@@ -14,7 +14,7 @@ use crate::error::RunError;
 use crate::operators::Sph;
 use crate::ppe::Ppe;
 use crate::profile::{CoefficientStorage, Profile};
-use crate::solver::{HypreLibrary, LocalRows, PpeSolver};
+use crate::solver::{HypreLibrary, PpeSolver};
 use mpi::topology::SimpleCommunicator;
 use serde::Serialize;
 use std::sync::Arc;
@@ -102,30 +102,10 @@ pub fn bench_case<const D: usize>(
     let ppe = Ppe::assemble(&sph, &bnd, &flow, None, pin_of(p, lat));
     let ppe_assembly_seconds = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let mut solver = PpeSolver::new(
-        Arc::clone(lib),
-        comm,
-        LocalRows {
-            first: 0,
-            row_start: &ppe.row_start,
-            col: &ppe.col,
-            val: &ppe.val,
-            global_rows: ppe.rows(),
-        },
-        &p.solver,
-    )?;
+    let mut solver = PpeSolver::new(Arc::clone(lib), comm, ppe.local_rows(), &p.solver)?;
     let solver_setup_seconds = t.elapsed().as_secs_f64();
     let n = lat.len();
-    let mut u: [Vec<f64>; D] = std::array::from_fn(|_| vec![0.0; n]);
-    let mut p0 = vec![0.0; n];
-    for i in 0..n {
-        if let Some((ue, pe)) = flow.exact::<D>(&lat.x(i), 0.0) {
-            for a in 0..D {
-                u[a][i] = ue[a];
-            }
-            p0[i] = pe;
-        }
-    }
+    let (u, p0) = crate::driver::initial_fields(lat, &flow);
     let g = [0.0; D];
     let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, g, u, p0);
     be.velocity_bc(Velocity::Current, 0.0);

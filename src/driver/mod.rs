@@ -14,7 +14,7 @@ use crate::operators::Sph;
 use crate::output::{self, Errors, Metrics, ParticleCounts, ReferenceComparison, RunDir};
 use crate::ppe::Ppe;
 use crate::profile::{Case, Profile, ProgressMode};
-use crate::solver::{HypreLibrary, LocalRows, PpeSolver};
+use crate::solver::{HypreLibrary, PpeSolver};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpi::topology::SimpleCommunicator;
 use std::sync::Arc;
@@ -98,7 +98,8 @@ pub fn run(
     }
 }
 
-fn initial_fields<const D: usize>(lat: &Lattice<D>, flow: &Flow) -> ([Vec<f64>; D], Vec<f64>) {
+/// Initial velocity and pressure: the analytic field at t = 0 where one exists, else rest.
+pub fn initial_fields<const D: usize>(lat: &Lattice<D>, flow: &Flow) -> ([Vec<f64>; D], Vec<f64>) {
     let n = lat.len();
     let mut u: [Vec<f64>; D] = std::array::from_fn(|_| vec![0.0; n]);
     let mut pr = vec![0.0; n];
@@ -190,18 +191,7 @@ fn run_dim<const D: usize>(
     let lib = HypreLibrary::init()?;
     let mut solver = {
         let _s = info_span!("Set Up Solver").entered();
-        PpeSolver::new(
-            Arc::clone(&lib),
-            comm,
-            LocalRows {
-                first: 0,
-                row_start: &ppe.row_start,
-                col: &ppe.col,
-                val: &ppe.val,
-                global_rows: ppe.rows(),
-            },
-            &p.solver,
-        )?
+        PpeSolver::new(Arc::clone(&lib), comm, ppe.local_rows(), &p.solver)?
     };
     {
         // hypre holds its own copy now: free the assembled matrix, keep the RHS rules.
