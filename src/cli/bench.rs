@@ -11,7 +11,6 @@ use crate::bc::Boundaries;
 use crate::cases::Flow;
 use crate::driver::{Geometry, pin_of};
 use crate::error::RunError;
-use crate::operators::Sph;
 use crate::ppe::Ppe;
 use crate::profile::{CoefficientStorage, Profile};
 use crate::solver::{HypreLibrary, PpeSolver};
@@ -89,13 +88,7 @@ pub fn bench_case<const D: usize>(
     let neighbours_seconds = t.elapsed().as_secs_f64();
     let lat = &geo.lat;
     let t = Instant::now();
-    let sph = Sph::new(
-        lat,
-        &geo.nb,
-        p.h(),
-        p.operators.storage,
-        p.operators.gradient_correction,
-    );
+    let sph = geo.sph(p);
     let coefficients_seconds = t.elapsed().as_secs_f64();
     let bnd = Boundaries::new(&flow, lat);
     let t = Instant::now();

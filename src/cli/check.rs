@@ -3,7 +3,6 @@
 use crate::bc::Boundaries;
 use crate::cases::Flow;
 use crate::driver::{Geometry, pin_of};
-use crate::operators::Sph;
 use crate::ppe::Ppe;
 use crate::profile::Profile;
 use serde::Serialize;
@@ -41,13 +40,7 @@ fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
     let flow = Flow::from_profile(p);
     let geo = Geometry::<D>::build(p);
     let lat = &geo.lat;
-    let sph = Sph::new(
-        lat,
-        &geo.nb,
-        p.h(),
-        p.operators.storage,
-        p.operators.gradient_correction,
-    );
+    let sph = geo.sph(p);
     let bnd = Boundaries::new(&flow, lat);
     let pin = pin_of(p, lat);
     let ppe = Ppe::assemble(&sph, &bnd, &flow, p.fluid.body_force.as_deref(), pin);

@@ -51,6 +51,17 @@ impl<const D: usize> Geometry<D> {
         }
     }
 
+    /// The SPH operators over this geometry, as the profile configures them.
+    pub fn sph(&self, p: &Profile) -> Sph<'_, D> {
+        Sph::new(
+            &self.lat,
+            &self.nb,
+            p.h(),
+            p.operators.storage,
+            p.operators.gradient_correction,
+        )
+    }
+
     /// Mean neighbours over the particles that have a list (fluid and wall).
     pub fn mean_neighbours(&self) -> f64 {
         let c = self.counts();
@@ -173,13 +184,7 @@ fn run_dim<const D: usize>(
     let flow = Flow::from_profile(p);
     let geo = Geometry::<D>::build(p);
     let lat = &geo.lat;
-    let sph = Sph::new(
-        lat,
-        &geo.nb,
-        p.h(),
-        p.operators.storage,
-        p.operators.gradient_correction,
-    );
+    let sph = geo.sph(p);
     let bnd = Boundaries::new(&flow, lat);
     let g = body_force::<D>(p);
     let pin = pin_of(p, lat);
