@@ -203,21 +203,12 @@ pub fn apply_velocity<const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::profile::LidProfile;
+    use crate::test_support::cavity_flow;
 
     #[test]
     fn cavity_boundaries_and_dummy_extrapolation() {
         let lat = Lattice::<2>::new(0.1, [10, 10], 3);
-        let flow = Flow {
-            case: FlowKind::Cavity {
-                lid: LidProfile::Uniform,
-                speed: 1.0,
-            },
-            nu: 0.01,
-            rho: 1.0,
-            length: 1.0,
-            dummy_velocity: crate::profile::DummyVelocityMode::Extrapolated,
-        };
+        let flow = cavity_flow();
         let bnd = Boundaries::new(&flow, &lat);
         assert!(bnd.all_neumann());
         let lids = bnd

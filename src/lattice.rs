@@ -126,14 +126,6 @@ impl<const D: usize> Lattice<D> {
         i
     }
 
-    /// Index of the node with coordinates c, if it lies on the lattice.
-    pub fn try_index(&self, c: [i64; D]) -> Option<usize> {
-        let m = self.layers as i64;
-        (0..D)
-            .all(|a| c[a] >= -m && c[a] <= self.cells[a] as i64 + m)
-            .then(|| self.index(c))
-    }
-
     fn classify(&self, c: [i64; D]) -> Kind {
         let inside = (0..D).all(|a| c[a] >= 0 && c[a] <= self.cells[a] as i64);
         if !inside {

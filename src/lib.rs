@@ -19,3 +19,5 @@ pub mod ppe;
 pub mod profile;
 pub mod solver;
 pub mod steps;
+#[cfg(test)]
+mod test_support;

@@ -8,7 +8,6 @@ use eisph::output::RunDir;
 use eisph::profile::{self, CoefficientStorage, Profile};
 use mpi::topology::Communicator;
 use std::path::PathBuf;
-use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(
@@ -256,7 +255,6 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                         .as_bytes(),
                 )?;
             }
-            drop(Arc::clone(&lib));
             Ok(())
         }
     }

@@ -179,14 +179,7 @@ impl<'a, const D: usize> Sph<'a, D> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn setup2(dp: f64, hr: f64) -> (Lattice<2>, Neighbours) {
-        let n = (1.0 / dp).round() as usize;
-        let layers = (2.0 * hr - 1e-9).ceil() as usize;
-        let lat = Lattice::<2>::new(dp, [n, n], layers);
-        let nb = Neighbours::build(&lat, 2.0 * hr * dp);
-        (lat, nb)
-    }
+    use crate::test_support::grid2;
 
     fn field<const D: usize>(lat: &Lattice<D>, f: impl Fn([f64; D]) -> f64) -> Vec<f64> {
         (0..lat.len()).map(|i| f(lat.x(i))).collect()
@@ -197,7 +190,7 @@ mod tests {
         // h/dp = 2.5 in 2D and 2 in 3D: Σ V W = 1 to 1e-3 (measured 4.0e-4 and 5.5e-4).
         // At h/dp = √2 the lattice sum is 1.0063 (2D) and 1.0042 (3D): a property of the
         // lattice, checked here against values computed independently.
-        let (lat, nb) = setup2(0.05, 2.5);
+        let (lat, nb) = grid2(0.05, 2.5);
         let s = Sph::new(
             &lat,
             &nb,
@@ -208,7 +201,7 @@ mod tests {
         let one = vec![1.0; lat.len()];
         let c = lat.index([10, 10]);
         assert!((s.interpolate(c, &one) - 1.0).abs() < 1e-3);
-        let (lat, nb) = setup2(0.05, 2f64.sqrt());
+        let (lat, nb) = grid2(0.05, 2f64.sqrt());
         let s = Sph::new(
             &lat,
             &nb,
@@ -234,7 +227,7 @@ mod tests {
     #[test]
     fn linear_and_quadratic_fields() {
         let hr = 2f64.sqrt();
-        let (lat, nb) = setup2(0.05, hr);
+        let (lat, nb) = grid2(0.05, hr);
         let lin = field(&lat, |x| 0.3 + 2.0 * x[0] - 1.5 * x[1]);
         let quad = field(&lat, |x| x[0] * x[0] + 3.0 * x[1] * x[1] - x[0] * x[1]);
         for corr in [GradientCorrection::None, GradientCorrection::Lattice] {
@@ -262,7 +255,7 @@ mod tests {
     /// Relative L2 errors of eq. 4 and 5 on a smooth field over three spacings at fixed h/dp.
     fn smooth_errors(dp: f64, corr: GradientCorrection) -> (f64, f64) {
         let hr = 2f64.sqrt();
-        let (lat, nb) = setup2(dp, hr);
+        let (lat, nb) = grid2(dp, hr);
         let k = std::f64::consts::PI;
         let phi = field(&lat, |x| (k * x[0]).sin() * (k * x[1]).cos());
         let s = Sph::new(&lat, &nb, hr * dp, CoefficientStorage::Stored, corr);

@@ -54,11 +54,6 @@ impl Ppe {
         self.col.len()
     }
 
-    /// Bytes held.
-    pub fn bytes(&self) -> usize {
-        self.row_start.len() * 8 + self.col.len() * 12 + self.kind.len() * 9
-    }
-
     /// Assemble. `pin` is the particle whose pressure is held, if any.
     pub fn assemble<const D: usize>(
         sph: &Sph<'_, D>,
@@ -161,7 +156,6 @@ impl Ppe {
             row_start: &self.row_start,
             col: &self.col,
             val: &self.val,
-            global_rows: self.rows(),
         }
     }
 
@@ -187,41 +181,13 @@ impl Ppe {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cases::FlowKind;
-    use crate::neighbours::Neighbours;
-    use crate::profile::{CoefficientStorage, GradientCorrection, LidProfile};
-
-    fn cavity_flow() -> Flow {
-        Flow {
-            case: FlowKind::Cavity {
-                lid: LidProfile::Uniform,
-                speed: 1.0,
-            },
-            nu: 0.01,
-            rho: 1.0,
-            length: 1.0,
-            dummy_velocity: crate::profile::DummyVelocityMode::Extrapolated,
-        }
-    }
-
-    fn tg_flow() -> Flow {
-        Flow {
-            case: FlowKind::TaylorGreen {
-                k: 2.0 * std::f64::consts::PI,
-            },
-            nu: 0.001,
-            rho: 1.0,
-            length: 1.0,
-            dummy_velocity: crate::profile::DummyVelocityMode::Extrapolated,
-        }
-    }
+    use crate::profile::{CoefficientStorage, GradientCorrection};
+    use crate::test_support::{cavity_flow, grid2, tg_flow};
 
     #[test]
     fn unit_diagonal_and_boundary_rows() {
-        let dp = 0.1;
-        let hr = 2f64.sqrt();
-        let lat = Lattice::<2>::new(dp, [10, 10], 3);
-        let nb = Neighbours::build(&lat, 2.0 * hr * dp);
+        let (dp, hr) = (0.1, 2f64.sqrt());
+        let (lat, nb) = grid2(dp, hr);
         let sph = Sph::new(
             &lat,
             &nb,
@@ -270,10 +236,8 @@ mod tests {
     /// replaces one row by the identity, which removes the null space.
     #[test]
     fn all_neumann_is_singular_until_pinned() {
-        let dp = 0.1;
-        let hr = 2f64.sqrt();
-        let lat = Lattice::<2>::new(dp, [10, 10], 3);
-        let nb = Neighbours::build(&lat, 2.0 * hr * dp);
+        let (dp, hr) = (0.1, 2f64.sqrt());
+        let (lat, nb) = grid2(dp, hr);
         let sph = Sph::new(
             &lat,
             &nb,

@@ -19,14 +19,8 @@ fn exact(x: [f64; 2]) -> (f64, f64) {
     (s + x[0] * x[1], -2.0 * PI * PI * s)
 }
 
-/// Solve ∇²p = f with Dirichlet p on the walls; returns (relative L2 error over the
-/// fluid, iterations, residual).
-fn manufactured(
-    lib: &Arc<HypreLibrary>,
-    comm: &mpi::topology::SimpleCommunicator,
-    dp: f64,
-    corr: GradientCorrection,
-) -> (f64, u32, f64) {
+/// The PPE of the unit square at spacing dp, h/dp = √2, Dirichlet pressure on every wall.
+fn dirichlet_ppe(dp: f64, corr: GradientCorrection) -> (Lattice<2>, Ppe) {
     let hr = 2f64.sqrt();
     let n = (1.0 / dp).round() as usize;
     let lat = Lattice::<2>::new(dp, [n, n], 3);
@@ -41,6 +35,18 @@ fn manufactured(
     };
     let bnd = Boundaries::new(&flow, &lat);
     let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);
+    (lat, ppe)
+}
+
+/// Solve ∇²p = f with Dirichlet p on the walls; returns (relative L2 error over the
+/// fluid, iterations, residual).
+fn manufactured(
+    lib: &Arc<HypreLibrary>,
+    comm: &mpi::topology::SimpleCommunicator,
+    dp: f64,
+    corr: GradientCorrection,
+) -> (f64, u32, f64) {
+    let (lat, ppe) = dirichlet_ppe(dp, corr);
     let b: Vec<f64> = (0..lat.len())
         .map(|i| match ppe.kind[i] {
             RowKind::Laplace => ppe.value[i] * exact(lat.x(i)).1,
@@ -101,25 +107,7 @@ fn manufactured_poisson_and_solver_errors() {
     assert!(e3 < 2e-2 && e3 > e2, "plain {e3} vs corrected {e2}");
 
     // A solve that cannot reach its tolerance is an error carrying its numbers.
-    let hr = 2f64.sqrt();
-    let lat = Lattice::<2>::new(0.05, [20, 20], 3);
-    let nb = Neighbours::build(&lat, 2.0 * hr * 0.05);
-    let sph = Sph::new(
-        &lat,
-        &nb,
-        hr * 0.05,
-        CoefficientStorage::Stored,
-        GradientCorrection::None,
-    );
-    let flow = Flow {
-        case: FlowKind::TaylorGreen { k: 2.0 * PI },
-        nu: 0.01,
-        rho: 1.0,
-        length: 1.0,
-        dummy_velocity: eisph::profile::DummyVelocityMode::Extrapolated,
-    };
-    let bnd = Boundaries::new(&flow, &lat);
-    let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);
+    let (lat, ppe) = dirichlet_ppe(0.05, GradientCorrection::None);
     let rows = ppe.local_rows();
     let opts = SolverOptions {
         max_iterations: 2,

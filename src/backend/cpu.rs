@@ -44,11 +44,6 @@ impl<'a, const D: usize> CpuBackend<'a, D> {
             rhs: vec![0.0; n],
         }
     }
-
-    /// Bytes of the field arrays.
-    pub fn field_bytes(&self) -> usize {
-        (2 * D + 2) * self.p.len() * 8
-    }
 }
 
 impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
@@ -138,12 +133,8 @@ impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
         m.sqrt()
     }
 
-    fn rhs(&self) -> &[f64] {
-        &self.rhs
-    }
-
-    fn pressure_mut(&mut self) -> &mut [f64] {
-        &mut self.p
+    fn solve_io(&mut self) -> (&[f64], &mut [f64]) {
+        (&self.rhs, &mut self.p)
     }
 
     fn fields(&self) -> (&[Vec<f64>; D], &[f64]) {

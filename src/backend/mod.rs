@@ -27,10 +27,9 @@ pub trait Backend<const D: usize> {
     fn project_velocity(&mut self, dt: f64) -> f64;
     /// max |u| over fluid and wall particles (for Δt); NaN if any velocity is not finite.
     fn max_speed(&self) -> f64;
-    /// The right-hand side, one entry per PPE row.
-    fn rhs(&self) -> &[f64];
-    /// The pressure: initial guess in, solution out.
-    fn pressure_mut(&mut self) -> &mut [f64];
+    /// What the solve reads and writes: the right-hand side (one entry per PPE row) and
+    /// the pressure (initial guess in, solution out).
+    fn solve_io(&mut self) -> (&[f64], &mut [f64]);
     /// The current velocity and pressure (on the host).
     fn fields(&self) -> (&[Vec<f64>; D], &[f64]);
 }

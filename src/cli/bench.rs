@@ -115,7 +115,8 @@ pub fn bench_case<const D: usize>(
         rhs.push(t.elapsed().as_secs_f64());
         if r == 0 {
             let t = Instant::now();
-            let info = solver.solve(&be.rhs, &mut be.p, 0)?;
+            let (rhs, pressure) = be.solve_io();
+            let info = solver.solve(rhs, pressure, 0)?;
             solve = (t.elapsed().as_secs_f64(), info.iterations);
         }
         let t = Instant::now();

@@ -1,8 +1,10 @@
 //! `eisph check PROFILE`: validate and print the resolved problem.
 
+use crate::backend::cpu::CpuBackend;
+use crate::backend::{Backend, Velocity};
 use crate::bc::Boundaries;
 use crate::cases::Flow;
-use crate::driver::{Geometry, pin_of};
+use crate::driver::{Geometry, initial_fields, pin_of, time_step};
 use crate::ppe::Ppe;
 use crate::profile::Profile;
 use serde::Serialize;
@@ -49,19 +51,11 @@ fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
         .map(|i| geo.nb.of(i).len())
         .collect();
     let n = lat.len() as u64;
-    let umax0 = (0..lat.len())
-        .filter_map(|i| flow.exact::<D>(&lat.x(i), 0.0))
-        .map(|(u, _)| u.iter().map(|v| v * v).sum::<f64>().sqrt())
-        .fold(0.0f64, f64::max)
-        .max(match flow.case {
-            crate::cases::FlowKind::Cavity { speed, .. } => speed,
-            _ => 0.0,
-        });
-    let dp = p.particles.dp;
-    let mut first_dt = p.time.viscous_dt_factor * dp * dp / flow.nu;
-    if umax0 > 0.0 {
-        first_dt = first_dt.min(dp / (p.time.dt_factor * umax0));
-    }
+    // The run's first Δt: its initial fields, their boundary values, its u_max.
+    let (u0, p0) = initial_fields(lat, &flow);
+    let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, [0.0; D], u0, p0);
+    be.velocity_bc(Velocity::Current, 0.0);
+    let first_dt = time_step(p, flow.nu, be.max_speed());
     let nnz = ppe.nnz() as u64;
     let memory: Vec<(String, u64)> = vec![
         ("positions and kinds".into(), n * (8 * D as u64 + 1)),

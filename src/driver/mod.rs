@@ -84,6 +84,17 @@ fn body_force<const D: usize>(p: &Profile) -> [f64; D] {
         .map_or([0.0; D], |g| std::array::from_fn(|a| g[a]))
 }
 
+/// Δt = min(dp / (C u_max), C_ν dp² / ν); the viscous limit alone while at rest.
+pub fn time_step(p: &Profile, nu: f64, umax: f64) -> f64 {
+    let dp = p.particles.dp;
+    let dt = p.time.viscous_dt_factor * dp * dp / nu;
+    if umax > 0.0 {
+        dt.min(dp / (p.time.dt_factor * umax))
+    } else {
+        dt
+    }
+}
+
 /// Options of `eisph run` that are not in the profile.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
@@ -211,7 +222,6 @@ fn run_dim<const D: usize>(
     let setup_seconds = t0.elapsed().as_secs_f64();
 
     let nu = flow.nu;
-    let dp = p.particles.dp;
     let end = p.time.end_time;
     let bar = if opts.quiet || p.output.progress == ProgressMode::Never {
         ProgressBar::hidden()
@@ -252,10 +262,7 @@ fn run_dim<const D: usize>(
                 bound: p.time.max_velocity,
             });
         }
-        let mut dt = p.time.viscous_dt_factor * dp * dp / nu;
-        if umax > 0.0 {
-            dt = dt.min(dp / (p.time.dt_factor * umax));
-        }
+        let mut dt = time_step(p, nu, umax);
         if t + dt > end || end - (t + dt) < 1e-9 * dt {
             dt = end - t;
         }
@@ -271,7 +278,8 @@ fn run_dim<const D: usize>(
         }
         let info = {
             let _s = info_span!("Solve PPE").entered();
-            solver.solve(&be.rhs, &mut be.p, step)?
+            let (rhs, pressure) = be.solve_io();
+            solver.solve(rhs, pressure, step)?
         };
         let change = {
             let _s = info_span!("Project Velocity").entered();

@@ -125,8 +125,7 @@ pub fn cavity_lines<const D: usize>(
         if let (2, Some(col)) = (D, re_col) {
             let mut csv = String::from("coordinate,computed,ghia1982\n");
             let mut worst = 0.0f64;
-            for (line, c, r100, r1000) in table.iter().filter(|r| r.0 == name) {
-                let _ = line;
+            for (_, c, r100, r1000) in table.iter().filter(|r| r.0 == name) {
                 let mut x = mid;
                 x[along] = c * len[along];
                 let v = lat.interpolate(&u[comp], &x);

@@ -84,8 +84,6 @@ pub struct LocalRows<'a> {
     pub row_start: &'a [usize],
     pub col: &'a [u32],
     pub val: &'a [f64],
-    /// Total rows over all ranks.
-    pub global_rows: usize,
 }
 
 impl LocalRows<'_> {

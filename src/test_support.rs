@@ -1,0 +1,42 @@
+//! Fixtures shared by the unit tests.
+
+use crate::cases::{Flow, FlowKind};
+use crate::lattice::Lattice;
+use crate::neighbours::Neighbours;
+use crate::profile::{DummyVelocityMode, LidProfile};
+
+/// A 2D unit-square lattice of spacing dp with ⌈2 h/dp⌉ dummy layers, and its neighbours.
+pub fn grid2(dp: f64, h_over_dp: f64) -> (Lattice<2>, Neighbours) {
+    let n = (1.0 / dp).round() as usize;
+    let layers = (2.0 * h_over_dp - 1e-9).ceil() as usize;
+    let lat = Lattice::<2>::new(dp, [n, n], layers);
+    let nb = Neighbours::build(&lat, 2.0 * h_over_dp * dp);
+    (lat, nb)
+}
+
+/// The 2D cavity, uniform lid, ν = 0.01.
+pub fn cavity_flow() -> Flow {
+    Flow {
+        case: FlowKind::Cavity {
+            lid: LidProfile::Uniform,
+            speed: 1.0,
+        },
+        nu: 0.01,
+        rho: 1.0,
+        length: 1.0,
+        dummy_velocity: DummyVelocityMode::Extrapolated,
+    }
+}
+
+/// 2D Taylor–Green, k = 2π, ν = 0.001.
+pub fn tg_flow() -> Flow {
+    Flow {
+        case: FlowKind::TaylorGreen {
+            k: 2.0 * std::f64::consts::PI,
+        },
+        nu: 0.001,
+        rho: 1.0,
+        length: 1.0,
+        dummy_velocity: DummyVelocityMode::Extrapolated,
+    }
+}
