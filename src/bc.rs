@@ -15,18 +15,12 @@
 //! I can itself be a wall particle (a dummy beside a corner): eq. 11 then reads the
 //! wall's value, which is set first.
 //!
-//! Why an analytic boundary may give its dummies the exact velocity rather than eq. 11
-//! (`dummy_velocity: "exact"` in the profile's case): the
-//! projection moves u_I by −Δt∇p_I/ρ, so the next step's eq. 11 moves u_D by +Δt∇p_I/ρ,
-//! a change the PPE did not see. That puts a divergence of order |∇p·n|/h into the
-//! next right-hand side near the wall, and the pressure error then grows as dp shrinks
-//! (measured on the 3D Antuono flow: relative L2 0.44 at dp = 0.1 and 1.77 at 0.05 with
-//! eq. 11). The 2D Taylor–Green flow hides this because ∂p/∂n = 0 on its walls. The
-//! exact field's discrete divergence on the lattice is at round-off (4.6e-15 at dp = 0.1,
-//! Antuono), so exact dummies give the PPE a consistent right-hand side: 0.52 → 0.053
-//! over the same spacings. On the 2D Taylor–Green flow eq. 11 is the better choice (its
-//! pressure error falls at order 2.5 with eq. 11 and stalls near 7 % with exact dummies),
-//! so eq. 11 stays the default, as in the paper.
+//! An analytic boundary may give its dummies the exact velocity instead of eq. 11
+//! (`dummy_velocity: "exact"` in the profile's case); eq. 11 is the default, as in the
+//! paper. Both converge at second order on the 3D Antuono flow (pressure L2 at t = 0.05,
+//! dp 0.1 → 0.05: 0.242 → 0.050 with eq. 11, 0.221 → 0.046 exact), once the steps to the
+//! end time are equal (see [`crate::driver::time_step`]; a shortened last step had made
+//! eq. 11 look inconsistent).
 
 use crate::cases::{Flow, FlowKind};
 use crate::lattice::{Kind, Lattice};

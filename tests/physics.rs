@@ -11,13 +11,8 @@ fn order(e_coarse: f64, e_fine: f64) -> f64 {
     (e_coarse / e_fine).log2()
 }
 
-/// 2D Taylor–Green, Re = 1000, t = 0.1: observed velocity order ≥ 1.5 between dp = 0.04,
-/// 0.02 and 0.01, and the pressure within 12 % (relative L2) at every spacing.
-///
-/// The pressure order is not asserted: at fixed C the pressure error at t = 0.1 changes
-/// non-monotonically with C and dp (a slowly damped pressure transient of the
-/// approximate projection; see docs/performance.md, "open defects"). This test pins what
-/// holds today, so that a fix shows up as a tighter bound here.
+/// 2D Taylor–Green, Re = 1000, t = 0.1: observed orders of the velocity and the pressure
+/// ≥ 1.5 between dp = 0.04, 0.02 and 0.01.
 #[test]
 fn taylor_green_2d_converges_at_second_order() {
     let tmp = tempfile::tempdir().unwrap();
@@ -40,10 +35,10 @@ fn taylor_green_2d_converges_at_second_order() {
     }
     eprintln!("TGV 2D errors at dp 0.04, 0.02, 0.01: {errs:?}");
     for w in errs.windows(2) {
-        let ou = order(w[0].0, w[1].0);
+        let (ou, op) = (order(w[0].0, w[1].0), order(w[0].1, w[1].1));
         assert!(ou >= 1.5, "velocity order {ou}: {errs:?}");
+        assert!(op >= 1.5, "pressure order {op}: {errs:?}");
     }
-    assert!(errs.iter().all(|e| e.1 < 0.12), "pressure: {errs:?}");
     assert!(errs[2].0 < 4e-4, "velocity at dp = 0.01: {errs:?}");
 }
 

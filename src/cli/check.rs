@@ -55,7 +55,7 @@ fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
     let (u0, p0) = initial_fields(lat, &flow);
     let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, [0.0; D], u0, p0);
     be.velocity_bc(Velocity::Current, 0.0);
-    let first_dt = time_step(p, flow.nu, be.max_speed());
+    let first_dt = time_step(p, flow.nu, be.max_speed(), 0.0);
     let nnz = ppe.nnz() as u64;
     let memory: Vec<(String, u64)> = vec![
         ("positions and kinds".into(), n * (8 * D as u64 + 1)),

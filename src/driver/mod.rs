@@ -84,15 +84,27 @@ fn body_force<const D: usize>(p: &Profile) -> [f64; D] {
         .map_or([0.0; D], |g| std::array::from_fn(|a| g[a]))
 }
 
-/// Δt = min(dp / (C u_max), C_ν dp² / ν); the viscous limit alone while at rest.
-pub fn time_step(p: &Profile, nu: f64, umax: f64) -> f64 {
+/// Δt = min(dp / (C u_max), C_ν dp² / ν) (the viscous limit alone while at rest), then
+/// shortened so that the steps left to the end time are equal.
+///
+/// Shortening only the last step would change Δt by an arbitrary ratio in one step, and
+/// the projection's RHS (1/Δt)∇·u* carries the divergence left by the previous step
+/// divided by the new Δt: a step of a tenth of the others puts ten times that residual
+/// into the final pressure (seen as a jump of the 2D Taylor–Green pressure error from
+/// 1.2e-2 to 7.5e-2 in the last step). Equal steps keep Δt_n/Δt_{n-1} within (n-1)/n.
+pub fn time_step(p: &Profile, nu: f64, umax: f64, t: f64) -> f64 {
     let dp = p.particles.dp;
-    let dt = p.time.viscous_dt_factor * dp * dp / nu;
+    let mut dt = p.time.viscous_dt_factor * dp * dp / nu;
     if umax > 0.0 {
-        dt.min(dp / (p.time.dt_factor * umax))
-    } else {
-        dt
+        dt = dt.min(dp / (p.time.dt_factor * umax));
     }
+    let left = p.time.end_time - t;
+    if left <= 0.0 {
+        return dt;
+    }
+    // A tolerance so that rounding does not add a step of nearly zero length.
+    let steps = (left / dt * (1.0 - 1e-9)).ceil().max(1.0);
+    left / steps
 }
 
 /// Options of `eisph run` that are not in the profile.
@@ -262,10 +274,7 @@ fn run_dim<const D: usize>(
                 bound: p.time.max_velocity,
             });
         }
-        let mut dt = time_step(p, nu, umax);
-        if t + dt > end || end - (t + dt) < 1e-9 * dt {
-            dt = end - t;
-        }
+        let dt = time_step(p, nu, umax, t);
         {
             let _s = info_span!("Intermediate Velocity").entered();
             be.velocity_bc(Velocity::Current, t);
@@ -285,7 +294,11 @@ fn run_dim<const D: usize>(
             let _s = info_span!("Project Velocity").entered();
             be.project_velocity(dt)
         };
-        t += dt;
+        t = if end - (t + dt) < 1e-9 * dt {
+            end
+        } else {
+            t + dt
+        };
         step += 1;
         dts.push(dt);
         its.push(info.iterations);
@@ -355,4 +368,41 @@ fn run_dim<const D: usize>(
     };
     dir.write_json("metrics.json", &metrics)?;
     Ok(RunOutcome { metrics })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The steps left to the end time are equal and never longer than the stability limit.
+    #[test]
+    fn steps_to_the_end_time_are_equal() {
+        let p = crate::profile::parse(
+            r#"{"name": "t", "dimensions": 2,
+                "case": {"type": "taylor_green", "wavenumber": 6.283185307179586},
+                "domain": {"length": [1.0, 1.0]}, "particles": {"dp": 0.02},
+                "fluid": {"density": 1.0, "reynolds": 1000.0},
+                "time": {"end_time": 0.1}}"#,
+        )
+        .unwrap();
+        let limit = 0.02 / 20.0;
+        let mut t = 0.0;
+        let mut dts = Vec::new();
+        while t < 0.1 * (1.0 - 1e-12) {
+            let dt = time_step(&p, 1e-3, 1.0, t);
+            assert!(dt <= limit * (1.0 + 1e-12));
+            dts.push(dt);
+            t += dt;
+        }
+        assert_eq!(dts.len(), 100);
+        let (lo, hi) = dts
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(a, b), &d| (a.min(d), b.max(d)));
+        assert!((hi - lo) / hi < 1e-9, "equal steps: {lo} .. {hi}");
+        assert!((t - 0.1).abs() < 1e-12);
+        // 0.1 / 0.00099 is 101.01: 102 equal steps rather than 101 and a sliver.
+        let mut q = p.clone();
+        q.time.dt_factor = 20.0 / 0.99;
+        assert!((time_step(&q, 1e-3, 1.0, 0.0) - 0.1 / 102.0).abs() < 1e-15);
+    }
 }
