@@ -120,7 +120,7 @@ pub fn boundary_of<const D: usize>(flow: &Flow, lat: &Lattice<D>, wall: usize) -
 /// The boundary of every wall particle and of every dummy's wall, built once.
 #[derive(Debug, Clone)]
 pub struct Boundaries {
-    /// Wall particles with their boundary.
+    /// Owned wall particles with their boundary.
     pub walls: Vec<(u32, Boundary)>,
     /// Boundary of each entry of `lattice.dummies` (that of its wall particle).
     pub dummies: Vec<Boundary>,
@@ -128,7 +128,7 @@ pub struct Boundaries {
 
 impl Boundaries {
     pub fn new<const D: usize>(flow: &Flow, lat: &Lattice<D>) -> Self {
-        let walls = (0..lat.len())
+        let walls = (0..lat.owned)
             .filter(|&i| lat.kind[i] == Kind::Wall)
             .map(|i| (i as u32, boundary_of(flow, lat, i)))
             .collect();

@@ -30,6 +30,17 @@ pub enum RunError {
         what: String,
         bound: f64,
     },
+    #[error("{}", match partition { Some(k) => format!("worker ST{k}: {message}"), None => message.clone() })]
+    Worker {
+        partition: Option<usize>,
+        message: String,
+    },
+    #[error("rank {rank}, step {step}: injected failure (--inject-failure {option})")]
+    Injected {
+        rank: usize,
+        step: u64,
+        option: String,
+    },
     #[error("step {step}: reached time.max_steps before end_time (t = {time:.6} of {end_time})")]
     MaxSteps { step: u64, time: f64, end_time: f64 },
 }
@@ -43,7 +54,9 @@ impl RunError {
             | RunError::Solver(_)
             | RunError::Hypre(_)
             | RunError::BlowUp { .. }
-            | RunError::MaxSteps { .. } => 1,
+            | RunError::MaxSteps { .. }
+            | RunError::Worker { .. }
+            | RunError::Injected { .. } => 1,
         }
     }
 

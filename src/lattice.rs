@@ -31,7 +31,11 @@ pub struct Dummy {
     pub interp: u32,
 }
 
-/// The lattice of a box domain in D dimensions.
+/// The lattice of a box domain in D dimensions, or one partition's part of it.
+///
+/// A partition's lattice ([`Lattice::restrict`]) holds its core particles first, then its
+/// halo (Fig. 2), in local numbering; `global` maps local to global indices. Only the
+/// core (`owned`) has neighbour lists, PPE rows and dummies; the halo holds copies.
 #[derive(Debug, Clone)]
 pub struct Lattice<const D: usize> {
     /// Spacing (L_ref).
@@ -46,8 +50,12 @@ pub struct Lattice<const D: usize> {
     /// Positions, structure of arrays (L_ref).
     pub pos: [Vec<f64>; D],
     pub kind: Vec<Kind>,
-    /// Every dummy with its W and I, in index order.
+    /// Every (owned) dummy with its W and I, in index order.
     pub dummies: Vec<Dummy>,
+    /// Particles this lattice computes: all of them, or a partition's core.
+    pub owned: usize,
+    /// Global index of each local particle; empty on the global lattice (identity).
+    pub global: Vec<u32>,
 }
 
 impl<const D: usize> Lattice<D> {
@@ -69,6 +77,8 @@ impl<const D: usize> Lattice<D> {
             pos: std::array::from_fn(|_| Vec::new()),
             kind: Vec::new(),
             dummies: Vec::new(),
+            owned: total,
+            global: Vec::new(),
         };
         let mut dummies = Vec::new();
         for i in 0..total {
@@ -103,10 +113,25 @@ impl<const D: usize> Lattice<D> {
         self.kind.is_empty()
     }
 
+    /// Global index of local particle i.
+    #[inline]
+    pub fn global_index(&self, i: usize) -> usize {
+        if self.global.is_empty() {
+            i
+        } else {
+            self.global[i] as usize
+        }
+    }
+
+    /// Whether this is the whole lattice (local and global numbering agree).
+    pub fn is_global(&self) -> bool {
+        self.global.is_empty()
+    }
+
     /// Signed lattice coordinates of particle i (0 and n_a are the walls).
     #[inline]
     pub fn coords(&self, i: usize) -> [i64; D] {
-        let mut r = i;
+        let mut r = self.global_index(i);
         std::array::from_fn(|a| {
             let c = r / self.strides[a];
             r %= self.strides[a];
@@ -124,6 +149,52 @@ impl<const D: usize> Lattice<D> {
             i += s * self.strides[a];
         }
         i
+    }
+
+    /// The lattice of one partition: the global particles `order` (core first, `owned` of
+    /// them, then the halo) in local numbering. Fails, naming the particle, when an owned
+    /// dummy's wall or interpolation particle is not in `order`.
+    pub fn restrict(&self, order: &[u32], owned: usize) -> Result<Lattice<D>, String> {
+        debug_assert!(self.is_global());
+        let mut local = std::collections::HashMap::with_capacity(order.len());
+        for (l, &g) in order.iter().enumerate() {
+            local.insert(g, l as u32);
+        }
+        let pos = std::array::from_fn(|a| order.iter().map(|&g| self.pos[a][g as usize]).collect());
+        let kind = order.iter().map(|&g| self.kind[g as usize]).collect();
+        let mut dummies = Vec::new();
+        for (l, &g) in order[..owned].iter().enumerate() {
+            if self.kind[g as usize] != Kind::Dummy {
+                continue;
+            }
+            let k = self
+                .dummies
+                .binary_search_by_key(&g, |d| d.dummy)
+                .map_err(|_| format!("particle {g} is a dummy without a record"))?;
+            let d = self.dummies[k];
+            let find = |x: u32, what: &str| {
+                local.get(&x).copied().ok_or_else(|| {
+                    format!("the {what} particle {x} of dummy {g} lies outside its partition")
+                })
+            };
+            dummies.push(Dummy {
+                dummy: l as u32,
+                wall: find(d.wall, "wall")?,
+                interp: find(d.interp, "interpolation")?,
+            });
+        }
+        Ok(Lattice {
+            dp: self.dp,
+            layers: self.layers,
+            cells: self.cells,
+            nodes: self.nodes,
+            strides: self.strides,
+            pos,
+            kind,
+            dummies,
+            owned,
+            global: order.to_vec(),
+        })
     }
 
     fn classify(&self, c: [i64; D]) -> Kind {
@@ -173,7 +244,7 @@ impl<const D: usize> Lattice<D> {
         (n[0], n[1], n[2])
     }
 
-    /// The particle nearest to x among fluid and wall particles.
+    /// The particle nearest to x among fluid and wall particles (global index).
     pub fn nearest_inside(&self, x: &[f64]) -> usize {
         let c: [i64; D] = std::array::from_fn(|a| {
             ((x[a] / self.dp).round() as i64).clamp(0, self.cells[a] as i64)
@@ -181,7 +252,8 @@ impl<const D: usize> Lattice<D> {
         self.index(c)
     }
 
-    /// Field value at x by multilinear interpolation between lattice nodes (x inside the box).
+    /// Field value at x by multilinear interpolation between lattice nodes (x inside the
+    /// box); `phi` in global numbering.
     pub fn interpolate(&self, phi: &[f64], x: &[f64; D]) -> f64 {
         let mut base = [0i64; D];
         let mut frac = [0f64; D];

@@ -10,14 +10,17 @@ pub mod cases;
 pub mod cli;
 pub mod driver;
 pub mod error;
+pub mod halo;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;
 pub mod operators;
 pub mod output;
+pub mod partition;
 pub mod ppe;
 pub mod profile;
 pub mod solver;
+pub mod solver_rank;
 pub mod steps;
 #[cfg(test)]
 mod test_support;

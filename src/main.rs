@@ -34,6 +34,14 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Debug: make worker thread K or solver rank K fail at step STEP
+        /// (`worker:K:STEP`, `rank:K:STEP`), to check that the whole job ends.
+        #[arg(long, value_name = "worker|rank:K:STEP")]
+        inject_failure: Option<eisph::driver::protocol::Injection>,
+        /// Debug: fill every halo with NaN before each transfer, so that a row that reads
+        /// its halo before the copy makes the run fail.
+        #[arg(long)]
+        poison_halo: bool,
     },
     /// Validate a profile and print the resolved problem.
     Check {
@@ -91,6 +99,35 @@ fn main() {
     std::process::exit(code);
 }
 
+/// The profile of a run with `size` MPI ranks: its partition count checked and filled in.
+fn load_for_run(path: &std::path::Path, size: usize) -> Result<Profile, RunError> {
+    let mut p = profile::load(path)?;
+    match p.partitions {
+        Some(n) if n != size => {
+            return Err(RunError::Profile(profile::ProfileError::new(
+                "partitions",
+                format!(
+                    "the profile asks for {n} partitions but {size} MPI ranks were started \
+                     (launch with `mpirun -np {n}`, or leave `partitions` out)"
+                ),
+            )));
+        }
+        _ => p.partitions = Some(size),
+    }
+    profile::check(&p)?;
+    Ok(p)
+}
+
+/// A rank-0 failure: with other ranks, say it and end the whole job (MPI_Abort: they may
+/// be asleep on their doorbells); alone, hand it back to `main`.
+fn fail(world: &mpi::topology::SimpleCommunicator, e: RunError) -> RunError {
+    if world.size() > 1 {
+        eprintln!("eisph: error: {e}");
+        world.abort(e.exit_code());
+    }
+    e
+}
+
 fn with_dp(p: &Profile, dp: f64) -> Result<Profile, RunError> {
     let mut q = p.clone();
     q.particles.dp = dp;
@@ -119,44 +156,51 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             out,
             force,
             quiet,
+            inject_failure,
+            poison_halo,
         } => {
-            let p = profile::load(&profile)?;
-            let universe = mpi::initialize()
+            let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)
                 .ok_or_else(|| RunError::Usage("MPI was already initialised".into()))?;
             let world = universe.world();
-            if world.size() as usize != p.partitions {
-                return Err(RunError::Profile(profile::ProfileError::new(
-                    "partitions",
-                    format!(
-                        "the profile asks for {} partitions but {} MPI ranks were started \
-                         (launch with `mpirun -np {}`)",
-                        p.partitions,
-                        world.size(),
-                        p.partitions
-                    ),
-                )));
-            }
-            if p.partitions > 1 {
-                return Err(RunError::Usage(
-                    "more than one partition needs the multi-process design (rank-0 worker \
-                     threads and solver ranks), which this build does not have yet"
-                        .into(),
-                ));
+            let (rank, size) = (world.rank(), world.size() as usize);
+            let p = match load_for_run(&profile, size) {
+                Ok(p) => p,
+                // Every rank reads the same profile and finds the same fault: rank 0 says
+                // it, the others leave quietly, and all finalise MPI on the way out.
+                Err(e) if rank == 0 => return Err(e),
+                Err(e) => {
+                    drop(universe);
+                    std::process::exit(e.exit_code());
+                }
+            };
+            if rank > 0 {
+                if let Err(e) = eisph::solver_rank::run(&p, &world, inject_failure) {
+                    eprintln!("eisph: error: rank {rank}: {e}");
+                    world.abort(e.exit_code());
+                }
+                return Ok(());
             }
             let dir_path = out.unwrap_or_else(|| PathBuf::from("runs").join(&p.name));
-            let dir = RunDir::create(&dir_path, force)?;
-            dir.write_json("profile.json", &p)?;
-            let result = driver::run(&p, &dir, &world, &RunOptions { quiet });
+            let dir = RunDir::create(&dir_path, force).map_err(|e| fail(&world, e))?;
+            dir.write_json("profile.json", &p)
+                .map_err(|e| fail(&world, e))?;
+            let opts = RunOptions {
+                quiet,
+                poison_halo,
+                inject: inject_failure,
+            };
+            let result = driver::run(&p, &dir, &world, &opts);
             match result {
                 Ok(o) => {
                     let m = &o.metrics;
                     eprintln!(
-                        "eisph: {} done: {} steps to t = {:.6} in {:.2} s ({} particles), run directory {}",
+                        "eisph: {} done: {} steps to t = {:.6} in {:.2} s ({} particles, {} partitions), run directory {}",
                         p.name,
                         m.steps,
                         m.end_time,
                         m.wall_seconds,
                         m.particles.total,
+                        m.partitions,
                         dir_path.display()
                     );
                     if let Some(e) = &m.errors {
@@ -179,7 +223,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                         "profile": p.name,
                     });
                     let _ = dir.write_json("metrics.json", &failed);
-                    Err(e)
+                    Err(fail(&world, e))
                 }
             }
         }

@@ -2,8 +2,10 @@
 //!
 //! Particles are binned into cells of edge ≥ 2h; each fluid and wall particle collects
 //! the particles within r ≤ 2h (itself excluded) from the 3^D cells around its own,
-//! sorted by index. Dummies need no list: their PPE rows and velocities come from the
-//! boundary equations alone. The result is a CSR list over all particles (dummy rows empty).
+//! sorted by global index (so that a partition sums in the same order as the whole
+//! lattice). Dummies need no list: their PPE rows and velocities come from the boundary
+//! equations alone; nor do a partition's halo particles. The result is a CSR list over
+//! all particles (those rows empty).
 
 use crate::lattice::{Kind, Lattice};
 
@@ -76,7 +78,7 @@ impl Neighbours {
         let mut j = Vec::new();
         let mut row: Vec<u32> = Vec::with_capacity(256);
         for i in 0..n {
-            if lat.kind[i] != Kind::Dummy {
+            if i < lat.owned && lat.kind[i] != Kind::Dummy {
                 row.clear();
                 let c = cell_of(i);
                 for off in 0..3usize.pow(D as u32) {
@@ -110,7 +112,11 @@ impl Neighbours {
                         }
                     }
                 }
-                row.sort_unstable();
+                if lat.is_global() {
+                    row.sort_unstable();
+                } else {
+                    row.sort_unstable_by_key(|&k| lat.global[k as usize]);
+                }
                 j.extend_from_slice(&row);
             }
             start.push(j.len());
@@ -132,7 +138,7 @@ mod tests {
             let lat = Lattice::<2>::new(dp, [10, 10], 3);
             let nb = Neighbours::build(&lat, 2.0 * hr * dp);
             for i in 0..lat.len() {
-                if lat.kind[i] != Kind::Dummy {
+                if i < lat.owned && lat.kind[i] != Kind::Dummy {
                     assert_eq!(nb.of(i).len(), expect);
                 }
             }
@@ -142,7 +148,7 @@ mod tests {
             let lat = Lattice::<3>::new(dp, [9, 9, 9], layers);
             let nb = Neighbours::build(&lat, 2.0 * hr * dp);
             for i in 0..lat.len() {
-                if lat.kind[i] != Kind::Dummy {
+                if i < lat.owned && lat.kind[i] != Kind::Dummy {
                     assert_eq!(nb.of(i).len(), expect, "h/dp = {hr}");
                 }
             }

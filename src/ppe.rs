@@ -1,6 +1,7 @@
 //! The pressure Poisson equation (paper eq. 9, §3.2.3): assembled once, in CSR.
 //!
-//! One unknown per particle (fluid, wall and dummy), global numbering. Rows:
+//! One unknown per particle (fluid, wall and dummy), global numbering; a partition
+//! assembles the rows of its core (`owned`) with global column indices. Rows:
 //! - fluid, and walls that solve the PPE (Neumann boundaries):
 //!   Σ_j c_ij (p_i − p_j) = (1/Δt) ∇·u*_i with c_ij = V_j (1/ρ_i + 1/ρ_j) G_ij (eq. 5);
 //! - walls with a Dirichlet pressure: p_W = p_bc(t);
@@ -41,8 +42,10 @@ pub struct Ppe {
     pub kind: Vec<RowKind>,
     /// Laplace rows: 1/diagonal; DummyNeumann and Pin rows: their right-hand side.
     pub value: Vec<f64>,
-    /// The pinned particle.
+    /// The pinned particle (local index).
     pub pin: Option<usize>,
+    /// Global index of row 0.
+    pub first: usize,
 }
 
 impl Ppe {
@@ -54,7 +57,8 @@ impl Ppe {
         self.col.len()
     }
 
-    /// Assemble. `pin` is the particle whose pressure is held, if any.
+    /// Assemble the owned rows. `pin` is the (local) particle whose pressure is held, if
+    /// it is owned here.
     pub fn assemble<const D: usize>(
         sph: &Sph<'_, D>,
         bnd: &Boundaries,
@@ -63,7 +67,8 @@ impl Ppe {
         pin: Option<(usize, f64)>,
     ) -> Self {
         let lat: &Lattice<D> = sph.lat;
-        let n = lat.len();
+        let n = lat.owned;
+        let gl = |i: usize| lat.global_index(i) as u32;
         let mut row_start = Vec::with_capacity(n + 1);
         row_start.push(0);
         let mut col: Vec<u32> = Vec::with_capacity(sph.nb.pairs() + n);
@@ -83,7 +88,7 @@ impl Ppe {
                 bc::rule(b).pressure
             });
             let (k, v) = if pin.is_some_and(|(p, _)| p == i) {
-                row.push((i as u32, 1.0));
+                row.push((gl(i), 1.0));
                 (RowKind::Pin, pin.map_or(0.0, |(_, v)| v))
             } else {
                 match (lat.kind[i], wall_bc) {
@@ -92,9 +97,9 @@ impl Ppe {
                         sph.for_each_pair(i, |j, _, vg| {
                             let c = two_over_rho * vg;
                             diag += c;
-                            row.push((j as u32, -c));
+                            row.push((gl(j), -c));
                         });
-                        row.push((i as u32, diag));
+                        row.push((gl(i), diag));
                         let s = 1.0 / diag;
                         for e in row.iter_mut() {
                             e.1 *= s;
@@ -102,22 +107,22 @@ impl Ppe {
                         (RowKind::Laplace, s)
                     }
                     (Kind::Wall, _) => {
-                        row.push((i as u32, 1.0));
+                        row.push((gl(i), 1.0));
                         (RowKind::WallDirichlet, 0.0)
                     }
                     (Kind::Dummy, _) => {
                         let d = lat.dummies[dummy_cursor];
                         let b = bnd.dummies[dummy_cursor];
                         debug_assert_eq!(d.dummy as usize, i);
-                        row.push((i as u32, 1.0));
+                        row.push((gl(i), 1.0));
                         match bc::rule(b).pressure {
                             PressureBc::Dirichlet => {
-                                row.push((d.wall, -2.0));
-                                row.push((d.interp, 1.0));
+                                row.push((gl(d.wall as usize), -2.0));
+                                row.push((gl(d.interp as usize), 1.0));
                                 (RowKind::DummyDirichlet, 0.0)
                             }
                             PressureBc::Neumann => {
-                                row.push((d.interp, -1.0));
+                                row.push((gl(d.interp as usize), -1.0));
                                 let (dxi, nrm) = lat.dummy_geometry(&d);
                                 let gn: f64 =
                                     body_force.map_or(0.0, |g| (0..D).map(|a| g[a] * nrm[a]).sum());
@@ -146,20 +151,21 @@ impl Ppe {
             kind,
             value,
             pin: pin.map(|(p, _)| p),
+            first: lat.global_index(0),
         }
     }
 
-    /// All rows, as the solver takes them (one rank owns them all).
+    /// The rows, as the solver takes them.
     pub fn local_rows(&self) -> crate::solver::LocalRows<'_> {
         crate::solver::LocalRows {
-            first: 0,
+            first: self.first,
             row_start: &self.row_start,
             col: &self.col,
             val: &self.val,
         }
     }
 
-    /// y = A x.
+    /// y = A x (x in global numbering; for the whole lattice's matrix).
     pub fn matvec(&self, x: &[f64]) -> Vec<f64> {
         (0..self.rows())
             .map(|i| {

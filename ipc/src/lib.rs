@@ -6,9 +6,15 @@
 //! and the length of the buffer, plus the transport's own token (a CUDA IPC memory handle,
 //! or a shared-memory file descriptor path). The importer checks type and length on open.
 //!
-//! Transports (one API, [`Transport`]): host shared memory for the CPU backend and CUDA IPC
-//! for device buffers. They arrive with the multi-process design; this crate fixes the wire
-//! format they share, so that both ends agree on it from the start.
+//! Transports (one API, [`Transport`]): host shared memory ([`host`], memfd + mmap) for the
+//! CPU backend, and CUDA IPC for device buffers (with the CUDA backend). Both share the
+//! wire format of [`Handle`].
+//!
+//! Ordering: a transport shares memory, nothing more. Who may write when is the users'
+//! protocol (in eisph: a worker writes the RHS, signals, the solver rank reads it and
+//! writes the pressure, signals back), with the signals carrying the memory ordering.
+
+pub mod host;
 
 use thiserror::Error;
 
@@ -56,6 +62,10 @@ impl Element for u32 {
     const TYPE: ElemType = ElemType::U32;
 }
 impl Element for u64 {
+    const TYPE: ElemType = ElemType::U64;
+}
+#[cfg(target_pointer_width = "64")]
+impl Element for usize {
     const TYPE: ElemType = ElemType::U64;
 }
 
@@ -154,15 +164,20 @@ impl Handle {
     }
 }
 
-/// The API every transport implements: export a buffer (exporter side), open a handle
-/// (importer side). The exporter keeps the buffer alive until every importer has closed.
+/// The API every transport implements: allocate and export a buffer (exporter side),
+/// open a handle (importer side, type and length checked; dropping the opened value closes
+/// it), and count the open mappings, so that the exporter frees a buffer only once every
+/// importer has closed it (each transport's `free` refuses before that).
 pub trait Transport {
-    /// The exporter's view of a shared buffer.
+    /// The exporter's buffer.
     type Exported<T: Element>;
     /// The importer's mapping of a shared buffer; dropping it closes the mapping.
     type Opened<T: Element>;
-    fn export<T: Element>(&self, len: usize) -> Result<(Self::Exported<T>, Handle), IpcError>;
+    fn alloc<T: Element>(&self, len: usize) -> Result<Self::Exported<T>, IpcError>;
+    fn export<T: Element>(&self, buf: &Self::Exported<T>) -> Handle;
     fn open<T: Element>(&self, handle: &Handle, len: u64) -> Result<Self::Opened<T>, IpcError>;
+    /// Mappings of `buf` open now, in any process.
+    fn opened<T: Element>(&self, buf: &Self::Exported<T>) -> u32;
 }
 
 #[cfg(test)]

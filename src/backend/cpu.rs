@@ -1,15 +1,17 @@
 //! The CPU backend: the reference implementation of [`Backend`].
 
-use super::{Backend, Velocity};
+use super::{Backend, HaloField, Velocity};
 use crate::bc::{self, Boundaries};
 use crate::cases::Flow;
 use crate::lattice::Kind;
 use crate::operators::Sph;
 use crate::ppe::Ppe;
 use crate::steps::{intermediate_velocity, project_velocity, set_rhs};
+use std::ops::{DerefMut, Range};
 
-/// One partition's particles and fields on the host.
-pub struct CpuBackend<'a, const D: usize> {
+/// One partition's particles and fields on the host. The pressure and the right-hand
+/// side live in `S`: a `Vec`, or a shared-memory buffer that a solver rank maps.
+pub struct CpuBackend<'a, const D: usize, S = Vec<f64>> {
     pub sph: &'a Sph<'a, D>,
     pub bnd: &'a Boundaries,
     pub flow: Flow,
@@ -17,11 +19,13 @@ pub struct CpuBackend<'a, const D: usize> {
     pub g: [f64; D],
     pub u: [Vec<f64>; D],
     pub ustar: [Vec<f64>; D],
-    pub p: Vec<f64>,
-    pub rhs: Vec<f64>,
+    pub p: S,
+    pub rhs: S,
 }
 
-impl<'a, const D: usize> CpuBackend<'a, D> {
+impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
+    /// `p` holds every local particle (initial values in), `rhs` every owned row.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         sph: &'a Sph<'a, D>,
         bnd: &'a Boundaries,
@@ -29,9 +33,15 @@ impl<'a, const D: usize> CpuBackend<'a, D> {
         ppe: &'a Ppe,
         g: [f64; D],
         u: [Vec<f64>; D],
-        p: Vec<f64>,
+        p: S,
+        rhs: S,
     ) -> Self {
-        let n = sph.lat.len();
+        assert_eq!(p.len(), sph.lat.len(), "pressure over every local particle");
+        assert_eq!(
+            rhs.len(),
+            sph.lat.owned,
+            "one right-hand side per owned row"
+        );
         CpuBackend {
             sph,
             bnd,
@@ -41,12 +51,20 @@ impl<'a, const D: usize> CpuBackend<'a, D> {
             ustar: u.clone(),
             u,
             p,
-            rhs: vec![0.0; n],
+            rhs,
+        }
+    }
+
+    fn velocity_mut(&mut self, f: HaloField) -> Option<&mut [Vec<f64>; D]> {
+        match f {
+            HaloField::Velocity => Some(&mut self.u),
+            HaloField::Intermediate => Some(&mut self.ustar),
+            HaloField::Pressure => None,
         }
     }
 }
 
-impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
+impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, D, S> {
     fn name(&self) -> &'static str {
         "cpu"
     }
@@ -59,10 +77,10 @@ impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
         bc::apply_velocity(self.sph.lat, self.bnd, &self.flow, field, t);
     }
 
-    fn intermediate_velocity(&mut self, dt: f64) {
+    fn intermediate_velocity(&mut self, dt: f64, rows: Range<usize>) {
         let nu = self.flow.nu;
         let lat = self.sph.lat;
-        for i in 0..lat.len() {
+        for i in rows {
             if lat.kind[i] == Kind::Fluid {
                 let v = intermediate_velocity::at(self.sph, &self.u, nu, dt, i);
                 for a in 0..D {
@@ -72,8 +90,8 @@ impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
         }
     }
 
-    fn set_rhs(&mut self, dt: f64, t_next: f64) {
-        for i in 0..self.rhs.len() {
+    fn set_rhs(&mut self, dt: f64, t_next: f64, rows: Range<usize>) {
+        for i in rows {
             self.rhs[i] = set_rhs::at(
                 self.sph,
                 self.ppe.kind[i],
@@ -87,10 +105,10 @@ impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
         }
     }
 
-    fn project_velocity(&mut self, dt: f64) -> f64 {
+    fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> f64 {
         let lat = self.sph.lat;
         let mut change = 0.0f64;
-        for i in 0..lat.len() {
+        for i in rows {
             if lat.kind[i] == Kind::Fluid {
                 let v = project_velocity::at(
                     self.sph,
@@ -119,7 +137,7 @@ impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
     fn max_speed(&self) -> f64 {
         let mut m = 0.0f64;
         let kind = &self.sph.lat.kind;
-        for i in 0..self.p.len() {
+        for i in 0..self.sph.lat.owned {
             if kind[i] == Kind::Dummy {
                 // Dummies carry extrapolated values (above a lid, 2U − u_I), not the flow.
                 continue;
@@ -139,5 +157,32 @@ impl<const D: usize> Backend<D> for CpuBackend<'_, D> {
 
     fn fields(&self) -> (&[Vec<f64>; D], &[f64]) {
         (&self.u, &self.p)
+    }
+
+    fn pack(&self, f: HaloField, rows: Range<usize>, out: &mut Vec<f64>) {
+        match f {
+            HaloField::Velocity => self
+                .u
+                .iter()
+                .for_each(|c| out.extend_from_slice(&c[rows.clone()])),
+            HaloField::Intermediate => self
+                .ustar
+                .iter()
+                .for_each(|c| out.extend_from_slice(&c[rows.clone()])),
+            HaloField::Pressure => out.extend_from_slice(&self.p[rows]),
+        }
+    }
+
+    fn unpack(&mut self, f: HaloField, rows: Range<usize>, data: &[f64]) {
+        let n = rows.len();
+        assert_eq!(data.len(), n * f.width(D), "halo message size");
+        match self.velocity_mut(f) {
+            Some(v) => {
+                for (a, c) in v.iter_mut().enumerate() {
+                    c[rows.clone()].copy_from_slice(&data[a * n..(a + 1) * n]);
+                }
+            }
+            None => self.p[rows].copy_from_slice(data),
+        }
     }
 }

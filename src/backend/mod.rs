@@ -4,6 +4,8 @@
 
 pub mod cpu;
 
+use std::ops::Range;
+
 /// Which velocity field a boundary update applies to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Velocity {
@@ -13,23 +15,51 @@ pub enum Velocity {
     Intermediate,
 }
 
-/// The SPH side of one time step.
+/// A field that crosses a partition boundary (the three transfers of a step, Fig. 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HaloField {
+    /// uⁿ, read by step 1.
+    Velocity,
+    /// u*, read by step 2.
+    Intermediate,
+    /// pⁿ⁺¹, read by step 3.
+    Pressure,
+}
+
+impl HaloField {
+    /// Values per particle.
+    pub fn width(self, d: usize) -> usize {
+        match self {
+            HaloField::Velocity | HaloField::Intermediate => d,
+            HaloField::Pressure => 1,
+        }
+    }
+}
+
+/// The SPH side of one time step on one partition. Steps take the range of owned rows
+/// to compute, so that a worker computes its core before its halo arrives and the rows
+/// beside the halo after (Fig. 5).
 pub trait Backend<const D: usize> {
     /// Backend name, as the profile and reports spell it.
     fn name(&self) -> &'static str;
-    /// Wall velocities at time t, then the dummies by eq. 11.
+    /// Owned wall velocities at time t, then the owned dummies by the BC table.
     fn velocity_bc(&mut self, which: Velocity, t: f64);
-    /// Eq. 8 on the fluid.
-    fn intermediate_velocity(&mut self, dt: f64);
-    /// The PPE right-hand side for t^{n+1} = t_next.
-    fn set_rhs(&mut self, dt: f64, t_next: f64);
-    /// Eq. 10 on the fluid; returns max_i |u^{n+1}_i − uⁿ_i| over the fluid.
-    fn project_velocity(&mut self, dt: f64) -> f64;
-    /// max |u| over fluid and wall particles (for Δt); NaN if any velocity is not finite.
+    /// Eq. 8 on the fluid rows of `rows`.
+    fn intermediate_velocity(&mut self, dt: f64, rows: Range<usize>);
+    /// The PPE right-hand side of `rows` for t^{n+1} = t_next.
+    fn set_rhs(&mut self, dt: f64, t_next: f64, rows: Range<usize>);
+    /// Eq. 10 on the fluid rows of `rows` (walls and dummies take u*); returns
+    /// max_i |u^{n+1}_i − uⁿ_i| over those fluid rows.
+    fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> f64;
+    /// max |u| over owned fluid and wall particles (for Δt); NaN if one is not finite.
     fn max_speed(&self) -> f64;
-    /// What the solve reads and writes: the right-hand side (one entry per PPE row) and
-    /// the pressure (initial guess in, solution out).
+    /// What the solve reads and writes: the right-hand side (one entry per owned row) and
+    /// the pressure (initial guess in, solution out; owned rows first).
     fn solve_io(&mut self) -> (&[f64], &mut [f64]);
-    /// The current velocity and pressure (on the host).
+    /// The velocity and pressure, local numbering (on the host).
     fn fields(&self) -> (&[Vec<f64>; D], &[f64]);
+    /// Append the values of `f` at local particles `rows` to `out`, component by component.
+    fn pack(&self, f: HaloField, rows: Range<usize>, out: &mut Vec<f64>);
+    /// Write values packed as by [`Backend::pack`] into local particles `rows`.
+    fn unpack(&mut self, f: HaloField, rows: Range<usize>, data: &[f64]);
 }

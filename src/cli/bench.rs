@@ -100,18 +100,18 @@ pub fn bench_case<const D: usize>(
     let n = lat.len();
     let (u, p0) = crate::driver::initial_fields(lat, &flow);
     let g = [0.0; D];
-    let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, g, u, p0);
+    let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, g, u, p0, vec![0.0; n]);
     be.velocity_bc(Velocity::Current, 0.0);
     let dt = p.particles.dp / (p.time.dt_factor * be.max_speed().max(1e-30));
     let (mut iv, mut rhs, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     let mut solve = (0.0, 0u32);
     for r in 0..repeats {
         let t = Instant::now();
-        be.intermediate_velocity(dt);
+        be.intermediate_velocity(dt, 0..n);
         iv.push(t.elapsed().as_secs_f64());
         be.velocity_bc(Velocity::Intermediate, dt);
         let t = Instant::now();
-        be.set_rhs(dt, dt);
+        be.set_rhs(dt, dt, 0..n);
         rhs.push(t.elapsed().as_secs_f64());
         if r == 0 {
             let t = Instant::now();
@@ -120,7 +120,7 @@ pub fn bench_case<const D: usize>(
             solve = (t.elapsed().as_secs_f64(), info.iterations);
         }
         let t = Instant::now();
-        std::hint::black_box(be.project_velocity(dt));
+        std::hint::black_box(be.project_velocity(dt, 0..n));
         pv.push(t.elapsed().as_secs_f64());
     }
     let (fluid, _, _) = lat.counts();

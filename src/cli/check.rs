@@ -53,7 +53,16 @@ fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
     let n = lat.len() as u64;
     // The run's first Δt: its initial fields, their boundary values, its u_max.
     let (u0, p0) = initial_fields(lat, &flow);
-    let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, [0.0; D], u0, p0);
+    let mut be = CpuBackend::new(
+        &sph,
+        &bnd,
+        flow,
+        &ppe,
+        [0.0; D],
+        u0,
+        p0,
+        vec![0.0; lat.len()],
+    );
     be.velocity_bc(Velocity::Current, 0.0);
     let first_dt = time_step(p, flow.nu, be.max_speed(), 0.0);
     let nnz = ppe.nnz() as u64;

@@ -1,25 +1,36 @@
-//! The driver: builds the problem (Fig. 4 a–f) and runs the main loop (Fig. 4 h–m).
-//!
-//! This is the one-process form (N = 1): the rank that owns partition 0 runs the SPH
-//! steps and the solver. Stages carry `tracing` spans with the paper's Table 2 names.
+//! The driver of rank 0 (paper §3, Fig. 3–4): its main thread (MT) creates the particles,
+//! decomposes them, spawns one worker thread per partition (ST0 … ST(N-1),
+//! [`worker`]), hands each solver rank its partition's PPE handles, solves partition 0
+//! itself, and coordinates the main loop: Go → steps 1–2 on the workers → Synchronise
+//! (pre-solve) → solve on every rank → Synchronise (post-solve) → step 3 on the workers.
+//! Workers sleep on their command queue during the solve; solver ranks sleep on their
+//! doorbell otherwise. A plain `eisph run` is N = 1: MT, one worker, no other rank.
+//! Stages carry `tracing` spans with the paper's Table 2 names.
 
-use crate::backend::cpu::CpuBackend;
-use crate::backend::{Backend, Velocity};
-use crate::bc::Boundaries;
+pub mod protocol;
+pub mod worker;
+
 use crate::cases::Flow;
 use crate::error::RunError;
+use crate::halo;
 use crate::lattice::Lattice;
 use crate::neighbours::Neighbours;
 use crate::operators::Sph;
 use crate::output::{self, Errors, Metrics, ParticleCounts, ReferenceComparison, RunDir};
-use crate::ppe::Ppe;
-use crate::profile::{Case, Profile, ProgressMode};
-use crate::solver::{HypreLibrary, PpeSolver};
+use crate::partition::Decomposition;
+use crate::profile::{Case, Profile, ProfileError, ProgressMode};
+use crate::solver::{HypreLibrary, LocalRows, PpeSolver};
+use crossbeam_channel::{Receiver, Sender, unbounded};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mpi::topology::SimpleCommunicator;
+use ipc::host::{Doorbell, Mapping, SharedBuf};
+use mpi::collective::CommunicatorCollectives;
+use mpi::point_to_point::Destination;
+use mpi::topology::{Communicator, SimpleCommunicator};
+use protocol::{Command, Injection, Report, StartUp, control};
 use std::sync::Arc;
 use std::time::Instant;
 use tracing::info_span;
+use worker::WorkerInput;
 
 /// The fixed geometry of a run: lattice and neighbour lists.
 pub struct Geometry<const D: usize> {
@@ -111,6 +122,10 @@ pub fn time_step(p: &Profile, nu: f64, umax: f64, t: f64) -> f64 {
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     pub quiet: bool,
+    /// Fill each halo with NaN before every transfer (tests the exchange protocol).
+    pub poison_halo: bool,
+    /// A debug failure to inject.
+    pub inject: Option<Injection>,
 }
 
 /// What a finished run returns.
@@ -118,7 +133,7 @@ pub struct RunOutcome {
     pub metrics: Metrics,
 }
 
-/// Run a profile in this process, writing into `dir`.
+/// Run a profile as rank 0 of `world` (N = world size partitions), writing into `dir`.
 pub fn run(
     p: &Profile,
     dir: &RunDir,
@@ -197,40 +212,172 @@ pub fn errors<const D: usize>(
     })
 }
 
+/// Wait for one report of each worker, failing on the first `Failed`.
+fn gather<const D: usize, T>(
+    reports: &Receiver<(usize, Report<D>)>,
+    n: usize,
+    what: &str,
+    mut take: impl FnMut(usize, Report<D>) -> Option<T>,
+) -> Result<Vec<T>, RunError> {
+    let mut out: Vec<Option<T>> = (0..n).map(|_| None).collect();
+    let mut got = 0;
+    while got < n {
+        let (k, r) = reports.recv().map_err(|_| RunError::Worker {
+            partition: None,
+            message: format!("every worker stopped while MT waited for {what}"),
+        })?;
+        if let Report::Failed(message) = r {
+            return Err(RunError::Worker {
+                partition: Some(k),
+                message,
+            });
+        }
+        let v = take(k, r).ok_or_else(|| RunError::Worker {
+            partition: Some(k),
+            message: format!("sent an unexpected report while MT waited for {what}"),
+        })?;
+        if out[k].replace(v).is_some() {
+            return Err(RunError::Worker {
+                partition: Some(k),
+                message: format!("reported twice while MT waited for {what}"),
+            });
+        }
+        got += 1;
+    }
+    Ok(out.into_iter().map(|v| v.expect("all arrived")).collect())
+}
+
+fn ipc_err(e: ipc::IpcError) -> RunError {
+    RunError::Usage(format!("shared memory: {e}"))
+}
+
+/// Ring solver rank k's control block with a command.
+fn ring(ctl: &mut SharedBuf<u32>, command: u32, step: u64) {
+    ctl[control::COMMAND] = command;
+    ctl[control::STEP_LO] = step as u32;
+    ctl[control::STEP_HI] = (step >> 32) as u32;
+    Doorbell::of_buf(ctl).ring();
+}
+
 fn run_dim<const D: usize>(
     p: &Profile,
     dir: &RunDir,
-    comm: &SimpleCommunicator,
+    world: &SimpleCommunicator,
     opts: &RunOptions,
 ) -> Result<RunOutcome, RunError> {
     let t0 = Instant::now();
+    let n = world.size() as usize;
     let flow = Flow::from_profile(p);
-    let geo = Geometry::<D>::build(p);
-    let lat = &geo.lat;
-    let sph = geo.sph(p);
-    let bnd = Boundaries::new(&flow, lat);
-    let g = body_force::<D>(p);
-    let pin = pin_of(p, lat);
-    let mut ppe = {
-        let _s = info_span!("Build PPE").entered();
-        Ppe::assemble(&sph, &bnd, &flow, p.fluid.body_force.as_deref(), pin)
+    let lat = {
+        let _s = info_span!("Create Particles").entered();
+        let cells: [usize; D] = std::array::from_fn(|a| p.cells()[a]);
+        Lattice::<D>::new(p.particles.dp, cells, p.dummy_layers())
     };
-    let (ppe_rows, ppe_nnz) = (ppe.rows(), ppe.nnz());
+    let dec = Decomposition::new(&lat, 2.0 * p.h(), n)
+        .map_err(|e| RunError::Profile(ProfileError::new("partitions", e.0)))?;
+    let g = body_force::<D>(p);
+    let (cmd_tx, cmd_rx): (Vec<_>, Vec<_>) = (0..n).map(|_| unbounded::<Command>()).unzip();
+    let (rep_tx, rep_rx) = unbounded::<(usize, Report<D>)>();
+    let links = halo::links(&dec, opts.poison_halo);
+    std::thread::scope(|s| -> Result<RunOutcome, RunError> {
+        for ((part, links), commands) in dec.parts.iter().cloned().zip(links).zip(cmd_rx) {
+            let input = WorkerInput {
+                profile: p,
+                global: &lat,
+                part,
+                links,
+                flow,
+                g,
+                inject: opts.inject,
+                commands,
+                reports: rep_tx.clone(),
+            };
+            std::thread::Builder::new()
+                .name(format!("ST{}", input.part.index))
+                .spawn_scoped(s, move || worker::run(input))
+                .map_err(|e| RunError::Usage(format!("cannot spawn a worker thread: {e}")))?;
+        }
+        drop(rep_tx);
+        // On any error below, `cmd_tx` drops with this closure's frame: every worker then
+        // sees its command queue close and leaves, so the scope's join cannot hang.
+        main_thread(p, dir, world, opts, &lat, &dec, flow, cmd_tx, rep_rx, t0)
+    })
+}
+
+/// MT: coordination, the solver of partition 0, and the output.
+#[allow(clippy::too_many_arguments)]
+fn main_thread<const D: usize>(
+    p: &Profile,
+    dir: &RunDir,
+    world: &SimpleCommunicator,
+    opts: &RunOptions,
+    lat: &Lattice<D>,
+    dec: &Decomposition,
+    flow: Flow,
+    cmd: Vec<Sender<Command>>,
+    reports: Receiver<(usize, Report<D>)>,
+    t0: Instant,
+) -> Result<RunOutcome, RunError> {
+    let n = dec.parts.len();
+    let broadcast = |c: Command| -> Result<(), RunError> {
+        for (k, tx) in cmd.iter().enumerate() {
+            tx.send(c).map_err(|_| RunError::Worker {
+                partition: Some(k),
+                message: "stopped before the main thread's command".into(),
+            })?;
+        }
+        Ok(())
+    };
+    // Start-up (Fig. 4 c–f): exports from every worker, handles to the solver ranks.
+    let exported = gather(&reports, n, "the exported PPE", |_, r| match r {
+        Report::Exported { exports, pairs } => Some((exports, pairs)),
+        _ => None,
+    })?;
+    let mut controls = Vec::with_capacity(n);
+    for (k, (e, _)) in exported.iter().enumerate().skip(1) {
+        let ctl = SharedBuf::<u32>::new(control::LEN).map_err(ipc_err)?;
+        let msg = StartUp {
+            exports: (**e).clone(),
+            control: ctl.export(),
+        };
+        world.process_at_rank(k as i32).send(&msg.to_bytes()[..]);
+        controls.push(ctl);
+    }
+    let e0 = &exported[0].0;
     let lib = HypreLibrary::init()?;
     let mut solver = {
         let _s = info_span!("Set Up Solver").entered();
-        PpeSolver::new(Arc::clone(&lib), comm, ppe.local_rows(), &p.solver)?
+        let rs = Mapping::<usize>::open(&e0.row_start, e0.rows + 1).map_err(ipc_err)?;
+        let col = Mapping::<u32>::open(&e0.col, e0.nnz).map_err(ipc_err)?;
+        let val = Mapping::<f64>::open(&e0.val, e0.nnz).map_err(ipc_err)?;
+        let rows = LocalRows {
+            first: e0.first as usize,
+            row_start: &rs,
+            col: &col,
+            val: &val,
+        };
+        PpeSolver::new(Arc::clone(&lib), world, rows, &p.solver)?
+        // The mappings close here: hypre holds its own copy.
     };
-    {
-        // hypre holds its own copy now: free the assembled matrix, keep the RHS rules.
-        let _s = info_span!("Free Original PPE").entered();
-        ppe.col = Vec::new();
-        ppe.val = Vec::new();
-        ppe.row_start = Vec::new();
-    }
-    let (u0, p0) = initial_fields(lat, &flow);
-    let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, g, u0, p0);
-    be.velocity_bc(Velocity::Current, 0.0);
+    let rhs0 = Mapping::<f64>::open(&e0.rhs, e0.rows).map_err(ipc_err)?;
+    let mut p0 = Mapping::<f64>::open(&e0.pressure, e0.local).map_err(ipc_err)?;
+    let owned0 = e0.rows as usize;
+    let ppe_rows: usize = exported.iter().map(|(e, _)| e.rows as usize).sum();
+    let ppe_nnz: usize = exported.iter().map(|(e, _)| e.nnz as usize).sum();
+    let pairs: usize = exported.iter().map(|(_, p)| *p).sum();
+    drop(exported);
+    // Every rank has closed its PPE mappings: the workers may free them.
+    world.barrier();
+    broadcast(Command::FreePpe)?;
+    let mut ready = gather(
+        &reports,
+        n,
+        "the freed PPE and the initial fields",
+        |_, r| match r {
+            Report::Ready { umax, .. } => Some(umax),
+            _ => None,
+        },
+    )?;
     let setup_seconds = t0.elapsed().as_secs_f64();
 
     let nu = flow.nu;
@@ -261,7 +408,9 @@ fn run_dim<const D: usize>(
                 end_time: end,
             });
         }
-        let umax = be.max_speed();
+        let umax = ready
+            .iter()
+            .fold(0.0f64, |m, &u| if u.is_nan() { f64::NAN } else { m.max(u) });
         if !umax.is_finite() || umax > p.time.max_velocity {
             return Err(RunError::BlowUp {
                 step,
@@ -275,25 +424,39 @@ fn run_dim<const D: usize>(
             });
         }
         let dt = time_step(p, nu, umax, t);
+        broadcast(Command::Go { step, t, dt })?;
         {
-            let _s = info_span!("Intermediate Velocity").entered();
-            be.velocity_bc(Velocity::Current, t);
-            be.intermediate_velocity(dt);
-            be.velocity_bc(Velocity::Intermediate, t + dt);
-        }
-        {
-            let _s = info_span!("Set RHS").entered();
-            be.set_rhs(dt, t + dt);
+            let _s = info_span!("Synchronise (Pre-Solve)").entered();
+            gather(&reports, n, "the right-hand sides", |_, r| {
+                matches!(r, Report::RhsReady).then_some(())
+            })?;
         }
         let info = {
             let _s = info_span!("Solve PPE").entered();
-            let (rhs, pressure) = be.solve_io();
-            solver.solve(rhs, pressure, step)?
+            for ctl in controls.iter_mut() {
+                ring(ctl, control::SOLVE, step);
+            }
+            if opts.inject == Some(Injection::Rank { k: 0, step }) {
+                return Err(RunError::Injected {
+                    rank: 0,
+                    step,
+                    option: format!("rank:0:{step}"),
+                });
+            }
+            solver.solve(&rhs0, &mut p0[..owned0], step)?
         };
-        let change = {
-            let _s = info_span!("Project Velocity").entered();
-            be.project_velocity(dt)
-        };
+        {
+            let _s = info_span!("Synchronise (Post-Solve)").entered();
+            // Every rank has written its pressure.
+            world.barrier();
+        }
+        broadcast(Command::PressureReady)?;
+        let after = gather(&reports, n, "the projected velocity", |_, r| match r {
+            Report::Ready { umax, change } => Some((umax, change)),
+            _ => None,
+        })?;
+        ready = after.iter().map(|a| a.0).collect();
+        let change = after.iter().fold(0.0f64, |m, a| m.max(a.1));
         t = if end - (t + dt) < 1e-9 * dt {
             end
         } else {
@@ -318,15 +481,39 @@ fn run_dim<const D: usize>(
     drop(main_loop);
     bar.finish_and_clear();
     let main_loop_seconds = loop_start.elapsed().as_secs_f64();
+    for ctl in controls.iter_mut() {
+        ring(ctl, control::STOP, step);
+    }
+    drop(rhs0);
+    drop(p0);
 
-    let (u, pr) = be.fields();
-    let errors = errors(lat, &flow, u, pr, t);
+    // The fields, in global numbering: the cores in partition order.
+    broadcast(Command::Gather)?;
+    let parts = gather(&reports, n, "the fields", |_, r| match r {
+        Report::Fields { u, p } => Some((u, p)),
+        _ => None,
+    })?;
+    let mut u: [Vec<f64>; D] = std::array::from_fn(|_| Vec::with_capacity(lat.len()));
+    let mut pr = Vec::with_capacity(lat.len());
+    for (uk, pk) in parts {
+        for a in 0..D {
+            u[a].extend_from_slice(&uk[a]);
+        }
+        pr.extend_from_slice(&pk);
+    }
+    broadcast(Command::Stop)?;
+    let halo_wait = gather(&reports, n, "the workers' end", |_, r| match r {
+        Report::Done { halo_wait_seconds } => Some(halo_wait_seconds),
+        _ => None,
+    })?;
+
+    let errors = errors(lat, &flow, &u, &pr, t);
     let mut reference = None;
     if p.output.lines {
         let files = match p.case {
             Case::LidDrivenCavity { lid, .. } => {
                 let re = (lid == crate::profile::LidProfile::Uniform).then_some(p.fluid.reynolds);
-                let (files, errs) = output::lines::cavity_lines(lat, u, re);
+                let (files, errs) = output::lines::cavity_lines(lat, &u, re);
                 if !errs.is_empty() {
                     reference = Some(ReferenceComparison {
                         source: "Ghia, Ghia & Shin (1982), J. Comput. Phys. 48, 387-411".into(),
@@ -336,21 +523,34 @@ fn run_dim<const D: usize>(
                 files
             }
             Case::TaylorGreen { .. } | Case::Antuono { .. } => {
-                output::lines::analytic_lines(lat, &flow, u, pr, t)
+                output::lines::analytic_lines(lat, &flow, &u, &pr, t)
             }
         };
         for f in files {
             dir.write(&format!("lines/{}", f.name), f.csv.as_bytes())?;
         }
     }
+    if p.output.fields {
+        dir.write(
+            "fields.csv",
+            output::lines::fields_csv(lat, &u, &pr).as_bytes(),
+        )?;
+    }
+    let (fluid, wall, dummy) = lat.counts();
     let metrics = Metrics {
         status: "completed".into(),
         error: None,
         profile: p.name.clone(),
-        backend: be.name().into(),
-        partitions: p.partitions,
-        particles: geo.counts(),
-        neighbours_per_particle: geo.mean_neighbours(),
+        backend: "cpu".into(),
+        partitions: n,
+        partition_imbalance: dec.imbalance(),
+        particles: ParticleCounts {
+            total: lat.len(),
+            fluid,
+            wall,
+            dummy,
+        },
+        neighbours_per_particle: pairs as f64 / (fluid + wall) as f64,
         ppe_rows,
         ppe_nonzeros: ppe_nnz,
         steps: step,
@@ -358,6 +558,7 @@ fn run_dim<const D: usize>(
         wall_seconds: t0.elapsed().as_secs_f64(),
         setup_seconds,
         main_loop_seconds,
+        halo_wait_seconds: halo_wait,
         steady_state_reached: steady,
         dt: dts,
         solver_iterations: its,

@@ -142,3 +142,33 @@ pub fn cavity_lines<const D: usize>(
     }
     (files, errs)
 }
+
+/// Every particle's position, kind, velocity and pressure (global numbering), as CSV with
+/// round-trip precision.
+pub fn fields_csv<const D: usize>(lat: &Lattice<D>, u: &[Vec<f64>; D], p: &[f64]) -> String {
+    use std::fmt::Write;
+    let axes = ["x", "y", "z"];
+    let comps = ["u", "v", "w"];
+    let mut s = String::with_capacity(lat.len() * (24 * (2 * D + 1) + 8));
+    s.push_str("index,");
+    for a in axes.iter().take(D) {
+        let _ = write!(s, "{a},");
+    }
+    s.push_str("kind,");
+    for c in comps.iter().take(D) {
+        let _ = write!(s, "{c},");
+    }
+    s.push_str("p\n");
+    for i in 0..lat.len() {
+        let _ = write!(s, "{i},");
+        for a in 0..D {
+            let _ = write!(s, "{},", lat.pos[a][i]);
+        }
+        let _ = write!(s, "{},", lat.kind[i] as u8);
+        for a in 0..D {
+            let _ = write!(s, "{:e},", u[a][i]);
+        }
+        let _ = writeln!(s, "{:e}", p[i]);
+    }
+    s
+}

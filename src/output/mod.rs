@@ -44,6 +44,8 @@ pub struct Metrics {
     pub profile: String,
     pub backend: String,
     pub partitions: usize,
+    /// Largest core over the mean core, minus 1.
+    pub partition_imbalance: f64,
     pub particles: ParticleCounts,
     pub neighbours_per_particle: f64,
     pub ppe_rows: usize,
@@ -53,6 +55,8 @@ pub struct Metrics {
     pub wall_seconds: f64,
     pub setup_seconds: f64,
     pub main_loop_seconds: f64,
+    /// Per worker: seconds spent waiting for a neighbour's halo message.
+    pub halo_wait_seconds: Vec<f64>,
     pub steady_state_reached: bool,
     pub dt: Vec<f64>,
     pub solver_iterations: Vec<u32>,

@@ -207,18 +207,10 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             format!("must lie in (0, 1), got {}", a.strong_threshold),
         );
     }
-    if p.partitions == 0 {
+    // Whether the lattice splits into that many partitions is the decomposition's check
+    // (crate::partition), made before any work.
+    if p.partitions == Some(0) {
         return err("partitions", "must be ≥ 1");
-    }
-    if p.partitions > cells[0] / (2 * layers + 1) {
-        return err(
-            "partitions",
-            format!(
-                "{} partitions along x leave fewer than {} lattice columns each",
-                p.partitions,
-                2 * layers + 1
-            ),
-        );
     }
     Ok(())
 }

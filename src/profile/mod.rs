@@ -61,13 +61,11 @@ pub struct Profile {
     /// What the run writes.
     #[serde(default)]
     pub output: Output,
-    /// Number of partitions (= MPI ranks = GPUs); must equal the `mpirun -np` count.
-    #[serde(default = "one_usize")]
-    pub partitions: usize,
-}
-
-fn one_usize() -> usize {
-    1
+    /// Number of partitions (= MPI ranks = GPUs, one each). Absent: the `mpirun -np`
+    /// count (1 for a plain `eisph run`); present, it must equal that count. The resolved
+    /// profile of a run records the count it ran with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub partitions: Option<usize>,
 }
 
 /// The flows eisph knows (DESIGN §1).
@@ -400,6 +398,9 @@ pub struct Output {
     /// Write line profiles (`lines/*.csv`) at the end.
     #[serde(default = "yes")]
     pub lines: bool,
+    /// Write every particle's final velocity and pressure (`fields.csv`, full precision).
+    #[serde(default)]
+    pub fields: bool,
     /// Show a progress bar on a terminal.
     #[serde(default)]
     pub progress: ProgressMode,
@@ -413,6 +414,7 @@ impl Default for Output {
     fn default() -> Self {
         Output {
             lines: true,
+            fields: false,
             progress: ProgressMode::Auto,
         }
     }

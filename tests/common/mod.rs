@@ -76,3 +76,58 @@ pub fn run_profile(dir: &Path, v: &serde_json::Value) -> serde_json::Value {
     let m = std::fs::read_to_string(out.join("metrics.json")).unwrap();
     serde_json::from_str(&m).unwrap()
 }
+
+/// Write a profile into `dir` and run it with `n` ranks (`mpirun` when n > 1) and extra
+/// arguments; returns the process output and the run directory.
+pub fn run_profile_n(
+    dir: &Path,
+    v: &serde_json::Value,
+    n: usize,
+    extra: &[&str],
+) -> (Output, PathBuf) {
+    let name = v["name"].as_str().unwrap().to_string();
+    let path = dir.join(format!("{name}-np{n}.json"));
+    std::fs::write(&path, serde_json::to_string_pretty(v).unwrap()).unwrap();
+    let out = dir.join("runs").join(format!("{name}-np{n}"));
+    let mut args = vec![
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--force",
+    ];
+    args.extend_from_slice(extra);
+    let o = if n == 1 {
+        run(&args, dir)
+    } else {
+        mpirun(n, &args, dir)
+    };
+    (o, out)
+}
+
+/// `fields.csv` of a run: (velocity components, pressure), global numbering.
+pub fn read_fields(run_dir: &Path) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let text = std::fs::read_to_string(run_dir.join("fields.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let d = (header.len() - 3) / 2;
+    let mut u = vec![Vec::new(); d];
+    let mut p = Vec::new();
+    for l in lines {
+        let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        for a in 0..d {
+            u[a].push(c[2 + d + a]);
+        }
+        p.push(c[2 + 2 * d]);
+    }
+    (u, p)
+}
+
+/// ‖a − b‖ / ‖b‖ over every entry.
+pub fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum();
+    let den: f64 = b.iter().map(|y| y * y).sum();
+    (num / den.max(1e-300)).sqrt()
+}

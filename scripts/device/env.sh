@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Source on the GPU machine from the repository root: puts the carried libraries that the
+# system lacks on LD_LIBRARY_PATH and the carried binary on PATH.
+mkdir -p /tmp/eisph-lib
+for f in .dist/lib/*; do
+  name=$(basename "$f")
+  if ! ldconfig -p | grep -q "/$name\$"; then cp -f "$f" /tmp/eisph-lib/; fi
+done
+export LD_LIBRARY_PATH=/tmp/eisph-lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
+export PATH=$PWD/.dist/bin:$PATH
+export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
+# Open MPI as root, in a container without a resource manager.
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+missing=$(ldd .dist/bin/eisph | grep "not found" || true)
+if [ -n "$missing" ]; then echo "env: missing libraries: $missing" >&2; fi

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Build eisph here and gather what the GPU machine lacks into .dist/ (carried by the
+# device tool: `carry: [".dist"]`): the binary (debug info stripped) and Debian's hypre
+# with the libraries it pulls in that Ubuntu 24.04 does not ship by default. On the
+# device, scripts/device/env.sh puts on LD_LIBRARY_PATH only those the system lacks.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+cargo build --release
+rm -rf .dist && mkdir -p .dist/bin .dist/lib
+objcopy --strip-debug target/release/eisph .dist/bin/eisph
+for pat in 'libHYPRE*' 'libsuperlu_dist*' 'libCombBLAS*' 'libmetis*' 'libptscotch*' 'libscotch*' 'libmpi_cxx*'; do
+  for f in $(ldd target/release/eisph | awk '{print $3}' | grep -F "/${pat%\*}" || true); do
+    cp -L "$f" .dist/lib/
+  done
+done
+cp -r scripts/device/*.sh .dist/
+du -sh .dist .dist/lib/* | sed 's/^/pack: /'

@@ -1,0 +1,211 @@
+//! What crosses between rank 0's main thread (MT), its workers (ST0 …) and the solver
+//! ranks: channel messages inside rank 0, and the start-up message each solver rank gets
+//! over MPI.
+
+use ipc::Handle;
+
+/// MT → worker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Every solver has set up AMG and closed the PPE rows: free them.
+    FreePpe,
+    /// Run steps 1 and 2 of time step `step` from t with Δt.
+    Go { step: u64, t: f64, dt: f64 },
+    /// The pressure of the current step is in place: run step 3.
+    PressureReady,
+    /// Send the core's velocity and pressure.
+    Gather,
+    /// Leave.
+    Stop,
+}
+
+/// Worker → MT.
+#[derive(Debug)]
+pub enum Report<const D: usize> {
+    /// Local PPE built and exported; `pairs` neighbour pairs in the core's lists.
+    Exported { exports: Box<Exports>, pairs: usize },
+    /// Fields are ready for a step: u_max over the core and, after a step, the largest
+    /// velocity change of the projection. The first also says that the PPE rows are freed.
+    Ready { umax: f64, change: f64 },
+    /// The RHS of the current step is in place (for Synchronise, pre-solve).
+    RhsReady,
+    /// The core's fields, answering [`Command::Gather`].
+    Fields { u: [Vec<f64>; D], p: Vec<f64> },
+    /// Seconds the worker waited for halo messages, answering [`Command::Stop`].
+    Done { halo_wait_seconds: f64 },
+    /// The worker failed; it has stopped.
+    Failed(String),
+}
+
+/// The handles of one partition's PPE rows, right-hand side and pressure.
+#[derive(Debug, Clone)]
+pub struct Exports {
+    /// Global index of the first row.
+    pub first: u64,
+    /// Rows (= core particles).
+    pub rows: u64,
+    /// Local particles (core + halo): the pressure buffer's length.
+    pub local: u64,
+    pub nnz: u64,
+    pub row_start: Handle,
+    pub col: Handle,
+    pub val: Handle,
+    pub rhs: Handle,
+    pub pressure: Handle,
+}
+
+/// Words of a solver rank's control block (a shared `u32` buffer).
+pub mod control {
+    /// The doorbell (only through `ipc::host::Doorbell`).
+    pub const BELL: usize = 0;
+    /// What to do when woken: [`SOLVE`] or [`STOP`].
+    pub const COMMAND: usize = 1;
+    /// Step number, low and high halves.
+    pub const STEP_LO: usize = 2;
+    pub const STEP_HI: usize = 3;
+    pub const LEN: usize = 4;
+    pub const SOLVE: u32 = 1;
+    pub const STOP: u32 = 2;
+}
+
+/// The start-up message to solver rank k: its partition's exports and its control block.
+#[derive(Debug, Clone)]
+pub struct StartUp {
+    pub exports: Exports,
+    pub control: Handle,
+}
+
+fn put_handle(out: &mut Vec<u8>, h: &Handle) {
+    let b = h.to_bytes();
+    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
+    out.extend_from_slice(&b);
+}
+
+fn take<'a>(b: &mut &'a [u8], n: usize) -> Result<&'a [u8], String> {
+    if b.len() < n {
+        return Err("start-up message is truncated".into());
+    }
+    let (h, t) = b.split_at(n);
+    *b = t;
+    Ok(h)
+}
+
+fn get_u64(b: &mut &[u8]) -> Result<u64, String> {
+    Ok(u64::from_le_bytes(take(b, 8)?.try_into().expect("8 bytes")))
+}
+
+fn get_handle(b: &mut &[u8]) -> Result<Handle, String> {
+    let n = u32::from_le_bytes(take(b, 4)?.try_into().expect("4 bytes")) as usize;
+    Handle::from_bytes(take(b, n)?).map_err(|e| e.to_string())
+}
+
+impl StartUp {
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let e = &self.exports;
+        let mut out = Vec::new();
+        for v in [e.first, e.rows, e.local, e.nnz] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for h in [
+            &e.row_start,
+            &e.col,
+            &e.val,
+            &e.rhs,
+            &e.pressure,
+            &self.control,
+        ] {
+            put_handle(&mut out, h);
+        }
+        out
+    }
+
+    pub fn from_bytes(mut b: &[u8]) -> Result<Self, String> {
+        let b = &mut b;
+        let (first, rows, local, nnz) = (get_u64(b)?, get_u64(b)?, get_u64(b)?, get_u64(b)?);
+        let exports = Exports {
+            first,
+            rows,
+            local,
+            nnz,
+            row_start: get_handle(b)?,
+            col: get_handle(b)?,
+            val: get_handle(b)?,
+            rhs: get_handle(b)?,
+            pressure: get_handle(b)?,
+        };
+        let control = get_handle(b)?;
+        if !b.is_empty() {
+            return Err("start-up message has trailing bytes".into());
+        }
+        Ok(StartUp { exports, control })
+    }
+}
+
+/// A documented debug option: make one thread or rank fail at a step, to test that the
+/// whole job ends (`--inject-failure worker:K:STEP` or `rank:K:STEP`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Injection {
+    /// Worker thread ST<k> fails at the start of step `step`.
+    Worker { k: usize, step: u64 },
+    /// Solver rank k fails instead of solving step `step` (k = 0: rank 0's main thread).
+    Rank { k: usize, step: u64 },
+}
+
+impl std::str::FromStr for Injection {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("expected worker:K:STEP or rank:K:STEP, got {s:?}");
+        let parts: Vec<&str> = s.split(':').collect();
+        if parts.len() != 3 {
+            return Err(bad());
+        }
+        let k: usize = parts[1].parse().map_err(|_| bad())?;
+        let step: u64 = parts[2].parse().map_err(|_| bad())?;
+        match parts[0] {
+            "worker" => Ok(Injection::Worker { k, step }),
+            "rank" => Ok(Injection::Rank { k, step }),
+            _ => Err(bad()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc::{ElemType, TransportKind};
+
+    #[test]
+    fn start_up_round_trips() {
+        let h = |len| Handle {
+            transport: TransportKind::HostShm,
+            elem: ElemType::F64,
+            len,
+            token: vec![7; 16],
+        };
+        let s = StartUp {
+            exports: Exports {
+                first: 10,
+                rows: 20,
+                local: 30,
+                nnz: 40,
+                row_start: h(21),
+                col: h(40),
+                val: h(40),
+                rhs: h(20),
+                pressure: h(30),
+            },
+            control: h(4),
+        };
+        let b = s.to_bytes();
+        let r = StartUp::from_bytes(&b).unwrap();
+        assert_eq!(r.exports.local, 30);
+        assert_eq!(r.exports.pressure, h(30));
+        assert_eq!(r.control, h(4));
+        assert!(StartUp::from_bytes(&b[..b.len() - 1]).is_err());
+        assert_eq!(
+            "worker:1:5".parse::<Injection>(),
+            Ok(Injection::Worker { k: 1, step: 5 })
+        );
+        assert!("gpu:1:5".parse::<Injection>().is_err());
+    }
+}

@@ -1,0 +1,252 @@
+//! A worker thread (ST<k>): owns partition k's arrays, builds its neighbour lists and PPE
+//! rows, exports them, and runs the three SPH steps of every time step with the halo
+//! exchange of Fig. 5 around each.
+
+use super::protocol::{Command, Exports, Injection, Report};
+use super::{initial_fields, pin_of};
+use crate::backend::cpu::CpuBackend;
+use crate::backend::{Backend, HaloField, Velocity};
+use crate::bc::Boundaries;
+use crate::cases::Flow;
+use crate::halo::Links;
+use crate::lattice::Lattice;
+use crate::neighbours::Neighbours;
+use crate::operators::Sph;
+use crate::partition::Part;
+use crate::ppe::Ppe;
+use crate::profile::Profile;
+use crossbeam_channel::{Receiver, Sender};
+use ipc::host::SharedBuf;
+use tracing::info_span;
+
+/// What a worker is given.
+pub struct WorkerInput<'a, const D: usize> {
+    pub profile: &'a Profile,
+    pub global: &'a Lattice<D>,
+    pub part: Part,
+    pub links: Links,
+    pub flow: Flow,
+    pub g: [f64; D],
+    pub inject: Option<Injection>,
+    pub commands: Receiver<Command>,
+    pub reports: Sender<(usize, Report<D>)>,
+}
+
+/// Run the worker; a failure or a panic is reported to MT as [`Report::Failed`].
+pub fn run<const D: usize>(w: WorkerInput<'_, D>) {
+    let k = w.part.index;
+    let reports = w.reports.clone();
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| body(w)));
+    let err = match r {
+        Ok(Ok(())) => return,
+        Ok(Err(e)) => e,
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "a panic".into());
+            format!("panicked: {msg}")
+        }
+    };
+    let _ = reports.send((k, Report::Failed(err)));
+}
+
+fn ipc_err(e: ipc::IpcError) -> String {
+    format!("shared memory: {e}")
+}
+
+fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
+    let p = w.profile;
+    let part = w.part.clone();
+    let k = part.index;
+    let send = |r: Report<D>| {
+        w.reports
+            .send((k, r))
+            .map_err(|_| "main thread gone".to_string())
+    };
+    let lat = {
+        let _s = info_span!("Create Particles").entered();
+        w.global.restrict(&part.order(), part.owned())?
+    };
+    let nb = {
+        let _s = info_span!("Create Neighbour List").entered();
+        Neighbours::build(&lat, 2.0 * p.h())
+    };
+    let sph = Sph::new(
+        &lat,
+        &nb,
+        p.h(),
+        p.operators.storage,
+        p.operators.gradient_correction,
+    );
+    let bnd = Boundaries::new(&w.flow, &lat);
+    let pin = pin_of(p, w.global)
+        .filter(|(g, _)| part.core.contains(g))
+        .map(|(g, v)| (g - part.core.start, v));
+    let mut ppe = {
+        let _s = info_span!("Build PPE").entered();
+        Ppe::assemble(&sph, &bnd, &w.flow, p.fluid.body_force.as_deref(), pin)
+    };
+    // The rows go into shared memory for the solver rank; the assembly's copy goes.
+    let (row_start, col, val) = {
+        let _s = info_span!("Pass PPE to Solver").entered();
+        let r = (
+            SharedBuf::from_slice(&ppe.row_start).map_err(ipc_err)?,
+            SharedBuf::from_slice(&ppe.col).map_err(ipc_err)?,
+            SharedBuf::from_slice(&ppe.val).map_err(ipc_err)?,
+        );
+        ppe.row_start = Vec::new();
+        ppe.col = Vec::new();
+        ppe.val = Vec::new();
+        r
+    };
+    let (u0, p0) = initial_fields(&lat, &w.flow);
+    let pressure = SharedBuf::from_slice(&p0).map_err(ipc_err)?;
+    drop(p0);
+    let rhs = SharedBuf::<f64>::new(part.owned()).map_err(ipc_err)?;
+    send(Report::Exported {
+        pairs: nb.pairs(),
+        exports: Box::new(Exports {
+            first: part.core.start as u64,
+            rows: part.owned() as u64,
+            local: part.local_len() as u64,
+            nnz: col.len() as u64,
+            row_start: row_start.export(),
+            col: col.export(),
+            val: val.export(),
+            rhs: rhs.export(),
+            pressure: pressure.export(),
+        }),
+    })?;
+    match w.commands.recv() {
+        Ok(Command::FreePpe) => {
+            let _s = info_span!("Free Original PPE").entered();
+            let open = row_start.opened() + col.opened() + val.opened();
+            if open > 0 {
+                return Err(format!(
+                    "the PPE rows are still mapped by {open} importer(s) after the solver set-up"
+                ));
+            }
+            row_start
+                .free()
+                .map_err(|e| format!("{} mappings open", e.opened))?;
+            col.free()
+                .map_err(|e| format!("{} mappings open", e.opened))?;
+            val.free()
+                .map_err(|e| format!("{} mappings open", e.opened))?;
+        }
+        Ok(Command::Stop) | Err(_) => return Ok(()),
+        Ok(c) => return Err(format!("unexpected {c:?} before the main loop")),
+    }
+    let mut be = CpuBackend::new(&sph, &bnd, w.flow, &ppe, w.g, u0, pressure, rhs);
+    be.velocity_bc(Velocity::Current, 0.0);
+    send(Report::Ready {
+        umax: be.max_speed(),
+        change: f64::NAN,
+    })?;
+    let inner = part.inner.clone();
+    let [b0, b1] = part.boundary_rows();
+    let links = &mut w.links;
+    loop {
+        let cmd = match w.commands.recv() {
+            Ok(c) => c,
+            Err(_) => return Ok(()),
+        };
+        match cmd {
+            Command::Go { step, t, dt } => {
+                if w.inject == Some(Injection::Worker { k, step }) {
+                    return Err(format!(
+                        "step {step}: injected failure (--inject-failure worker:{k}:{step})"
+                    ));
+                }
+                {
+                    let _s = info_span!("Intermediate Velocity").entered();
+                    be.velocity_bc(Velocity::Current, t);
+                    exchange(
+                        links,
+                        &mut be,
+                        HaloField::Velocity,
+                        step,
+                        |be, r| be.intermediate_velocity(dt, r),
+                        &inner,
+                        [&b0, &b1],
+                    )?;
+                    be.velocity_bc(Velocity::Intermediate, t + dt);
+                }
+                {
+                    let _s = info_span!("Set RHS").entered();
+                    exchange(
+                        links,
+                        &mut be,
+                        HaloField::Intermediate,
+                        step,
+                        |be, r| be.set_rhs(dt, t + dt, r),
+                        &inner,
+                        [&b0, &b1],
+                    )?;
+                }
+                send(Report::RhsReady)?;
+                match w.commands.recv() {
+                    Ok(Command::PressureReady) => {}
+                    Ok(Command::Stop) | Err(_) => return Ok(()),
+                    Ok(c) => return Err(format!("step {step}: unexpected {c:?} during the solve")),
+                }
+                let change = {
+                    let _s = info_span!("Project Velocity").entered();
+                    let mut change = 0.0f64;
+                    exchange(
+                        links,
+                        &mut be,
+                        HaloField::Pressure,
+                        step,
+                        |be, r| change = change.max(be.project_velocity(dt, r)),
+                        &inner,
+                        [&b0, &b1],
+                    )?;
+                    change
+                };
+                send(Report::Ready {
+                    umax: be.max_speed(),
+                    change,
+                })?;
+            }
+            Command::Gather => {
+                let (u, pr) = be.fields();
+                let n = part.owned();
+                send(Report::Fields {
+                    u: std::array::from_fn(|a| u[a][..n].to_vec()),
+                    p: pr[..n].to_vec(),
+                })?;
+            }
+            Command::Stop => {
+                send(Report::Done {
+                    halo_wait_seconds: links.waited.as_secs_f64(),
+                })?;
+                return Ok(());
+            }
+            c => return Err(format!("unexpected {c:?} in the main loop")),
+        }
+    }
+}
+
+/// Fig. 5 around one step: poison (if on) → post my halo → compute the inner rows → wait
+/// for and copy the neighbours' halos → compute the rows beside the halo.
+fn exchange<const D: usize, B: Backend<D>>(
+    links: &mut Links,
+    be: &mut B,
+    f: HaloField,
+    step: u64,
+    mut compute: impl FnMut(&mut B, std::ops::Range<usize>),
+    inner: &std::ops::Range<usize>,
+    boundary: [&std::ops::Range<usize>; 2],
+) -> Result<(), String> {
+    links.poison(be, f);
+    links.post(be, f, step).map_err(|e| e.to_string())?;
+    compute(be, inner.clone());
+    links.receive(be, f, step).map_err(|e| e.to_string())?;
+    for r in boundary {
+        compute(be, r.clone());
+    }
+    Ok(())
+}

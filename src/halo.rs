@@ -1,0 +1,290 @@
+//! The halo exchange between worker threads (paper Fig. 5), through `crossbeam-channel`.
+//!
+//! For each field a step reads (u for step 1, u* for step 2, p for step 3):
+//! 1. [`Links::post`]: pack my core rows that form each neighbour's halo and post them,
+//!    as "my halo is ready", to that neighbour's queue;
+//! 2. compute the core rows that read no halo ([`crate::partition::Part::inner`]);
+//! 3. [`Links::receive`]: wait for each neighbour's message, whichever comes first, and
+//!    copy it into my halo;
+//! 4. compute the rows beside the halo.
+//!
+//! A message carries its data (a packed copy), so a worker never touches a neighbour's
+//! arrays at all; the only way into my halo is step 3. With `poison` on, the halo of the
+//! field is filled with NaN before each transfer, so that a row that read its halo before
+//! step 3 turns the run non-finite (the test of the protocol).
+//!
+//! Written with plain channels (one per direction and neighbour, bounded to two messages)
+//! rather than a shared-buffer scheme: the copy out is a few planes of particles per step,
+//! and it keeps the exchange free of `unsafe`.
+
+use crate::backend::{Backend, HaloField};
+use crate::partition::{Decomposition, Part};
+use crossbeam_channel::{Receiver, Select, Sender, bounded};
+use std::ops::Range;
+use std::time::{Duration, Instant};
+
+/// One halo message: a field's values at the rows the receiver's halo mirrors.
+#[derive(Debug)]
+pub struct HaloMsg {
+    pub field: HaloField,
+    pub step: u64,
+    pub data: Vec<f64>,
+}
+
+/// Why an exchange failed.
+#[derive(Debug, thiserror::Error)]
+pub enum HaloError {
+    #[error("partition {from} stopped before sending its {field:?} halo of step {step}")]
+    Disconnected {
+        from: usize,
+        field: HaloField,
+        step: u64,
+    },
+    #[error(
+        "halo protocol violated: expected {expected:?} of step {step} from partition {from}, got {got:?} of step {got_step}"
+    )]
+    OutOfOrder {
+        from: usize,
+        expected: HaloField,
+        step: u64,
+        got: HaloField,
+        got_step: u64,
+    },
+}
+
+struct Side {
+    neighbour: usize,
+    to: Sender<HaloMsg>,
+    from: Receiver<HaloMsg>,
+    /// My core rows that form the neighbour's halo.
+    send: Range<usize>,
+    /// My halo rows that mirror the neighbour's core.
+    recv: Range<usize>,
+}
+
+/// A worker's two links (left, right).
+pub struct Links {
+    sides: Vec<Side>,
+    pub poison: bool,
+    /// Time spent waiting for a neighbour's message in [`Links::receive`].
+    pub waited: Duration,
+}
+
+/// The links of every partition, in partition order.
+pub fn links(d: &Decomposition, poison: bool) -> Vec<Links> {
+    let n = d.parts.len();
+    // chan[k][0]: to k from its left neighbour; chan[k][1]: to k from its right neighbour.
+    let mut tx: Vec<[Option<Sender<HaloMsg>>; 2]> = (0..n).map(|_| [None, None]).collect();
+    let mut rx: Vec<[Option<Receiver<HaloMsg>>; 2]> = (0..n).map(|_| [None, None]).collect();
+    for k in 0..n {
+        for s in 0..2 {
+            let (t, r) = bounded(2);
+            tx[k][s] = Some(t);
+            rx[k][s] = Some(r);
+        }
+    }
+    let side = |me: &Part, other: &Part, to: Sender<HaloMsg>, from: Receiver<HaloMsg>| Side {
+        neighbour: other.index,
+        to,
+        from,
+        send: me.sent_to(other),
+        recv: if other.index < me.index {
+            me.left_local()
+        } else {
+            me.right_local()
+        },
+    };
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let me = &d.parts[k];
+        let mut sides = Vec::new();
+        if k > 0 {
+            // I send to k−1's "from right" queue and read my "from left" one.
+            let to = tx[k - 1][1].clone().expect("made above");
+            let from = rx[k][0].take().expect("made above");
+            sides.push(side(me, &d.parts[k - 1], to, from));
+        }
+        if k + 1 < n {
+            let to = tx[k + 1][0].clone().expect("made above");
+            let from = rx[k][1].take().expect("made above");
+            sides.push(side(me, &d.parts[k + 1], to, from));
+        }
+        out.push(Links {
+            sides,
+            poison,
+            waited: Duration::ZERO,
+        });
+    }
+    out
+}
+
+impl Links {
+    /// Fill the halo of `f` with NaN when poisoning is on (before a transfer).
+    pub fn poison<const D: usize, B: Backend<D>>(&self, be: &mut B, f: HaloField) {
+        if !self.poison {
+            return;
+        }
+        for s in &self.sides {
+            let nan = vec![f64::NAN; s.recv.len() * f.width(D)];
+            be.unpack(f, s.recv.clone(), &nan);
+        }
+    }
+
+    /// Post my halo of `f` to each neighbour ("my halo is ready").
+    pub fn post<const D: usize, B: Backend<D>>(
+        &self,
+        be: &B,
+        f: HaloField,
+        step: u64,
+    ) -> Result<(), HaloError> {
+        for s in &self.sides {
+            let mut data = Vec::with_capacity(s.send.len() * f.width(D));
+            be.pack(f, s.send.clone(), &mut data);
+            s.to.send(HaloMsg {
+                field: f,
+                step,
+                data,
+            })
+            .map_err(|_| HaloError::Disconnected {
+                from: s.neighbour,
+                field: f,
+                step,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Wait for each neighbour's `f` of `step`, in arrival order, and copy it into my halo.
+    pub fn receive<const D: usize, B: Backend<D>>(
+        &mut self,
+        be: &mut B,
+        f: HaloField,
+        step: u64,
+    ) -> Result<(), HaloError> {
+        let mut pending: Vec<usize> = (0..self.sides.len()).collect();
+        while !pending.is_empty() {
+            let mut sel = Select::new();
+            for &i in &pending {
+                sel.recv(&self.sides[i].from);
+            }
+            let t0 = Instant::now();
+            let op = sel.select();
+            self.waited += t0.elapsed();
+            let i = pending[op.index()];
+            let s = &self.sides[i];
+            let msg = op.recv(&s.from).map_err(|_| HaloError::Disconnected {
+                from: s.neighbour,
+                field: f,
+                step,
+            })?;
+            if msg.field != f || msg.step != step {
+                return Err(HaloError::OutOfOrder {
+                    from: s.neighbour,
+                    expected: f,
+                    step,
+                    got: msg.field,
+                    got_step: msg.step,
+                });
+            }
+            be.unpack(f, s.recv.clone(), &msg.data);
+            pending.retain(|&p| p != i);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::cpu::CpuBackend;
+    use crate::bc::Boundaries;
+    use crate::driver::initial_fields;
+    use crate::lattice::{Kind, Lattice};
+    use crate::neighbours::Neighbours;
+    use crate::operators::Sph;
+    use crate::ppe::Ppe;
+    use crate::profile::{CoefficientStorage, GradientCorrection};
+    use crate::test_support::tg_flow;
+
+    /// Step 1 on two partitions with poisoned halos: in protocol order u* is finite; with
+    /// the rows beside the halo computed before the copy, the poison shows. So the
+    /// poisoning test of the whole run (tests/partitions.rs) can fail.
+    #[test]
+    fn poisoned_halo_exposes_a_read_before_the_copy() {
+        let (dp, hr) = (0.05, 2f64.sqrt());
+        let support = 2.0 * hr * dp;
+        let global = Lattice::<2>::new(dp, [20, 20], 3);
+        let dec = Decomposition::new(&global, support, 2).unwrap();
+        let flow = tg_flow();
+        let lats: Vec<Lattice<2>> = dec
+            .parts
+            .iter()
+            .map(|p| global.restrict(&p.order(), p.owned()).unwrap())
+            .collect();
+        let nbs: Vec<Neighbours> = lats.iter().map(|l| Neighbours::build(l, support)).collect();
+        let sphs: Vec<Sph<'_, 2>> = lats
+            .iter()
+            .zip(&nbs)
+            .map(|(l, nb)| {
+                Sph::new(
+                    l,
+                    nb,
+                    hr * dp,
+                    CoefficientStorage::Stored,
+                    GradientCorrection::None,
+                )
+            })
+            .collect();
+        let bnds: Vec<Boundaries> = lats.iter().map(|l| Boundaries::new(&flow, l)).collect();
+        let ppes: Vec<Ppe> = sphs
+            .iter()
+            .zip(&bnds)
+            .map(|(s, b)| Ppe::assemble(s, b, &flow, None, None))
+            .collect();
+        for in_order in [true, false] {
+            let mut links = links(&dec, true);
+            let mut bes: Vec<CpuBackend<'_, 2>> = (0..2)
+                .map(|k| {
+                    let (u, p) = initial_fields(&lats[k], &flow);
+                    let owned = lats[k].owned;
+                    CpuBackend::new(
+                        &sphs[k],
+                        &bnds[k],
+                        flow,
+                        &ppes[k],
+                        [0.0; 2],
+                        u,
+                        p,
+                        vec![0.0; owned],
+                    )
+                })
+                .collect();
+            for k in 0..2 {
+                links[k].poison(&mut bes[k], HaloField::Velocity);
+                links[k].post(&bes[k], HaloField::Velocity, 0).unwrap();
+            }
+            for k in 0..2 {
+                let part = &dec.parts[k];
+                let [b0, b1] = part.boundary_rows();
+                bes[k].intermediate_velocity(1e-3, part.inner.clone());
+                if !in_order {
+                    bes[k].intermediate_velocity(1e-3, b0.clone());
+                    bes[k].intermediate_velocity(1e-3, b1.clone());
+                }
+                links[k]
+                    .receive(&mut bes[k], HaloField::Velocity, 0)
+                    .unwrap();
+                if in_order {
+                    bes[k].intermediate_velocity(1e-3, b0);
+                    bes[k].intermediate_velocity(1e-3, b1);
+                }
+            }
+            let finite = (0..2).all(|k| {
+                (0..lats[k].owned)
+                    .filter(|&i| lats[k].kind[i] == Kind::Fluid)
+                    .all(|i| bes[k].ustar[0][i].is_finite() && bes[k].ustar[1][i].is_finite())
+            });
+            assert_eq!(finite, in_order, "in protocol order: {in_order}");
+        }
+    }
+}

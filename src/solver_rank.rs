@@ -1,0 +1,84 @@
+//! Solver rank k ≥ 1 (paper Fig. 3): a single-threaded process that receives the handles
+//! of partition k's PPE rows, right-hand side and pressure from rank 0, opens them, feeds
+//! its rows (global numbering) into the distributed hypre matrix, sets up AMG once, and
+//! then per step sleeps on its doorbell until rank 0 rings (Synchronise, pre-solve),
+//! solves, writes the pressure through the handle and joins the post-solve barrier.
+
+use crate::driver::protocol::{Injection, StartUp, control};
+use crate::error::RunError;
+use crate::profile::Profile;
+use crate::solver::{HypreLibrary, LocalRows, PpeSolver};
+use ipc::host::{Doorbell, Mapping};
+use mpi::collective::CommunicatorCollectives;
+use mpi::point_to_point::Source;
+use mpi::topology::{Communicator, SimpleCommunicator};
+use std::sync::Arc;
+use tracing::info_span;
+
+fn ipc_err(e: ipc::IpcError) -> RunError {
+    RunError::Usage(format!("shared memory: {e}"))
+}
+
+/// Serve rank 0 until it rings STOP.
+pub fn run(
+    p: &Profile,
+    world: &SimpleCommunicator,
+    inject: Option<Injection>,
+) -> Result<(), RunError> {
+    let rank = world.rank() as usize;
+    let (bytes, _) = world.process_at_rank(0).receive_vec::<u8>();
+    let msg = StartUp::from_bytes(&bytes)
+        .map_err(|e| RunError::Usage(format!("rank {rank}: start-up message: {e}")))?;
+    let e = &msg.exports;
+    let ctl = Mapping::<u32>::open(&msg.control, control::LEN as u64).map_err(ipc_err)?;
+    let lib = HypreLibrary::init()?;
+    let mut solver = {
+        let _s = info_span!("Set Up Solver").entered();
+        let rs = Mapping::<usize>::open(&e.row_start, e.rows + 1).map_err(ipc_err)?;
+        let col = Mapping::<u32>::open(&e.col, e.nnz).map_err(ipc_err)?;
+        let val = Mapping::<f64>::open(&e.val, e.nnz).map_err(ipc_err)?;
+        let rows = LocalRows {
+            first: e.first as usize,
+            row_start: &rs,
+            col: &col,
+            val: &val,
+        };
+        PpeSolver::new(Arc::clone(&lib), world, rows, &p.solver)?
+    };
+    let rhs = Mapping::<f64>::open(&e.rhs, e.rows).map_err(ipc_err)?;
+    let mut pressure = Mapping::<f64>::open(&e.pressure, e.local).map_err(ipc_err)?;
+    let owned = e.rows as usize;
+    // The PPE mappings are closed: rank 0 may let the worker free them.
+    world.barrier();
+    let mut seen = 0u32;
+    loop {
+        seen = Doorbell::of_mapping(&ctl).wait(seen);
+        let (command, step) = (
+            ctl[control::COMMAND],
+            ctl[control::STEP_LO] as u64 | (ctl[control::STEP_HI] as u64) << 32,
+        );
+        match command {
+            control::SOLVE => {
+                if inject == Some(Injection::Rank { k: rank, step }) {
+                    return Err(RunError::Injected {
+                        rank,
+                        step,
+                        option: format!("rank:{rank}:{step}"),
+                    });
+                }
+                {
+                    let _s = info_span!("Solve PPE").entered();
+                    solver.solve(&rhs, &mut pressure[..owned], step)?;
+                }
+                let _s = info_span!("Synchronise (Post-Solve)").entered();
+                world.barrier();
+            }
+            control::STOP => return Ok(()),
+            other => {
+                return Err(RunError::Usage(format!(
+                    "rank {rank}: unknown command {other} in the control block"
+                )));
+            }
+        }
+    }
+}
