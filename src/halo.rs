@@ -8,6 +8,9 @@
 //!    copy it into my halo;
 //! 4. compute the rows beside the halo.
 //!
+//! At start-up the halo's positions cross once the same way
+//! ([`Links::exchange_positions`]); after that only fields move.
+//!
 //! A message carries its data (a packed copy), so a worker never touches a neighbour's
 //! arrays at all; the only way into my halo is step 3. With `poison` on, the halo of the
 //! field is filled with NaN before each transfer, so that a row that read its halo before
@@ -23,10 +26,11 @@ use crossbeam_channel::{Receiver, Select, Sender, bounded};
 use std::ops::Range;
 use std::time::{Duration, Instant};
 
-/// One halo message: a field's values at the rows the receiver's halo mirrors.
+/// One halo message: a field's values at the rows the receiver's halo mirrors; `field`
+/// `None` is the start-up message with the positions.
 #[derive(Debug)]
 pub struct HaloMsg {
-    pub field: HaloField,
+    pub field: Option<HaloField>,
     pub step: u64,
     pub data: Vec<f64>,
 }
@@ -37,7 +41,7 @@ pub enum HaloError {
     #[error("partition {from} stopped before sending its {field:?} halo of step {step}")]
     Disconnected {
         from: usize,
-        field: HaloField,
+        field: Option<HaloField>,
         step: u64,
     },
     #[error(
@@ -45,9 +49,9 @@ pub enum HaloError {
     )]
     OutOfOrder {
         from: usize,
-        expected: HaloField,
+        expected: Option<HaloField>,
         step: u64,
-        got: HaloField,
+        got: Option<HaloField>,
         got_step: u64,
     },
 }
@@ -137,9 +141,19 @@ impl Links {
         f: HaloField,
         step: u64,
     ) -> Result<(), HaloError> {
+        self.post_with(Some(f), step, f.width(D), |r, out| be.pack(f, r, out))
+    }
+
+    fn post_with(
+        &self,
+        f: Option<HaloField>,
+        step: u64,
+        width: usize,
+        pack: impl Fn(Range<usize>, &mut Vec<f64>),
+    ) -> Result<(), HaloError> {
         for s in &self.sides {
-            let mut data = Vec::with_capacity(s.send.len() * f.width(D));
-            be.pack(f, s.send.clone(), &mut data);
+            let mut data = Vec::with_capacity(s.send.len() * width);
+            pack(s.send.clone(), &mut data);
             s.to.send(HaloMsg {
                 field: f,
                 step,
@@ -154,12 +168,48 @@ impl Links {
         Ok(())
     }
 
+    /// Start-up: the positions of my halo cross once, from the neighbours' cores. The
+    /// halo's positions are NaN until they arrive.
+    pub fn exchange_positions<const D: usize>(
+        &mut self,
+        lat: &mut crate::lattice::Lattice<D>,
+    ) -> Result<(), HaloError> {
+        for s in &self.sides {
+            for a in 0..D {
+                lat.pos[a][s.recv.clone()].fill(f64::NAN);
+            }
+        }
+        {
+            let pos = &lat.pos;
+            self.post_with(None, 0, D, |r, out| {
+                for c in pos.iter() {
+                    out.extend_from_slice(&c[r.clone()]);
+                }
+            })?;
+        }
+        self.receive_with(None, 0, |r, data| {
+            let n = r.len();
+            for (a, c) in lat.pos.iter_mut().enumerate() {
+                c[r.clone()].copy_from_slice(&data[a * n..(a + 1) * n]);
+            }
+        })
+    }
+
     /// Wait for each neighbour's `f` of `step`, in arrival order, and copy it into my halo.
     pub fn receive<const D: usize, B: Backend<D>>(
         &mut self,
         be: &mut B,
         f: HaloField,
         step: u64,
+    ) -> Result<(), HaloError> {
+        self.receive_with(Some(f), step, |r, data| be.unpack(f, r, data))
+    }
+
+    fn receive_with(
+        &mut self,
+        f: Option<HaloField>,
+        step: u64,
+        mut unpack: impl FnMut(Range<usize>, &[f64]),
     ) -> Result<(), HaloError> {
         let mut pending: Vec<usize> = (0..self.sides.len()).collect();
         while !pending.is_empty() {
@@ -186,7 +236,16 @@ impl Links {
                     got_step: msg.step,
                 });
             }
-            be.unpack(f, s.recv.clone(), &msg.data);
+            if msg.data.len() % s.recv.len().max(1) != 0 {
+                return Err(HaloError::OutOfOrder {
+                    from: s.neighbour,
+                    expected: f,
+                    step,
+                    got: msg.field,
+                    got_step: msg.step,
+                });
+            }
+            unpack(s.recv.clone(), &msg.data);
             pending.retain(|&p| p != i);
         }
         Ok(())

@@ -49,6 +49,9 @@ enum Command {
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
+        /// Report the decomposition for this many partitions (default: the profile's, or 1).
+        #[arg(long)]
+        partitions: Option<usize>,
     },
     /// Measure the CPU backend on a 2D and a 3D problem (a benchmark, not a test).
     Bench {
@@ -138,9 +141,16 @@ fn with_dp(p: &Profile, dp: f64) -> Result<Profile, RunError> {
 
 fn execute(cli: Cli) -> Result<(), RunError> {
     match cli.command {
-        Command::Check { profile, json } => {
+        Command::Check {
+            profile,
+            json,
+            partitions,
+        } => {
             let p = profile::load(&profile)?;
-            let r = check::resolve(&p);
+            if partitions == Some(0) {
+                return Err(RunError::Usage("--partitions: must be ≥ 1".into()));
+            }
+            let r = check::resolve(&p, partitions);
             if json {
                 println!(
                     "{}",

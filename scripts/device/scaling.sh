@@ -5,7 +5,7 @@
 set -uo pipefail
 profile=${1:-profiles/scaling2d.json}
 ns=${2:-"1 2 4 8"}
-out=${3:-${OUT:-/tmp}/scaling}
+out=${3:-/tmp/eisph-scaling}
 source "$(dirname "$0")/env.sh"
 mkdir -p "$out"
 nproc; lscpu | grep -E "Model name|^CPU\(s\)|Thread|NUMA node\(s\)" || true
@@ -16,7 +16,7 @@ for n in $ns; do
   echo "N = $n: rc $? $(grep -E 'done:|Elapsed|Maximum resident' "$out/np$n.log" | tr -s ' ' | tr '\n' ' ')"
   cp "$out/np$n/metrics.json" "$out/metrics-np$n.json" 2>/dev/null || true
 done
-python3 - "$out" $ns <<'PY'
+python3 - "$out" $ns <<'PY' | tee "$out/scaling.md"
 import json, sys
 out, ns = sys.argv[1], [int(n) for n in sys.argv[2:]]
 rows = []
@@ -37,3 +37,5 @@ if rows:
         e = (t1 * p) / (n / n1 * t * p1)
         print(f"| {n} | {p} | {t:.3f} | {su:.1f} | {e:.3f} | {100*w:.1f} | {its:.1f} | {imb:.3f} |")
 PY
+# Back to the caller through the device tool's $OUT (at most 8 files): the table and metrics.
+if [ -n "${OUT:-}" ]; then cp "$out"/scaling.md "$out"/metrics-np*.json "$OUT"/ 2>/dev/null || true; fi

@@ -5,6 +5,7 @@ use crate::backend::{Backend, Velocity};
 use crate::bc::Boundaries;
 use crate::cases::Flow;
 use crate::driver::{Geometry, initial_fields, pin_of, time_step};
+use crate::partition::Decomposition;
 use crate::ppe::Ppe;
 use crate::profile::Profile;
 use serde::Serialize;
@@ -29,16 +30,52 @@ pub struct Resolved {
     /// Bytes of each structure, and the estimated total.
     pub memory_bytes: Vec<(String, u64)>,
     pub memory_bytes_per_particle: f64,
+    /// The 1D decomposition for the profile's partition count (or `--partitions`), or why
+    /// it was refused.
+    #[serde(with = "decomposition_json")]
+    pub decomposition: Result<Vec<PartitionSummary>, String>,
+    /// Largest core over the mean core, minus 1.
+    pub imbalance: Option<f64>,
 }
 
-pub fn resolve(p: &Profile) -> Resolved {
-    match p.dimensions {
-        2 => resolve_dim::<2>(p),
-        _ => resolve_dim::<3>(p),
+/// The decomposition as `{"partitions": [...]}` or `{"refused": "why"}`.
+mod decomposition_json {
+    use super::PartitionSummary;
+    use serde::Serializer;
+    use serde::ser::SerializeMap;
+    pub fn serialize<S: Serializer>(
+        d: &Result<Vec<PartitionSummary>, String>,
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(1))?;
+        match d {
+            Ok(parts) => m.serialize_entry("partitions", parts)?,
+            Err(e) => m.serialize_entry("refused", e)?,
+        }
+        m.end()
     }
 }
 
-fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
+/// One partition as `check` reports it.
+#[derive(Debug, Clone, Serialize)]
+pub struct PartitionSummary {
+    pub core: usize,
+    pub halo: usize,
+    /// Global particle range of the core.
+    pub first: usize,
+    pub last: usize,
+}
+
+/// Resolve a profile for `partitions` partitions (the profile's count, else 1).
+pub fn resolve(p: &Profile, partitions: Option<usize>) -> Resolved {
+    let n = partitions.or(p.partitions).unwrap_or(1);
+    match p.dimensions {
+        2 => resolve_dim::<2>(p, n),
+        _ => resolve_dim::<3>(p, n),
+    }
+}
+
+fn resolve_dim<const D: usize>(p: &Profile, partitions: usize) -> Resolved {
     let flow = Flow::from_profile(p);
     let geo = Geometry::<D>::build(p);
     let lat = &geo.lat;
@@ -83,6 +120,21 @@ fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
             2 * (nnz * 12 + n * 8),
         ),
     ];
+    let dec = Decomposition::new(lat, 2.0 * p.h(), partitions);
+    let imbalance = dec.as_ref().ok().map(Decomposition::imbalance);
+    let decomposition = dec
+        .map(|d| {
+            d.parts
+                .iter()
+                .map(|q| PartitionSummary {
+                    core: q.owned(),
+                    halo: q.left.len() + q.right.len(),
+                    first: q.core.start,
+                    last: q.core.end - 1,
+                })
+                .collect()
+        })
+        .map_err(|e| e.to_string());
     let total: u64 = memory.iter().map(|(_, b)| b).sum();
     let mut memory_bytes = memory;
     memory_bytes.push(("total (estimate)".into(), total));
@@ -102,6 +154,8 @@ fn resolve_dim<const D: usize>(p: &Profile) -> Resolved {
         first_dt,
         memory_bytes_per_particle: total as f64 / n as f64,
         memory_bytes,
+        decomposition,
+        imbalance,
     }
 }
 
@@ -135,6 +189,27 @@ pub fn render(r: &Resolved) -> String {
         let _ = writeln!(s, "pin            particle {pin}");
     }
     let _ = writeln!(s, "first Δt       {:.6e}", r.first_dt);
+    match (&r.decomposition, r.imbalance) {
+        (Ok(parts), Some(imb)) => {
+            let _ = writeln!(
+                s,
+                "partitions     {} along x, imbalance {:.2} % (largest core over the mean)",
+                parts.len(),
+                100.0 * imb
+            );
+            for (k, q) in parts.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "  ST{k:<3}        core {} particles [{}..={}], halo {}",
+                    q.core, q.first, q.last, q.halo
+                );
+            }
+        }
+        (Err(e), _) => {
+            let _ = writeln!(s, "partitions     refused: {e}");
+        }
+        (Ok(_), None) => {}
+    }
     let _ = writeln!(s, "memory (bytes, estimate)");
     for (k, v) in &r.memory_bytes {
         let _ = writeln!(s, "  {k:<32} {v:>14}");

@@ -65,10 +65,15 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
             .send((k, r))
             .map_err(|_| "main thread gone".to_string())
     };
-    let lat = {
+    let mut lat = {
         let _s = info_span!("Create Particles").entered();
         w.global.restrict(&part.order(), part.owned())?
     };
+    // The halo's positions come from the neighbours, once.
+    w.links
+        .exchange_positions(&mut lat)
+        .map_err(|e| e.to_string())?;
+    let lat = lat;
     let nb = {
         let _s = info_span!("Create Neighbour List").entered();
         Neighbours::build(&lat, 2.0 * p.h())
