@@ -31,6 +31,11 @@ impl Wendland {
         }
     }
 
+    /// The normalisation α_D.
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+
     /// Support radius 2h.
     pub fn support(&self) -> f64 {
         2.0 * self.h

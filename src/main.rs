@@ -38,6 +38,9 @@ enum Command {
         /// (`worker:K:STEP`, `rank:K:STEP`), to check that the whole job ends.
         #[arg(long, value_name = "worker|rank:K:STEP")]
         inject_failure: Option<eisph::driver::protocol::Injection>,
+        /// Backend of the worker threads: cpu, cuda, or auto (CUDA when there is a GPU).
+        #[arg(long, value_enum, default_value_t = driver::BackendChoice::Auto)]
+        backend: driver::BackendChoice,
         /// Debug: fill every halo with NaN before each transfer, so that a row that reads
         /// its halo before the copy makes the run fail.
         #[arg(long)]
@@ -80,6 +83,9 @@ enum Command {
         /// Also write the figures as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Backend: cpu (every figure) or cuda (the SPH kernels, copies and device memory).
+        #[arg(long, value_enum, default_value_t = driver::BackendChoice::Cpu)]
+        backend: driver::BackendChoice,
     },
 }
 
@@ -168,6 +174,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             quiet,
             inject_failure,
             poison_halo,
+            backend,
         } => {
             let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)
                 .ok_or_else(|| RunError::Usage("MPI was already initialised".into()))?;
@@ -198,6 +205,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                 quiet,
                 poison_halo,
                 inject: inject_failure,
+                backend,
             };
             let result = driver::run(&p, &dir, &world, &opts);
             match result {
@@ -246,6 +254,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             cases: which,
             repeats,
             json,
+            backend,
         } => {
             let (do2, do3) = (which.contains("2d"), which.contains("3d"));
             if !(do2 || do3) || which.split(',').any(|c| c != "2d" && c != "3d") {
@@ -268,6 +277,46 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             }
             let p2 = with_dp(&profile::load(&profile2d)?, dp2d)?;
             let p3 = with_dp(&profile::load(&profile3d)?, dp3d)?;
+            if backend.resolve()? == eisph::driver::protocol::BackendKind::Cuda {
+                let mut out = Vec::new();
+                for st in storages {
+                    if do2 {
+                        let mut q = p2.clone();
+                        q.operators.storage = st;
+                        out.push(bench::bench_case_cuda::<2>(&q, repeats)?);
+                    }
+                    if do3 {
+                        let mut q = p3.clone();
+                        q.operators.storage = st;
+                        out.push(bench::bench_case_cuda::<3>(&q, repeats)?);
+                    }
+                }
+                for (c, g) in &out {
+                    let report = bench::BenchReport {
+                        copy_bandwidth_gb_s: g.copy_bandwidth_gb_s,
+                        threads: 0,
+                        cases: vec![c.clone()],
+                    };
+                    print!("{} on {}: ", c.case, g.gpu);
+                    print!("{}", bench::render(&report));
+                    println!(
+                        "device memory {:.1} MiB = {:.0} B/particle; RHS down {:.4} s, pressure up {:.4} s\n",
+                        g.device_bytes as f64 / 1048576.0,
+                        g.device_bytes_per_particle,
+                        g.rhs_down_seconds,
+                        g.pressure_up_seconds
+                    );
+                }
+                if let Some(j) = json {
+                    eisph::output::rundir::write_atomic(
+                        &j,
+                        serde_json::to_string_pretty(&out)
+                            .expect("serialisable")
+                            .as_bytes(),
+                    )?;
+                }
+                return Ok(());
+            }
             let universe = mpi::initialize()
                 .ok_or_else(|| RunError::Usage("MPI was already initialised".into()))?;
             let world = universe.world();

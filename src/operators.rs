@@ -87,6 +87,11 @@ impl<'a, const D: usize> Sph<'a, D> {
         s
     }
 
+    /// The stored V_j G_ij per pair, in neighbour-list order, if stored.
+    pub fn stored_coefficients(&self) -> Option<&[f64]> {
+        self.vg.as_deref()
+    }
+
     /// Bytes of stored coefficients.
     pub fn coefficient_bytes(&self) -> usize {
         self.vg.as_ref().map_or(0, |v| v.len() * 8)

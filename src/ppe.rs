@@ -155,6 +155,13 @@ impl Ppe {
         }
     }
 
+    /// Drop the matrix (kinds and values stay, for the RHS).
+    pub fn free_matrix(&mut self) {
+        self.row_start = Vec::new();
+        self.col = Vec::new();
+        self.val = Vec::new();
+    }
+
     /// The rows, as the solver takes them.
     pub fn local_rows(&self) -> crate::solver::LocalRows<'_> {
         crate::solver::LocalRows {

@@ -5,9 +5,10 @@
 //! solves, writes the pressure through the handle and joins the post-solve barrier.
 
 use crate::driver::protocol::{Injection, StartUp, control};
+use crate::driver::remote::{Rows, StepIo};
 use crate::error::RunError;
 use crate::profile::Profile;
-use crate::solver::{HypreLibrary, LocalRows, PpeSolver};
+use crate::solver::{HypreLibrary, PpeSolver};
 use ipc::host::{Doorbell, Mapping};
 use mpi::collective::CommunicatorCollectives;
 use mpi::point_to_point::Source;
@@ -31,22 +32,14 @@ pub fn run(
         .map_err(|e| RunError::Usage(format!("rank {rank}: start-up message: {e}")))?;
     let e = &msg.exports;
     let ctl = Mapping::<u32>::open(&msg.control, control::LEN as u64).map_err(ipc_err)?;
+    let _gpu = crate::driver::remote::gpu_for(e)?;
     let lib = HypreLibrary::init()?;
     let mut solver = {
         let _s = info_span!("Set Up Solver").entered();
-        let rs = Mapping::<usize>::open(&e.row_start, e.rows + 1).map_err(ipc_err)?;
-        let col = Mapping::<u32>::open(&e.col, e.nnz).map_err(ipc_err)?;
-        let val = Mapping::<f64>::open(&e.val, e.nnz).map_err(ipc_err)?;
-        let rows = LocalRows {
-            first: e.first as usize,
-            row_start: &rs,
-            col: &col,
-            val: &val,
-        };
-        PpeSolver::new(Arc::clone(&lib), world, rows, &p.solver)?
+        let rows = Rows::open(e)?;
+        PpeSolver::new(Arc::clone(&lib), world, rows.local_rows(), &p.solver)?
     };
-    let rhs = Mapping::<f64>::open(&e.rhs, e.rows).map_err(ipc_err)?;
-    let mut pressure = Mapping::<f64>::open(&e.pressure, e.local).map_err(ipc_err)?;
+    let mut io = StepIo::open(e)?;
     let owned = e.rows as usize;
     // The PPE mappings are closed: rank 0 may let the worker free them.
     world.barrier();
@@ -68,7 +61,7 @@ pub fn run(
                 }
                 {
                     let _s = info_span!("Solve PPE").entered();
-                    solver.solve(&rhs, &mut pressure[..owned], step)?;
+                    io.solve(&mut solver, owned, step)?;
                 }
                 let _s = info_span!("Synchronise (Post-Solve)").entered();
                 world.barrier();

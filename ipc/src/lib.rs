@@ -14,6 +14,7 @@
 //! protocol (in eisph: a worker writes the RHS, signals, the solver rank reads it and
 //! writes the pressure, signals back), with the signals carrying the memory ordering.
 
+pub mod cuda;
 pub mod host;
 
 use thiserror::Error;
@@ -148,6 +149,16 @@ impl Handle {
             len,
             token: b[HEADER..].to_vec(),
         })
+    }
+
+    /// A handle that names nothing (to be replaced before it is sent).
+    pub fn placeholder() -> Self {
+        Handle {
+            transport: TransportKind::HostShm,
+            elem: ElemType::U32,
+            len: 0,
+            token: Vec::new(),
+        }
     }
 
     /// Check that the handle describes `len` elements of `T` before it is opened.

@@ -13,5 +13,15 @@ for pat in 'libHYPRE*' 'libsuperlu_dist*' 'libCombBLAS*' 'libmetis*' 'libptscotc
     cp -L "$f" .dist/lib/
   done
 done
-cp -r scripts/device/*.sh .dist/
+# Test binaries that run on the GPU machine (EISPH_BIN and EISPH_REPO point them there).
+for t in cuda partitions; do
+  exe=$(cargo test --release --no-run --test "$t" --message-format=json 2>/dev/null \
+    | python3 -c 'import json,sys
+for l in sys.stdin:
+    m=json.loads(l)
+    if m.get("reason")=="compiler-artifact" and m.get("executable") and m["target"]["kind"]==["test"]:
+        print(m["executable"])' | tail -1)
+  objcopy --strip-debug "$exe" ".dist/bin/test-$t"
+done
+cp -r scripts/device/*.sh scripts/mps-run.sh .dist/
 du -sh .dist .dist/lib/* | sed 's/^/pack: /'

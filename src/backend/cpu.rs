@@ -55,6 +55,12 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
         }
     }
 
+    /// What the solve reads and writes: the right-hand side (one entry per owned row) and
+    /// the pressure (initial guess in, solution out; owned rows first).
+    pub fn solve_io(&mut self) -> (&[f64], &mut [f64]) {
+        (&self.rhs, &mut self.p)
+    }
+
     fn velocity_mut(&mut self, f: HaloField) -> Option<&mut [Vec<f64>; D]> {
         match f {
             HaloField::Velocity => Some(&mut self.u),
@@ -151,11 +157,7 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
         m.sqrt()
     }
 
-    fn solve_io(&mut self) -> (&[f64], &mut [f64]) {
-        (&self.rhs, &mut self.p)
-    }
-
-    fn fields(&self) -> (&[Vec<f64>; D], &[f64]) {
+    fn fields(&mut self) -> (&[Vec<f64>; D], &[f64]) {
         (&self.u, &self.p)
     }
 

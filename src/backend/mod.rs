@@ -3,6 +3,7 @@
 //! one implements the same formulas on the same structure-of-arrays layout.
 
 pub mod cpu;
+pub mod cuda;
 
 use std::ops::Range;
 
@@ -53,11 +54,9 @@ pub trait Backend<const D: usize> {
     fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> f64;
     /// max |u| over owned fluid and wall particles (for Δt); NaN if one is not finite.
     fn max_speed(&self) -> f64;
-    /// What the solve reads and writes: the right-hand side (one entry per owned row) and
-    /// the pressure (initial guess in, solution out; owned rows first).
-    fn solve_io(&mut self) -> (&[f64], &mut [f64]);
-    /// The velocity and pressure, local numbering (on the host).
-    fn fields(&self) -> (&[Vec<f64>; D], &[f64]);
+    /// The velocity and pressure, local numbering, on the host (a device backend copies
+    /// them back first).
+    fn fields(&mut self) -> (&[Vec<f64>; D], &[f64]);
     /// Append the values of `f` at local particles `rows` to `out`, component by component.
     fn pack(&self, f: HaloField, rows: Range<usize>, out: &mut Vec<f64>);
     /// Write values packed as by [`Backend::pack`] into local particles `rows`.

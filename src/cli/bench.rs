@@ -124,40 +124,8 @@ pub fn bench_case<const D: usize>(
         pv.push(t.elapsed().as_secs_f64());
     }
     let (fluid, _, _) = lat.counts();
-    let pairs = geo.nb.pairs() as f64;
-    let coef = match p.operators.storage {
-        CoefficientStorage::Stored => 8.0,
-        CoefficientStorage::Recomputed => 0.0,
-    };
-    let nf = n as f64;
-    let d = D as f64;
-    // Per step: neighbour indices (4 B a pair) and stored coefficients, row starts (8 B),
-    // positions (8D B) for every particle; then each step's own fields.
-    let common = pairs * (4.0 + coef) + nf * 8.0 + nf * 8.0 * d;
-    let bytes = [
-        (
-            "intermediate velocity",
-            common + nf * 8.0 * d + fluid as f64 * 8.0 * d + nf,
-        ),
-        ("set RHS", common + nf * 8.0 * d + nf * 9.0 + nf * 8.0),
-        (
-            "project velocity",
-            common + nf * 8.0 + nf * 8.0 * d * 2.0 + nf * 8.0 * d,
-        ),
-    ];
     let times = [median(iv), median(rhs), median(pv)];
-    let steps: Vec<StepFigure> = bytes
-        .iter()
-        .zip(times)
-        .map(|((name, b), s)| StepFigure {
-            name: name.to_string(),
-            seconds: s,
-            particle_steps_per_second: fluid as f64 / s,
-            bytes: *b,
-            bandwidth_gb_s: b / s / 1e9,
-            fraction_of_copy: f64::NAN,
-        })
-        .collect();
+    let steps = figures::<D>(p, &geo, fluid, times).steps;
     let rss = crate::output::peak_rss_bytes();
     Ok(CaseFigures {
         case: p.name.clone(),
@@ -236,4 +204,157 @@ pub fn render(r: &BenchReport) -> String {
         }
     }
     s
+}
+
+/// The same case on the CUDA backend: each SPH kernel timed by CUDA events (median of
+/// `repeats`), against the device copy bandwidth measured in the same run; the host↔device
+/// copies a solve needs (RHS down, pressure up); device memory per particle. The solve
+/// itself is hypre on the CPU, measured by the CPU bench.
+pub fn bench_case_cuda<const D: usize>(
+    p: &Profile,
+    repeats: usize,
+) -> Result<(CaseFigures, CudaFigures), RunError> {
+    use crate::backend::cuda::CudaBackend;
+    use crate::backend::cuda::device::Gpu;
+    let cuda = |e: crate::backend::cuda::device::CudaError| RunError::Usage(e.to_string());
+    let gpu = Gpu::open(0).map_err(cuda)?;
+    let copy = gpu.copy_bandwidth().map_err(cuda)?;
+    let (free0, total) = gpu.mem_info().map_err(cuda)?;
+    let flow = Flow::from_profile(p);
+    let t = Instant::now();
+    let geo = Geometry::<D>::build(p);
+    let neighbours_seconds = t.elapsed().as_secs_f64();
+    let lat = &geo.lat;
+    let t = Instant::now();
+    let sph = geo.sph(p);
+    let coefficients_seconds = t.elapsed().as_secs_f64();
+    let bnd = Boundaries::new(&flow, lat);
+    let t = Instant::now();
+    let mut ppe = Ppe::assemble(&sph, &bnd, &flow, None, pin_of(p, lat));
+    let ppe_assembly_seconds = t.elapsed().as_secs_f64();
+    ppe.free_matrix();
+    let n = lat.len();
+    let (u, p0) = crate::driver::initial_fields(lat, &flow);
+    let mut be =
+        CudaBackend::new(gpu.clone(), &sph, &bnd, flow, &ppe, [0.0; D], u, p0).map_err(cuda)?;
+    let (free1, _) = gpu.mem_info().map_err(cuda)?;
+    be.velocity_bc(Velocity::Current, 0.0);
+    let dt = p.particles.dp / (p.time.dt_factor * be.max_speed().max(1e-30));
+    let (mut iv, mut rhs, mut pv, mut down, mut up) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut host = vec![0.0; n];
+    for _ in 0..repeats {
+        iv.push(
+            gpu.time_ms(|| be.intermediate_velocity(dt, 0..n))
+                .map_err(cuda)?
+                .1
+                * 1e-3,
+        );
+        be.velocity_bc(Velocity::Intermediate, dt);
+        rhs.push(gpu.time_ms(|| be.set_rhs(dt, dt, 0..n)).map_err(cuda)?.1 * 1e-3);
+        let t = Instant::now();
+        be.rhs.read(0, &mut host).map_err(cuda)?;
+        down.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        be.p.write(0, &host).map_err(cuda)?;
+        up.push(t.elapsed().as_secs_f64());
+        pv.push(
+            gpu.time_ms(|| be.project_velocity(dt, 0..n))
+                .map_err(cuda)?
+                .1
+                * 1e-3,
+        );
+    }
+    let (fluid, _, _) = lat.counts();
+    let times = [median(iv), median(rhs), median(pv)];
+    let mut fig = figures::<D>(p, &geo, fluid, times);
+    fig.neighbours_seconds = neighbours_seconds;
+    fig.coefficients_seconds = coefficients_seconds;
+    fig.ppe_assembly_seconds = ppe_assembly_seconds;
+    fig.set_copy_bandwidth(copy / 1e9);
+    let used = free0.saturating_sub(free1);
+    Ok((
+        fig,
+        CudaFigures {
+            gpu: gpu.name.clone(),
+            device_total_bytes: total,
+            copy_bandwidth_gb_s: copy / 1e9,
+            rhs_down_seconds: median(down),
+            pressure_up_seconds: median(up),
+            device_bytes: used,
+            device_bytes_per_particle: used as f64 / n as f64,
+        },
+    ))
+}
+
+/// What only the CUDA bench measures.
+#[derive(Debug, Clone, Serialize)]
+pub struct CudaFigures {
+    pub gpu: String,
+    pub device_total_bytes: usize,
+    pub copy_bandwidth_gb_s: f64,
+    /// One RHS, device to host (s).
+    pub rhs_down_seconds: f64,
+    /// One pressure, host to device (s).
+    pub pressure_up_seconds: f64,
+    /// Device memory the backend took (free before − free after upload).
+    pub device_bytes: usize,
+    pub device_bytes_per_particle: f64,
+}
+
+/// The step figures from median times, with the compulsory-traffic model of the CPU bench.
+fn figures<const D: usize>(
+    p: &Profile,
+    geo: &Geometry<D>,
+    fluid: usize,
+    times: [f64; 3],
+) -> CaseFigures {
+    let n = geo.lat.len();
+    let pairs = geo.nb.pairs() as f64;
+    let coef = match p.operators.storage {
+        CoefficientStorage::Stored => 8.0,
+        CoefficientStorage::Recomputed => 0.0,
+    };
+    let nf = n as f64;
+    let d = D as f64;
+    let common = pairs * (4.0 + coef) + nf * 8.0 + nf * 8.0 * d;
+    let bytes = [
+        (
+            "intermediate velocity",
+            common + nf * 8.0 * d + fluid as f64 * 8.0 * d + nf,
+        ),
+        ("set RHS", common + nf * 8.0 * d + nf * 9.0 + nf * 8.0),
+        (
+            "project velocity",
+            common + nf * 8.0 + nf * 8.0 * d * 2.0 + nf * 8.0 * d,
+        ),
+    ];
+    let steps: Vec<StepFigure> = bytes
+        .iter()
+        .zip(times)
+        .map(|((name, b), s)| StepFigure {
+            name: name.to_string(),
+            seconds: s,
+            particle_steps_per_second: fluid as f64 / s,
+            bytes: *b,
+            bandwidth_gb_s: b / s / 1e9,
+            fraction_of_copy: f64::NAN,
+        })
+        .collect();
+    CaseFigures {
+        case: p.name.clone(),
+        storage: p.operators.storage,
+        particles: n,
+        fluid,
+        neighbours_seconds: 0.0,
+        coefficients_seconds: 0.0,
+        ppe_assembly_seconds: 0.0,
+        solver_setup_seconds: 0.0,
+        solve_seconds: 0.0,
+        solve_iterations: 0,
+        sph_step_seconds: times.iter().sum(),
+        steps,
+        peak_rss_bytes: None,
+        peak_rss_bytes_per_particle: None,
+    }
 }

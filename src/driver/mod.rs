@@ -8,6 +8,7 @@
 //! Stages carry `tracing` spans with the paper's Table 2 names.
 
 pub mod protocol;
+pub mod remote;
 pub mod worker;
 
 use crate::cases::Flow;
@@ -19,14 +20,14 @@ use crate::operators::Sph;
 use crate::output::{self, Errors, Metrics, ParticleCounts, ReferenceComparison, RunDir};
 use crate::partition::Decomposition;
 use crate::profile::{Case, Profile, ProfileError, ProgressMode};
-use crate::solver::{HypreLibrary, LocalRows, PpeSolver};
+use crate::solver::{HypreLibrary, PpeSolver};
 use crossbeam_channel::{Receiver, Sender, unbounded};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use ipc::host::{Doorbell, Mapping, SharedBuf};
+use ipc::host::{Doorbell, SharedBuf};
 use mpi::collective::CommunicatorCollectives;
 use mpi::point_to_point::Destination;
 use mpi::topology::{Communicator, SimpleCommunicator};
-use protocol::{Command, Injection, Report, StartUp, control};
+use protocol::{BackendKind, Command, Injection, Report, StartUp, control};
 use std::sync::Arc;
 use std::time::Instant;
 use tracing::info_span;
@@ -126,6 +127,34 @@ pub struct RunOptions {
     pub poison_halo: bool,
     /// A debug failure to inject.
     pub inject: Option<Injection>,
+    /// Which backend the workers run.
+    pub backend: BackendChoice,
+}
+
+/// `--backend`: cpu, cuda, or auto (CUDA when this binary has kernels and the machine a
+/// driver and a GPU).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum BackendChoice {
+    Cpu,
+    Cuda,
+    #[default]
+    Auto,
+}
+
+impl BackendChoice {
+    /// The backend to run, or why CUDA cannot be.
+    pub fn resolve(self) -> Result<BackendKind, RunError> {
+        match self {
+            BackendChoice::Cpu => Ok(BackendKind::Cpu),
+            BackendChoice::Cuda => crate::backend::cuda::device::device_count()
+                .map(|_| BackendKind::Cuda)
+                .map_err(|e| RunError::Usage(format!("--backend cuda: {e}"))),
+            BackendChoice::Auto => Ok(match crate::backend::cuda::device::device_count() {
+                Ok(_) => BackendKind::Cuda,
+                Err(_) => BackendKind::Cpu,
+            }),
+        }
+    }
 }
 
 /// What a finished run returns.
@@ -279,6 +308,7 @@ fn run_dim<const D: usize>(
     let (cmd_tx, cmd_rx): (Vec<_>, Vec<_>) = (0..n).map(|_| unbounded::<Command>()).unzip();
     let (rep_tx, rep_rx) = unbounded::<(usize, Report<D>)>();
     let links = halo::links(&dec, opts.poison_halo);
+    let backend = opts.backend.resolve()?;
     std::thread::scope(|s| -> Result<RunOutcome, RunError> {
         for ((part, links), commands) in dec.parts.iter().cloned().zip(links).zip(cmd_rx) {
             let input = WorkerInput {
@@ -289,6 +319,7 @@ fn run_dim<const D: usize>(
                 flow,
                 g,
                 inject: opts.inject,
+                backend,
                 commands,
                 reports: rep_tx.clone(),
             };
@@ -300,7 +331,9 @@ fn run_dim<const D: usize>(
         drop(rep_tx);
         // On any error below, `cmd_tx` drops with this closure's frame: every worker then
         // sees its command queue close and leaves, so the scope's join cannot hang.
-        main_thread(p, dir, world, opts, &lat, &dec, flow, cmd_tx, rep_rx, t0)
+        main_thread(
+            p, dir, world, opts, &lat, &dec, flow, backend, cmd_tx, rep_rx, t0,
+        )
     })
 }
 
@@ -314,6 +347,7 @@ fn main_thread<const D: usize>(
     lat: &Lattice<D>,
     dec: &Decomposition,
     flow: Flow,
+    backend: BackendKind,
     cmd: Vec<Sender<Command>>,
     reports: Receiver<(usize, Report<D>)>,
     t0: Instant,
@@ -344,23 +378,16 @@ fn main_thread<const D: usize>(
         controls.push(ctl);
     }
     let e0 = &exported[0].0;
+    // Partition 0's GPU context, current on MT while it opens and copies CUDA buffers.
+    let _gpu0 = remote::gpu_for(e0)?;
     let lib = HypreLibrary::init()?;
     let mut solver = {
         let _s = info_span!("Set Up Solver").entered();
-        let rs = Mapping::<usize>::open(&e0.row_start, e0.rows + 1).map_err(ipc_err)?;
-        let col = Mapping::<u32>::open(&e0.col, e0.nnz).map_err(ipc_err)?;
-        let val = Mapping::<f64>::open(&e0.val, e0.nnz).map_err(ipc_err)?;
-        let rows = LocalRows {
-            first: e0.first as usize,
-            row_start: &rs,
-            col: &col,
-            val: &val,
-        };
-        PpeSolver::new(Arc::clone(&lib), world, rows, &p.solver)?
-        // The mappings close here: hypre holds its own copy.
+        let rows = remote::Rows::open(e0)?;
+        PpeSolver::new(Arc::clone(&lib), world, rows.local_rows(), &p.solver)?
+        // The rows close here: hypre holds its own copy.
     };
-    let rhs0 = Mapping::<f64>::open(&e0.rhs, e0.rows).map_err(ipc_err)?;
-    let mut p0 = Mapping::<f64>::open(&e0.pressure, e0.local).map_err(ipc_err)?;
+    let mut io0 = remote::StepIo::open(e0)?;
     let owned0 = e0.rows as usize;
     let ppe_rows: usize = exported.iter().map(|(e, _)| e.rows as usize).sum();
     let ppe_nnz: usize = exported.iter().map(|(e, _)| e.nnz as usize).sum();
@@ -443,7 +470,7 @@ fn main_thread<const D: usize>(
                     option: format!("rank:0:{step}"),
                 });
             }
-            solver.solve(&rhs0, &mut p0[..owned0], step)?
+            io0.solve(&mut solver, owned0, step)?
         };
         {
             let _s = info_span!("Synchronise (Post-Solve)").entered();
@@ -484,8 +511,7 @@ fn main_thread<const D: usize>(
     for ctl in controls.iter_mut() {
         ring(ctl, control::STOP, step);
     }
-    drop(rhs0);
-    drop(p0);
+    drop(io0);
 
     // The fields, in global numbering: the cores in partition order.
     broadcast(Command::Gather)?;
@@ -541,7 +567,7 @@ fn main_thread<const D: usize>(
         status: "completed".into(),
         error: None,
         profile: p.name.clone(),
-        backend: "cpu".into(),
+        backend: backend.name().into(),
         partitions: n,
         partition_imbalance: dec.imbalance(),
         particles: ParticleCounts {

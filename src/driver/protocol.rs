@@ -47,6 +47,8 @@ pub struct Exports {
     /// Local particles (core + halo): the pressure buffer's length.
     pub local: u64,
     pub nnz: u64,
+    /// The GPU holding the buffers (CUDA IPC handles), or −1 (host shared memory).
+    pub device: i32,
     pub row_start: Handle,
     pub col: Handle,
     pub val: Handle,
@@ -103,7 +105,7 @@ impl StartUp {
     pub fn to_bytes(&self) -> Vec<u8> {
         let e = &self.exports;
         let mut out = Vec::new();
-        for v in [e.first, e.rows, e.local, e.nnz] {
+        for v in [e.first, e.rows, e.local, e.nnz, e.device as i64 as u64] {
             out.extend_from_slice(&v.to_le_bytes());
         }
         for h in [
@@ -122,11 +124,13 @@ impl StartUp {
     pub fn from_bytes(mut b: &[u8]) -> Result<Self, String> {
         let b = &mut b;
         let (first, rows, local, nnz) = (get_u64(b)?, get_u64(b)?, get_u64(b)?, get_u64(b)?);
+        let device = get_u64(b)? as i64 as i32;
         let exports = Exports {
             first,
             rows,
             local,
             nnz,
+            device,
             row_start: get_handle(b)?,
             col: get_handle(b)?,
             val: get_handle(b)?,
@@ -138,6 +142,22 @@ impl StartUp {
             return Err("start-up message has trailing bytes".into());
         }
         Ok(StartUp { exports, control })
+    }
+}
+
+/// The backend the workers run, resolved from `--backend` by rank 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BackendKind {
+    Cpu,
+    Cuda,
+}
+
+impl BackendKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendKind::Cpu => "cpu",
+            BackendKind::Cuda => "cuda",
+        }
     }
 }
 
@@ -188,6 +208,7 @@ mod tests {
                 rows: 20,
                 local: 30,
                 nnz: 40,
+                device: 2,
                 row_start: h(21),
                 col: h(40),
                 val: h(40),
@@ -199,6 +220,7 @@ mod tests {
         let b = s.to_bytes();
         let r = StartUp::from_bytes(&b).unwrap();
         assert_eq!(r.exports.local, 30);
+        assert_eq!(r.exports.device, 2);
         assert_eq!(r.exports.pressure, h(30));
         assert_eq!(r.control, h(4));
         assert!(StartUp::from_bytes(&b[..b.len() - 1]).is_err());

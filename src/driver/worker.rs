@@ -2,9 +2,11 @@
 //! rows, exports them, and runs the three SPH steps of every time step with the halo
 //! exchange of Fig. 5 around each.
 
-use super::protocol::{Command, Exports, Injection, Report};
+use super::protocol::{BackendKind, Command, Exports, Injection, Report};
 use super::{initial_fields, pin_of};
 use crate::backend::cpu::CpuBackend;
+use crate::backend::cuda::CudaBackend;
+use crate::backend::cuda::device::{self, DevBuf};
 use crate::backend::{Backend, HaloField, Velocity};
 use crate::bc::Boundaries;
 use crate::cases::Flow;
@@ -16,6 +18,7 @@ use crate::partition::Part;
 use crate::ppe::Ppe;
 use crate::profile::Profile;
 use crossbeam_channel::{Receiver, Sender};
+use ipc::cuda::CudaExport;
 use ipc::host::SharedBuf;
 use tracing::info_span;
 
@@ -28,6 +31,7 @@ pub struct WorkerInput<'a, const D: usize> {
     pub flow: Flow,
     pub g: [f64; D],
     pub inject: Option<Injection>,
+    pub backend: BackendKind,
     pub commands: Receiver<Command>,
     pub reports: Sender<(usize, Report<D>)>,
 }
@@ -93,58 +97,153 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
         let _s = info_span!("Build PPE").entered();
         Ppe::assemble(&sph, &bnd, &w.flow, p.fluid.body_force.as_deref(), pin)
     };
-    // The rows go into shared memory for the solver rank; the assembly's copy goes.
-    let (row_start, col, val) = {
-        let _s = info_span!("Pass PPE to Solver").entered();
-        let r = (
-            SharedBuf::from_slice(&ppe.row_start).map_err(ipc_err)?,
-            SharedBuf::from_slice(&ppe.col).map_err(ipc_err)?,
-            SharedBuf::from_slice(&ppe.val).map_err(ipc_err)?,
-        );
-        ppe.row_start = Vec::new();
-        ppe.col = Vec::new();
-        ppe.val = Vec::new();
-        r
-    };
     let (u0, p0) = initial_fields(&lat, &w.flow);
-    let pressure = SharedBuf::from_slice(&p0).map_err(ipc_err)?;
-    drop(p0);
-    let rhs = SharedBuf::<f64>::new(part.owned()).map_err(ipc_err)?;
-    send(Report::Exported {
-        pairs: nb.pairs(),
-        exports: Box::new(Exports {
-            first: part.core.start as u64,
-            rows: part.owned() as u64,
-            local: part.local_len() as u64,
-            nnz: col.len() as u64,
-            row_start: row_start.export(),
-            col: col.export(),
-            val: val.export(),
-            rhs: rhs.export(),
-            pressure: pressure.export(),
-        }),
-    })?;
-    match w.commands.recv() {
-        Ok(Command::FreePpe) => {
-            let _s = info_span!("Free Original PPE").entered();
-            let open = row_start.opened() + col.opened() + val.opened();
-            if open > 0 {
-                return Err(format!(
-                    "the PPE rows are still mapped by {open} importer(s) after the solver set-up"
-                ));
+    let base = Exports {
+        first: part.core.start as u64,
+        rows: part.owned() as u64,
+        local: part.local_len() as u64,
+        nnz: ppe.col.len() as u64,
+        device: -1,
+        row_start: ipc::Handle::placeholder(),
+        col: ipc::Handle::placeholder(),
+        val: ipc::Handle::placeholder(),
+        rhs: ipc::Handle::placeholder(),
+        pressure: ipc::Handle::placeholder(),
+    };
+    let pairs = nb.pairs();
+    match w.backend {
+        BackendKind::Cpu => {
+            // The rows go into shared memory for the solver rank; the assembly's copy goes.
+            let (row_start, col, val) = {
+                let _s = info_span!("Pass PPE to Solver").entered();
+                let r = (
+                    SharedBuf::from_slice(&ppe.row_start).map_err(ipc_err)?,
+                    SharedBuf::from_slice(&ppe.col).map_err(ipc_err)?,
+                    SharedBuf::from_slice(&ppe.val).map_err(ipc_err)?,
+                );
+                ppe.free_matrix();
+                r
+            };
+            let pressure = SharedBuf::from_slice(&p0).map_err(ipc_err)?;
+            drop(p0);
+            let rhs = SharedBuf::<f64>::new(part.owned()).map_err(ipc_err)?;
+            send(Report::Exported {
+                pairs,
+                exports: Box::new(Exports {
+                    row_start: row_start.export(),
+                    col: col.export(),
+                    val: val.export(),
+                    rhs: rhs.export(),
+                    pressure: pressure.export(),
+                    ..base
+                }),
+            })?;
+            if !wait_free(&w.commands)? {
+                return Ok(());
             }
-            row_start
-                .free()
-                .map_err(|e| format!("{} mappings open", e.opened))?;
-            col.free()
-                .map_err(|e| format!("{} mappings open", e.opened))?;
-            val.free()
-                .map_err(|e| format!("{} mappings open", e.opened))?;
+            {
+                let _s = info_span!("Free Original PPE").entered();
+                let open = row_start.opened() + col.opened() + val.opened();
+                if open > 0 {
+                    return Err(still_open(open));
+                }
+                row_start.free().map_err(|e| still_open(e.opened))?;
+                col.free().map_err(|e| still_open(e.opened))?;
+                val.free().map_err(|e| still_open(e.opened))?;
+            }
+            let be = CpuBackend::new(&sph, &bnd, w.flow, &ppe, w.g, u0, pressure, rhs);
+            drive(be, &mut w.links, &w.commands, &send, &part, w.inject)
         }
-        Ok(Command::Stop) | Err(_) => return Ok(()),
-        Ok(c) => return Err(format!("unexpected {c:?} before the main loop")),
+        BackendKind::Cuda => {
+            let cuda_err = |e: crate::backend::cuda::device::CudaError| format!("ST{k}: {e}");
+            let count = device::device_count().map_err(cuda_err)?;
+            let gpu = device::Gpu::open(k % count).map_err(cuda_err)?;
+            let (row_start, col, val) = {
+                let _s = info_span!("Pass PPE to Solver").entered();
+                let r = (
+                    DevBuf::from_slice(&ppe.row_start).map_err(cuda_err)?,
+                    DevBuf::from_slice(&ppe.col).map_err(cuda_err)?,
+                    DevBuf::from_slice(&ppe.val).map_err(cuda_err)?,
+                );
+                ppe.free_matrix();
+                r
+            };
+            let be = CudaBackend::new(gpu.clone(), &sph, &bnd, w.flow, &ppe, w.g, u0, p0)
+                .map_err(cuda_err)?;
+            // SAFETY: each pointer is the start of a live allocation of that many elements
+            // (the DevBufs above and the backend's), kept alive past every importer.
+            let ex = unsafe {
+                [
+                    CudaExport::new::<usize>(row_start.ptr(), row_start.len()),
+                    CudaExport::new::<u32>(col.ptr(), col.len()),
+                    CudaExport::new::<f64>(val.ptr(), val.len()),
+                    CudaExport::new::<f64>(be.rhs.ptr(), be.rhs.len()),
+                    CudaExport::new::<f64>(be.p.ptr(), be.p.len()),
+                ]
+            };
+            let [e_rs, e_col, e_val, e_rhs, e_p] = ex;
+            let (e_rs, e_col, e_val, e_rhs, e_p) = (
+                e_rs.map_err(ipc_err)?,
+                e_col.map_err(ipc_err)?,
+                e_val.map_err(ipc_err)?,
+                e_rhs.map_err(ipc_err)?,
+                e_p.map_err(ipc_err)?,
+            );
+            send(Report::Exported {
+                pairs,
+                exports: Box::new(Exports {
+                    device: gpu.ordinal as i32,
+                    row_start: e_rs.export(),
+                    col: e_col.export(),
+                    val: e_val.export(),
+                    rhs: e_rhs.export(),
+                    pressure: e_p.export(),
+                    ..base
+                }),
+            })?;
+            if !wait_free(&w.commands)? {
+                return Ok(());
+            }
+            {
+                let _s = info_span!("Free Original PPE").entered();
+                let open = e_rs.opened() + e_col.opened() + e_val.opened();
+                if open > 0 {
+                    return Err(still_open(open));
+                }
+                drop((e_rs, e_col, e_val));
+                drop((row_start, col, val));
+            }
+            let r = drive(be, &mut w.links, &w.commands, &send, &part, w.inject);
+            // The right-hand side and pressure stay exported until the loop is over.
+            drop((e_rhs, e_p));
+            r
+        }
     }
-    let mut be = CpuBackend::new(&sph, &bnd, w.flow, &ppe, w.g, u0, pressure, rhs);
+}
+
+fn still_open(n: u32) -> String {
+    format!("the PPE rows are still mapped by {n} importer(s) after the solver set-up")
+}
+
+/// Wait for FreePpe; false when told to stop instead.
+fn wait_free(commands: &Receiver<Command>) -> Result<bool, String> {
+    match commands.recv() {
+        Ok(Command::FreePpe) => Ok(true),
+        Ok(Command::Stop) | Err(_) => Ok(false),
+        Ok(c) => Err(format!("unexpected {c:?} before the main loop")),
+    }
+}
+
+/// The main loop of a worker, on either backend.
+fn drive<const D: usize, B: Backend<D>>(
+    mut be: B,
+    links: &mut Links,
+    commands: &Receiver<Command>,
+    send: &dyn Fn(Report<D>) -> Result<(), String>,
+    part: &Part,
+    inject: Option<Injection>,
+) -> Result<(), String> {
+    let k = part.index;
     be.velocity_bc(Velocity::Current, 0.0);
     send(Report::Ready {
         umax: be.max_speed(),
@@ -152,15 +251,14 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
     })?;
     let inner = part.inner.clone();
     let [b0, b1] = part.boundary_rows();
-    let links = &mut w.links;
     loop {
-        let cmd = match w.commands.recv() {
+        let cmd = match commands.recv() {
             Ok(c) => c,
             Err(_) => return Ok(()),
         };
         match cmd {
             Command::Go { step, t, dt } => {
-                if w.inject == Some(Injection::Worker { k, step }) {
+                if inject == Some(Injection::Worker { k, step }) {
                     return Err(format!(
                         "step {step}: injected failure (--inject-failure worker:{k}:{step})"
                     ));
@@ -192,10 +290,12 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                     )?;
                 }
                 send(Report::RhsReady)?;
-                match w.commands.recv() {
+                match commands.recv() {
                     Ok(Command::PressureReady) => {}
                     Ok(Command::Stop) | Err(_) => return Ok(()),
-                    Ok(c) => return Err(format!("step {step}: unexpected {c:?} during the solve")),
+                    Ok(c) => {
+                        return Err(format!("step {step}: unexpected {c:?} during the solve"));
+                    }
                 }
                 let change = {
                     let _s = info_span!("Project Velocity").entered();
@@ -217,8 +317,8 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 })?;
             }
             Command::Gather => {
-                let (u, pr) = be.fields();
                 let n = part.owned();
+                let (u, pr) = be.fields();
                 send(Report::Fields {
                     u: std::array::from_fn(|a| u[a][..n].to_vec()),
                     p: pr[..n].to_vec(),

@@ -5,12 +5,19 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The binary under test: $EISPH_BIN (a carried binary on the GPU machine), else the
+/// one cargo built.
 pub fn eisph() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_eisph"))
+    std::env::var_os("EISPH_BIN")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_eisph")))
 }
 
+/// The repository (profiles/): $EISPH_REPO, else the one cargo built from.
 pub fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    std::env::var_os("EISPH_REPO")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
 }
 
 /// Run `eisph ARGS` in `cwd`.
@@ -29,6 +36,8 @@ pub fn mpirun(n: usize, args: &[&str], cwd: &Path) -> Output {
     c.args([
         "--oversubscribe",
         "--allow-run-as-root",
+        "--bind-to",
+        "none",
         "-np",
         &n.to_string(),
     ])

@@ -1,0 +1,76 @@
+// Shared by every eisph kernel: particle kinds, PPE row kinds, the quintic Wendland G(r),
+// and a max-reduction on non-negative doubles. The formulas mirror the CPU reference
+// (src/kernel.rs, src/steps/*.rs) term by term, in double precision.
+#pragma once
+
+#define KIND_FLUID 0
+#define KIND_WALL 1
+#define KIND_DUMMY 2
+
+#define ROW_LAPLACE 0
+#define ROW_WALL_DIRICHLET 1
+#define ROW_DUMMY_DIRICHLET 2
+#define ROW_DUMMY_NEUMANN 3
+#define ROW_PIN 4
+
+// Up to 3 components; 2D kernels leave the third null.
+struct Vec3 {
+    double* c[3];
+};
+struct CVec3 {
+    const double* c[3];
+};
+
+// Kernel G(r) = W'(r)/r for the quintic Wendland kernel (src/kernel.rs), times `scale`.
+__device__ __forceinline__ double wendland_g(double r, double h, double alpha, double scale) {
+    double q = r / h;
+    if (q >= 2.0) return 0.0;
+    double t = 1.0 - 0.5 * q;
+    return -5.0 * alpha * t * t * t / (h * h) * scale;
+}
+
+// V_j G_ij of pair k (row i, neighbour j): stored, or recomputed from positions.
+template <int D>
+__device__ __forceinline__ double pair_vg(const double* vg, long k, const double* xij,
+                                          double vol, double h, double alpha, double scale) {
+    if (vg) return vg[k];
+    double r2 = 0.0;
+    for (int a = 0; a < D; ++a) r2 += xij[a] * xij[a];
+    return vol * wendland_g(sqrt(r2), h, alpha, scale);
+}
+
+// Max of non-negative doubles through their bit patterns (ordered like the values).
+__device__ __forceinline__ void atomic_max_nonneg(double* addr, double v) {
+    atomicMax((unsigned long long*)addr, (unsigned long long)__double_as_longlong(v));
+}
+
+// Block-wide max into *out (non-negative values; NaN is carried as +inf bits' neighbour).
+__device__ __forceinline__ void block_max(double v, double* out) {
+    __shared__ double s[256];
+    int t = threadIdx.x;
+    s[t] = v;
+    __syncthreads();
+    for (int w = blockDim.x / 2; w > 0; w >>= 1) {
+        if (t < w) s[t] = fmax(s[t], s[t + w]);
+        __syncthreads();
+    }
+    if (t == 0) atomic_max_nonneg(out, s[0]);
+}
+
+// Geometry of the operators, passed by value.
+struct Sph {
+    const double* pos0;
+    const double* pos1;
+    const double* pos2;
+    const long* nb_start;
+    const unsigned* nb_j;
+    const double* vg;  // null: recompute from positions
+    double vol, h, alpha, scale;
+};
+
+template <int D>
+__device__ __forceinline__ void pos_of(const Sph& s, long i, double* x) {
+    x[0] = s.pos0[i];
+    if (D > 1) x[1] = s.pos1[i];
+    if (D > 2) x[2] = s.pos2[i];
+}

@@ -1,0 +1,85 @@
+//! The CUDA backend against the CPU oracle: 2D Taylor–Green and the 2D cavity, 20 steps,
+//! N = 1 and 4 partitions on the GPU(s). Skips, saying so in one line, where there is no
+//! GPU (CI); runs in scripts/device/gpu-check.sh on the GPU machine.
+
+mod common;
+
+fn metrics(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap()
+}
+
+/// Whether this machine runs the CUDA backend; prints the skip line when not.
+fn gpu_present(tmp: &std::path::Path) -> bool {
+    let v = common::profile_with("tgv2d", |v| {
+        v["name"] = "probe".into();
+        v["time"]["end_time"] = 0.001.into();
+    });
+    let (o, _) = common::run_profile_n(tmp, &v, 1, &["--backend", "cuda"]);
+    if o.status.success() {
+        return true;
+    }
+    let t = common::text(&o);
+    assert!(
+        t.contains("--backend cuda: CUDA:"),
+        "a CUDA run failed for another reason than a missing GPU: {t}"
+    );
+    eprintln!(
+        "skipped: no GPU here ({})",
+        t.lines().last().unwrap_or("").trim()
+    );
+    false
+}
+
+fn compare(v: serde_json::Value) {
+    let tmp = tempfile::tempdir().unwrap();
+    if !gpu_present(tmp.path()) {
+        return;
+    }
+    let mut v = v;
+    v["output"] = serde_json::json!({ "fields": true, "lines": false });
+    let (o, cpu) = common::run_profile_n(tmp.path(), &v, 1, &["--backend", "cpu"]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    let (uc, pc) = common::read_fields(&cpu);
+    for n in [1, 4] {
+        let mut w = v.clone();
+        w["name"] = format!("{}-cuda", v["name"].as_str().unwrap()).into();
+        let (o, gpu) = common::run_profile_n(tmp.path(), &w, n, &["--backend", "cuda"]);
+        assert!(o.status.success(), "N = {n}: {}", common::text(&o));
+        let m = metrics(&gpu);
+        assert_eq!(m["backend"], "cuda");
+        assert_eq!(m["steps"], metrics(&cpu)["steps"]);
+        let (ug, pg) = common::read_fields(&gpu);
+        let du = ug
+            .iter()
+            .zip(&uc)
+            .map(|(a, b)| common::rel_diff(a, b))
+            .fold(0.0f64, f64::max);
+        let dp = common::rel_diff(&pg, &pc);
+        eprintln!(
+            "{}: CUDA N = {n} against CPU N = 1: velocity {du:.2e}, pressure {dp:.2e}",
+            v["name"]
+        );
+        assert!(
+            du <= 1e-10 && dp <= 1e-10,
+            "N = {n}: velocity {du:e}, pressure {dp:e}"
+        );
+    }
+}
+
+#[test]
+fn cuda_taylor_green_2d_matches_cpu() {
+    compare(common::profile_with("tgv2d", |v| {
+        v["name"] = "tgv2d-gpu".into();
+        v["time"]["end_time"] = 0.02.into();
+    }));
+}
+
+#[test]
+fn cuda_cavity_2d_matches_cpu() {
+    compare(common::profile_with("ldc2d", |v| {
+        v["name"] = "ldc2d-gpu".into();
+        v["particles"]["dp"] = 0.03125.into();
+        v["time"]["end_time"] = (20.0 * 0.03125 / 10.0).into();
+        v["time"]["steady_tolerance"] = serde_json::Value::Null;
+    }));
+}
