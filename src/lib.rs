@@ -13,6 +13,7 @@ pub mod error;
 pub mod halo;
 pub mod kernel;
 pub mod lattice;
+pub mod memory;
 pub mod neighbours;
 pub mod operators;
 pub mod output;
@@ -24,3 +25,4 @@ pub mod solver_rank;
 pub mod steps;
 #[cfg(test)]
 mod test_support;
+pub mod trace;

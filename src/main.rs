@@ -90,13 +90,22 @@ enum Command {
 }
 
 fn main() {
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .init();
+    {
+        use tracing_subscriber::Layer;
+        use tracing_subscriber::layer::SubscriberExt;
+        use tracing_subscriber::util::SubscriberInitExt;
+        let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+            .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+        // The log goes through RUST_LOG's filter; the Table 2 layer sees every span.
+        tracing_subscriber::registry()
+            .with(
+                tracing_subscriber::fmt::layer()
+                    .with_writer(std::io::stderr)
+                    .with_filter(filter),
+            )
+            .with(eisph::trace::TimingLayer)
+            .init();
+    }
     let cli = Cli::parse();
     let code = match execute(cli) {
         Ok(()) => 0,
@@ -183,9 +192,13 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             let p = match load_for_run(&profile, size) {
                 Ok(p) => p,
                 // Every rank reads the same profile and finds the same fault: rank 0 says
-                // it, the others leave quietly, and all finalise MPI on the way out.
-                Err(e) if rank == 0 => return Err(e),
+                // it, all wait for that (a rank that left first would make mpirun kill
+                // rank 0 before it spoke), and all finalise MPI on the way out.
                 Err(e) => {
+                    if rank == 0 {
+                        eprintln!("eisph: error: {e}");
+                    }
+                    mpi::collective::CommunicatorCollectives::barrier(&world);
                     drop(universe);
                     std::process::exit(e.exit_code());
                 }

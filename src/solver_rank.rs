@@ -11,13 +11,20 @@ use crate::profile::Profile;
 use crate::solver::{HypreLibrary, PpeSolver};
 use ipc::host::{Doorbell, Mapping};
 use mpi::collective::CommunicatorCollectives;
-use mpi::point_to_point::Source;
+use mpi::point_to_point::{Destination, Source};
 use mpi::topology::{Communicator, SimpleCommunicator};
 use std::sync::Arc;
 use tracing::info_span;
 
 fn ipc_err(e: ipc::IpcError) -> RunError {
     RunError::Usage(format!("shared memory: {e}"))
+}
+
+/// What a solver rank sends rank 0 at the end: its Table 2 records and memory readings.
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+pub struct RankRecords {
+    pub timing: std::collections::BTreeMap<String, crate::trace::ThreadTimes>,
+    pub memory: crate::memory::RankMemory,
 }
 
 /// Serve rank 0 until it rings STOP.
@@ -41,11 +48,20 @@ pub fn run(
     };
     let mut io = StepIo::open(e)?;
     let owned = e.rows as usize;
+    let dev = |g: &Option<std::sync::Arc<crate::backend::cuda::device::Gpu>>| {
+        g.as_ref()
+            .and_then(|g| g.mem_info().ok().map(|(f, t)| (t - f) as u64))
+    };
+    crate::memory::checkpoint("Set Up Solver", dev(&_gpu));
     // The PPE mappings are closed: rank 0 may let the worker free them.
     world.barrier();
+    crate::memory::checkpoint("Start Main Loop", dev(&_gpu));
     let mut seen = 0u32;
+    let main_loop = info_span!("Main Loop").entered();
     loop {
+        let wait = info_span!("Synchronise (Pre-Solve)").entered();
         seen = Doorbell::of_mapping(&ctl).wait(seen);
+        drop(wait);
         let (command, step) = (
             ctl[control::COMMAND],
             ctl[control::STEP_LO] as u64 | (ctl[control::STEP_HI] as u64) << 32,
@@ -66,7 +82,17 @@ pub fn run(
                 let _s = info_span!("Synchronise (Post-Solve)").entered();
                 world.barrier();
             }
-            control::STOP => return Ok(()),
+            control::STOP => {
+                drop(main_loop);
+                // This rank's Table 2 records go to rank 0.
+                let rec = serde_json::to_vec(&RankRecords {
+                    timing: crate::trace::snapshot(),
+                    memory: crate::memory::RankMemory::now(rank, crate::memory::take()),
+                })
+                .expect("serialisable");
+                world.process_at_rank(0).send(&rec[..]);
+                return Ok(());
+            }
             other => {
                 return Err(RunError::Usage(format!(
                     "rank {rank}: unknown command {other} in the control block"

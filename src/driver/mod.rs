@@ -25,9 +25,10 @@ use crossbeam_channel::{Receiver, Sender, unbounded};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use ipc::host::{Doorbell, SharedBuf};
 use mpi::collective::CommunicatorCollectives;
-use mpi::point_to_point::Destination;
+use mpi::point_to_point::{Destination, Source};
 use mpi::topology::{Communicator, SimpleCommunicator};
 use protocol::{BackendKind, Command, Injection, Report, StartUp, control};
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Instant;
 use tracing::info_span;
@@ -302,6 +303,7 @@ fn run_dim<const D: usize>(
         let cells: [usize; D] = std::array::from_fn(|a| p.cells()[a]);
         Lattice::<D>::new(p.particles.dp, cells, p.dummy_layers())
     };
+    crate::memory::checkpoint("Create Particles", None);
     let dec = Decomposition::new(&lat, 2.0 * p.h(), n)
         .map_err(|e| RunError::Profile(ProfileError::new("partitions", e.0)))?;
     let g = body_force::<D>(p);
@@ -388,6 +390,7 @@ fn main_thread<const D: usize>(
         // The rows close here: hypre holds its own copy.
     };
     let mut io0 = remote::StepIo::open(e0)?;
+    crate::memory::checkpoint("Set Up Solver", None);
     let owned0 = e0.rows as usize;
     let ppe_rows: usize = exported.iter().map(|(e, _)| e.rows as usize).sum();
     let ppe_nnz: usize = exported.iter().map(|(e, _)| e.nnz as usize).sum();
@@ -406,6 +409,7 @@ fn main_thread<const D: usize>(
         },
     )?;
     let setup_seconds = t0.elapsed().as_secs_f64();
+    crate::memory::checkpoint("Start Main Loop", None);
 
     let nu = flow.nu;
     let end = p.time.end_time;
@@ -512,6 +516,17 @@ fn main_thread<const D: usize>(
         ring(ctl, control::STOP, step);
     }
     drop(io0);
+    // Table 2 and the memory checkpoints: this process's records, then every rank's.
+    let mut per_rank = vec![BTreeMap::new(); n];
+    let mut mem = Vec::with_capacity(n);
+    mem.push(crate::memory::RankMemory::now(0, Vec::new()));
+    for (k, slot) in per_rank.iter_mut().enumerate().skip(1) {
+        let (bytes, _) = world.process_at_rank(k as i32).receive_vec::<u8>();
+        let r: crate::solver_rank::RankRecords = serde_json::from_slice(&bytes)
+            .map_err(|e| RunError::Usage(format!("rank {k} sent unreadable records: {e}")))?;
+        *slot = r.timing;
+        mem.push(r.memory);
+    }
 
     // The fields, in global numbering: the cores in partition order.
     broadcast(Command::Gather)?;
@@ -533,6 +548,15 @@ fn main_thread<const D: usize>(
         _ => None,
     })?;
 
+    per_rank[0] = crate::trace::snapshot();
+    mem[0] = crate::memory::RankMemory::now(0, crate::memory::take());
+    let mem = crate::memory::MemoryReport { ranks: mem };
+    dir.write_json("memory.json", &mem)?;
+    dir.write("memory.md", crate::memory::markdown(&mem).as_bytes())?;
+    dir.write("memory.svg", crate::memory::svg(&mem).as_bytes())?;
+    let table = crate::trace::table(&per_rank);
+    dir.write_json("timing.json", &table)?;
+    dir.write("timing.md", crate::trace::markdown(&table).as_bytes())?;
     let errors = errors(lat, &flow, &u, &pr, t);
     let mut reference = None;
     if p.output.lines {

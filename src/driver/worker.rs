@@ -12,6 +12,7 @@ use crate::bc::Boundaries;
 use crate::cases::Flow;
 use crate::halo::Links;
 use crate::lattice::Lattice;
+use crate::memory;
 use crate::neighbours::Neighbours;
 use crate::operators::Sph;
 use crate::partition::Part;
@@ -82,6 +83,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
         let _s = info_span!("Create Neighbour List").entered();
         Neighbours::build(&lat, 2.0 * p.h())
     };
+    memory::checkpoint("Create Neighbour List", None);
     let sph = Sph::new(
         &lat,
         &nb,
@@ -97,6 +99,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
         let _s = info_span!("Build PPE").entered();
         Ppe::assemble(&sph, &bnd, &w.flow, p.fluid.body_force.as_deref(), pin)
     };
+    memory::checkpoint("Build PPE", None);
     let (u0, p0) = initial_fields(&lat, &w.flow);
     let base = Exports {
         first: part.core.start as u64,
@@ -124,6 +127,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 ppe.free_matrix();
                 r
             };
+            memory::checkpoint("Pass PPE to Solver", None);
             let pressure = SharedBuf::from_slice(&p0).map_err(ipc_err)?;
             drop(p0);
             let rhs = SharedBuf::<f64>::new(part.owned()).map_err(ipc_err)?;
@@ -151,8 +155,9 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 col.free().map_err(|e| still_open(e.opened))?;
                 val.free().map_err(|e| still_open(e.opened))?;
             }
+            memory::checkpoint("Free Original PPE", None);
             let be = CpuBackend::new(&sph, &bnd, w.flow, &ppe, w.g, u0, pressure, rhs);
-            drive(be, &mut w.links, &w.commands, &send, &part, w.inject)
+            drive(be, &mut w.links, &w.commands, &send, &part, w.inject, None)
         }
         BackendKind::Cuda => {
             let cuda_err = |e: crate::backend::cuda::device::CudaError| format!("ST{k}: {e}");
@@ -168,8 +173,10 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 ppe.free_matrix();
                 r
             };
+            let used = |g: &device::Gpu| g.mem_info().ok().map(|(f, t)| (t - f) as u64);
             let be = CudaBackend::new(gpu.clone(), &sph, &bnd, w.flow, &ppe, w.g, u0, p0)
                 .map_err(cuda_err)?;
+            memory::checkpoint("Pass PPE to Solver", used(&gpu));
             // SAFETY: each pointer is the start of a live allocation of that many elements
             // (the DevBufs above and the backend's), kept alive past every importer.
             let ex = unsafe {
@@ -213,7 +220,16 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 drop((e_rs, e_col, e_val));
                 drop((row_start, col, val));
             }
-            let r = drive(be, &mut w.links, &w.commands, &send, &part, w.inject);
+            memory::checkpoint("Free Original PPE", used(&gpu));
+            let r = drive(
+                be,
+                &mut w.links,
+                &w.commands,
+                &send,
+                &part,
+                w.inject,
+                Some(&gpu),
+            );
             // The right-hand side and pressure stay exported until the loop is over.
             drop((e_rhs, e_p));
             r
@@ -242,8 +258,13 @@ fn drive<const D: usize, B: Backend<D>>(
     send: &dyn Fn(Report<D>) -> Result<(), String>,
     part: &Part,
     inject: Option<Injection>,
+    gpu: Option<&device::Gpu>,
 ) -> Result<(), String> {
     let k = part.index;
+    memory::checkpoint(
+        "Start Main Loop",
+        gpu.and_then(|g| g.mem_info().ok().map(|(f, t)| (t - f) as u64)),
+    );
     be.velocity_bc(Velocity::Current, 0.0);
     send(Report::Ready {
         umax: be.max_speed(),
@@ -251,6 +272,7 @@ fn drive<const D: usize, B: Backend<D>>(
     })?;
     let inner = part.inner.clone();
     let [b0, b1] = part.boundary_rows();
+    let main_loop = info_span!("Main Loop").entered();
     loop {
         let cmd = match commands.recv() {
             Ok(c) => c,
@@ -290,7 +312,10 @@ fn drive<const D: usize, B: Backend<D>>(
                     )?;
                 }
                 send(Report::RhsReady)?;
-                match commands.recv() {
+                let wait = info_span!("Synchronise (Post-Solve)").entered();
+                let next = commands.recv();
+                drop(wait);
+                match next {
                     Ok(Command::PressureReady) => {}
                     Ok(Command::Stop) | Err(_) => return Ok(()),
                     Ok(c) => {
@@ -325,6 +350,7 @@ fn drive<const D: usize, B: Backend<D>>(
                 })?;
             }
             Command::Stop => {
+                drop(main_loop);
                 send(Report::Done {
                     halo_wait_seconds: links.waited.as_secs_f64(),
                 })?;

@@ -1,0 +1,245 @@
+//! Memory at the checkpoints of the paper's Fig. 13, per process: host RSS and its
+//! high-water mark (/proc/self/status), and device memory in use where a GPU is bound.
+//! Rank 0 gathers every rank's checkpoints into `memory.json`.
+
+use serde::{Deserialize, Serialize};
+use std::sync::Mutex;
+
+/// The Fig. 13 checkpoints, in order.
+pub const CHECKPOINTS: [&str; 7] = [
+    "Create Particles",
+    "Create Neighbour List",
+    "Build PPE",
+    "Pass PPE to Solver",
+    "Free Original PPE",
+    "Set Up Solver",
+    "Start Main Loop",
+];
+
+/// One reading.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Reading {
+    pub checkpoint: String,
+    /// The thread that reached it (MT, ST0 …).
+    pub thread: String,
+    pub rss_bytes: u64,
+    pub hwm_bytes: u64,
+    /// Device memory in use on this thread's GPU (total − free), if one is bound.
+    pub device_used_bytes: Option<u64>,
+}
+
+static READINGS: Mutex<Vec<Reading>> = Mutex::new(Vec::new());
+
+fn status_kb(key: &str) -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with(key))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        })
+        .unwrap_or(0)
+}
+
+/// Record a checkpoint now, on the calling thread; `device_used` from the caller's GPU.
+pub fn checkpoint(name: &str, device_used: Option<u64>) {
+    let thread = std::thread::current()
+        .name()
+        .map(|n| {
+            if n == "main" {
+                "MT".to_string()
+            } else {
+                n.to_string()
+            }
+        })
+        .unwrap_or_else(|| "unnamed".into());
+    let r = Reading {
+        checkpoint: name.to_string(),
+        thread,
+        rss_bytes: status_kb("VmRSS:") * 1024,
+        hwm_bytes: status_kb("VmHWM:") * 1024,
+        device_used_bytes: device_used,
+    };
+    READINGS.lock().unwrap_or_else(|e| e.into_inner()).push(r);
+}
+
+/// This process's readings, taking them (each run reports its own).
+pub fn take() -> Vec<Reading> {
+    std::mem::take(&mut *READINGS.lock().unwrap_or_else(|e| e.into_inner()))
+}
+
+/// `memory.json`: every rank's readings and its peak.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MemoryReport {
+    pub ranks: Vec<RankMemory>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RankMemory {
+    pub rank: usize,
+    pub readings: Vec<Reading>,
+    /// The process high-water mark at the end of the run.
+    pub peak_rss_bytes: u64,
+    /// The largest device use seen at a checkpoint.
+    pub peak_device_bytes: Option<u64>,
+}
+
+impl RankMemory {
+    pub fn now(rank: usize, readings: Vec<Reading>) -> Self {
+        let peak_device_bytes = readings.iter().filter_map(|r| r.device_used_bytes).max();
+        RankMemory {
+            rank,
+            readings,
+            peak_rss_bytes: status_kb("VmHWM:") * 1024,
+            peak_device_bytes,
+        }
+    }
+}
+
+/// Markdown: one row per checkpoint reading.
+pub fn markdown(m: &MemoryReport) -> String {
+    use std::fmt::Write;
+    let mut s = String::from(
+        "| rank | thread | checkpoint | RSS (MiB) | high-water (MiB) | device used (MiB) |\n|---|---|---|---|---|---|\n",
+    );
+    let mib = |b: u64| b as f64 / 1048576.0;
+    for r in &m.ranks {
+        for x in &r.readings {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {:.1} | {:.1} | {} |",
+                r.rank,
+                x.thread,
+                x.checkpoint,
+                mib(x.rss_bytes),
+                mib(x.hwm_bytes),
+                x.device_used_bytes
+                    .map_or("–".into(), |d| format!("{:.1}", mib(d)))
+            );
+        }
+        let _ = writeln!(
+            s,
+            "| {} | | peak | | {:.1} | {} |",
+            r.rank,
+            mib(r.peak_rss_bytes),
+            r.peak_device_bytes
+                .map_or("–".into(), |d| format!("{:.1}", mib(d)))
+        );
+    }
+    s
+}
+
+/// The memory timeline as an SVG chart: host RSS (and device use, where a GPU is bound)
+/// at each Fig. 13 checkpoint, one line per rank.
+pub fn svg(m: &MemoryReport) -> String {
+    use plotters::prelude::*;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 520)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let mib = |b: u64| b as f64 / 1048576.0;
+        // Per rank and checkpoint: the largest reading (several workers reach each one).
+        type Line = Vec<(usize, f64)>;
+        let series: Vec<(usize, Line, Line)> = m
+            .ranks
+            .iter()
+            .map(|r| {
+                let mut host = Vec::new();
+                let mut dev = Vec::new();
+                for (k, c) in CHECKPOINTS.iter().enumerate() {
+                    let at: Vec<&Reading> =
+                        r.readings.iter().filter(|x| x.checkpoint == *c).collect();
+                    if let Some(v) = at.iter().map(|x| x.rss_bytes).max() {
+                        host.push((k, mib(v)));
+                    }
+                    if let Some(v) = at.iter().filter_map(|x| x.device_used_bytes).max() {
+                        dev.push((k, mib(v)));
+                    }
+                }
+                (r.rank, host, dev)
+            })
+            .collect();
+        let top = series
+            .iter()
+            .flat_map(|s| s.1.iter().chain(&s.2).map(|p| p.1))
+            .fold(1.0f64, f64::max)
+            * 1.15;
+        let mut chart = match ChartBuilder::on(&root)
+            .caption("Memory at the Fig. 13 checkpoints", ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(70)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.3f64..(CHECKPOINTS.len() as f64 - 0.7), 0.0..top)
+        {
+            Ok(c) => c,
+            Err(_) => return String::new(),
+        };
+        let _ = chart
+            .configure_mesh()
+            .x_labels(CHECKPOINTS.len())
+            .x_label_formatter(&|x| {
+                let k = x.round() as usize;
+                if (x - k as f64).abs() < 1e-6 && k < CHECKPOINTS.len() {
+                    CHECKPOINTS[k].to_string()
+                } else {
+                    String::new()
+                }
+            })
+            .x_label_style(("sans-serif", 11))
+            .y_desc("memory (MiB)")
+            .x_desc("checkpoint")
+            .draw();
+        for (i, (rank, host, dev)) in series.iter().enumerate() {
+            let c = Palette99::pick(i).to_rgba();
+            let pts: Vec<(f64, f64)> = host.iter().map(|&(k, v)| (k as f64, v)).collect();
+            if let Ok(a) = chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2))) {
+                a.label(format!("rank {rank} host RSS"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
+            }
+            let _ = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())));
+            if !dev.is_empty() {
+                let d: Vec<(f64, f64)> = dev.iter().map(|&(k, v)| (k as f64, v)).collect();
+                let dc = c.mix(0.6);
+                if let Ok(a) = chart.draw_series(LineSeries::new(d, dc.stroke_width(2))) {
+                    a.label(format!("rank {rank} device"))
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], dc));
+                }
+            }
+        }
+        let _ = chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw();
+        let _ = root.present();
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A checkpoint after allocating and touching 64 MiB reads at least that much more RSS.
+    #[test]
+    fn checkpoints_see_an_allocation() {
+        std::thread::Builder::new()
+            .name("STmem".into())
+            .spawn(|| {
+                checkpoint("before", None);
+                let v = vec![1u8; 64 << 20];
+                std::hint::black_box(&v);
+                checkpoint("after", Some(7));
+                drop(v);
+            })
+            .unwrap()
+            .join()
+            .unwrap();
+        let r: Vec<Reading> = take().into_iter().filter(|r| r.thread == "STmem").collect();
+        assert_eq!(r.len(), 2);
+        assert!(r[1].rss_bytes >= r[0].rss_bytes + (60 << 20), "{r:?}");
+        assert!(r[1].hwm_bytes >= r[1].rss_bytes);
+        assert_eq!(r[1].device_used_bytes, Some(7));
+    }
+}

@@ -1,0 +1,247 @@
+//! The paper's Table 2 layer: a `tracing` layer that adds up, per thread, the time spent
+//! in each of the fixed stage spans, and the table built from every process's records.
+//!
+//! Spans are timed from enter to exit on the thread that entered them (the thread's name
+//! is MT, ST0 … on rank 0; ranks ≥ 1 run on their main thread, MT). "Other" is the rest of
+//! that thread's Main Loop span. On the CUDA backend every launch synchronises, so a stage
+//! span's host time is its GPU time.
+
+use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+use std::time::Instant;
+use tracing::span::{Attributes, Id};
+use tracing_subscriber::layer::Context;
+use tracing_subscriber::registry::LookupSpan;
+
+/// The stages of Table 2, in its order (Other last, computed).
+pub const STAGES: [&str; 6] = [
+    "Intermediate Velocity",
+    "Set RHS",
+    "Synchronise (Pre-Solve)",
+    "Solve PPE",
+    "Synchronise (Post-Solve)",
+    "Project Velocity",
+];
+pub const MAIN_LOOP: &str = "Main Loop";
+
+/// Seconds per span name, for one thread.
+pub type ThreadTimes = BTreeMap<String, f64>;
+
+static RECORDS: Mutex<BTreeMap<String, ThreadTimes>> = Mutex::new(BTreeMap::new());
+
+thread_local! {
+    static OPEN: RefCell<Vec<(u64, Instant)>> = const { RefCell::new(Vec::new()) };
+}
+
+/// The layer: install with `tracing_subscriber::registry().with(TimingLayer)`.
+pub struct TimingLayer;
+
+struct Name(&'static str);
+
+impl<S> tracing_subscriber::Layer<S> for TimingLayer
+where
+    S: tracing::Subscriber + for<'a> LookupSpan<'a>,
+{
+    fn on_new_span(&self, attrs: &Attributes<'_>, id: &Id, ctx: Context<'_, S>) {
+        if let Some(span) = ctx.span(id) {
+            span.extensions_mut().insert(Name(attrs.metadata().name()));
+        }
+    }
+
+    fn on_enter(&self, id: &Id, _ctx: Context<'_, S>) {
+        OPEN.with(|o| o.borrow_mut().push((id.into_u64(), Instant::now())));
+    }
+
+    fn on_exit(&self, id: &Id, ctx: Context<'_, S>) {
+        let t = OPEN.with(|o| {
+            let mut o = o.borrow_mut();
+            let k = o.iter().rposition(|(i, _)| *i == id.into_u64())?;
+            Some(o.remove(k).1.elapsed().as_secs_f64())
+        });
+        let (Some(t), Some(span)) = (t, ctx.span(id)) else {
+            return;
+        };
+        let Some(name) = span.extensions().get::<Name>().map(|n| n.0) else {
+            return;
+        };
+        record(name, t);
+    }
+}
+
+/// Add `seconds` to span `name` of the calling thread.
+pub fn record(name: &str, seconds: f64) {
+    let thread = std::thread::current()
+        .name()
+        .map(|n| {
+            if n == "main" {
+                "MT".to_string()
+            } else {
+                n.to_string()
+            }
+        })
+        .unwrap_or_else(|| "unnamed".into());
+    let mut r = RECORDS.lock().unwrap_or_else(|e| e.into_inner());
+    *r.entry(thread)
+        .or_default()
+        .entry(name.to_string())
+        .or_default() += seconds;
+}
+
+/// This process's records so far, by thread.
+pub fn snapshot() -> BTreeMap<String, ThreadTimes> {
+    RECORDS.lock().unwrap_or_else(|e| e.into_inner()).clone()
+}
+
+/// One column of Table 2.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Column {
+    /// "Process 0 MT", "Process 0 ST1", "Process 2 MT", …
+    pub thread: String,
+    pub main_loop_seconds: f64,
+    /// Stage → % of this thread's main-loop time; "Other" included.
+    pub percent: BTreeMap<String, f64>,
+    /// Stage → seconds.
+    pub seconds: BTreeMap<String, f64>,
+}
+
+/// The table: columns Process 0 MT, ST0 … ST(N-1), then Process 1 … N-1 MT.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Table {
+    pub columns: Vec<Column>,
+}
+
+fn thread_order(name: &str) -> (u8, usize) {
+    match name {
+        "MT" => (0, 0),
+        s if s.starts_with("ST") => (1, s[2..].parse().unwrap_or(usize::MAX)),
+        _ => (2, 0),
+    }
+}
+
+/// Build the table from each process's records (index = rank).
+pub fn table(per_rank: &[BTreeMap<String, ThreadTimes>]) -> Table {
+    let mut columns = Vec::new();
+    for (rank, threads) in per_rank.iter().enumerate() {
+        let mut names: Vec<&String> = threads
+            .keys()
+            .filter(|t| threads[*t].contains_key(MAIN_LOOP))
+            .collect();
+        names.sort_by_key(|n| thread_order(n));
+        for name in names {
+            let t = &threads[name];
+            let total = t[MAIN_LOOP];
+            let mut seconds = BTreeMap::new();
+            let mut sum = 0.0;
+            for s in STAGES {
+                let v = t.get(s).copied().unwrap_or(0.0);
+                sum += v;
+                seconds.insert(s.to_string(), v);
+            }
+            seconds.insert("Other".into(), (total - sum).max(0.0));
+            let percent = seconds
+                .iter()
+                .map(|(k, v)| (k.clone(), if total > 0.0 { 100.0 * v / total } else { 0.0 }))
+                .collect();
+            columns.push(Column {
+                thread: format!("Process {rank} {name}"),
+                main_loop_seconds: total,
+                percent,
+                seconds,
+            });
+        }
+    }
+    Table { columns }
+}
+
+/// Table 2 as markdown: the Main Loop in seconds, then each stage as a % of it.
+pub fn markdown(t: &Table) -> String {
+    use std::fmt::Write;
+    let mut s = String::from("| | ");
+    s.push_str(
+        &t.columns
+            .iter()
+            .map(|c| c.thread.clone())
+            .collect::<Vec<_>>()
+            .join(" | "),
+    );
+    s.push_str(" |\n|---|");
+    s.push_str(&"---|".repeat(t.columns.len()));
+    s.push('\n');
+    let _ = write!(s, "| Main Loop (s) |");
+    for c in &t.columns {
+        let _ = write!(s, " {:.3} |", c.main_loop_seconds);
+    }
+    s.push('\n');
+    for stage in STAGES.iter().copied().chain(["Other"]) {
+        let _ = write!(s, "| {stage} (%) |");
+        for c in &t.columns {
+            let _ = write!(s, " {:.1} |", c.percent.get(stage).copied().unwrap_or(0.0));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tracing_subscriber::layer::SubscriberExt;
+
+    /// Spans are charged to the thread that ran them, and each column sums to 100 %.
+    #[test]
+    fn spans_are_attributed_to_their_thread() {
+        let sub = tracing_subscriber::registry().with(TimingLayer);
+        let d = tracing::Dispatch::new(sub);
+        let run = |name: &'static str, stage: &'static str, ms: u64| {
+            let d = d.clone();
+            std::thread::Builder::new()
+                .name(name.into())
+                .spawn(move || {
+                    tracing::dispatcher::with_default(&d, || {
+                        let _l = tracing::info_span!("Main Loop").entered();
+                        let _s = tracing::info_span!("x", stage).entered();
+                        drop(_s);
+                        match stage {
+                            "Set RHS" => {
+                                let _s = tracing::info_span!("Set RHS").entered();
+                                std::thread::sleep(std::time::Duration::from_millis(ms));
+                            }
+                            _ => {
+                                let _s = tracing::info_span!("Solve PPE").entered();
+                                std::thread::sleep(std::time::Duration::from_millis(ms));
+                            }
+                        }
+                        std::thread::sleep(std::time::Duration::from_millis(ms / 4));
+                    })
+                })
+                .unwrap()
+                .join()
+                .unwrap();
+        };
+        run("ST7", "Set RHS", 40);
+        run("ST8", "Solve PPE", 40);
+        let snap = snapshot();
+        let a = &snap["ST7"];
+        let b = &snap["ST8"];
+        assert!(a.get("Set RHS").copied().unwrap_or(0.0) >= 0.04);
+        assert!(!a.contains_key("Solve PPE"), "ST7 never solved: {a:?}");
+        assert!(b.get("Solve PPE").copied().unwrap_or(0.0) >= 0.04);
+        assert!(!b.contains_key("Set RHS"), "ST8 never set a RHS: {b:?}");
+        let mut only = BTreeMap::new();
+        only.insert("ST7".to_string(), a.clone());
+        only.insert("ST8".to_string(), b.clone());
+        let t = table(&[only]);
+        assert_eq!(t.columns.len(), 2);
+        for c in &t.columns {
+            let total: f64 = c.percent.values().sum();
+            assert!((total - 100.0).abs() < 1e-9, "{c:?}");
+            assert!(
+                c.percent["Other"] > 5.0,
+                "the sleep after the stage is Other"
+            );
+        }
+        assert!(markdown(&t).contains("| Set RHS (%) |"));
+    }
+}
