@@ -85,3 +85,39 @@ fn two_partition_run_writes_table_2_and_memory_checkpoints() {
         }
     }
 }
+
+/// VTK: a .vtu per partition and a .pvtu per output time, binary; read back, the final
+/// pieces hold the run's final fields (fields.csv) and each particle's partition.
+#[test]
+fn vtk_pieces_read_back_as_the_final_fields() {
+    let tmp = tempfile::tempdir().unwrap();
+    let v = common::profile_with("tgv2d", |v| {
+        v["name"] = "tgv2d-vtk".into();
+        v["time"]["end_time"] = 0.01.into(); // 10 steps
+        v["output"] =
+            serde_json::json!({ "lines": false, "fields": true, "vtk_interval_steps": 5 });
+    });
+    let (o, dir) = common::run_profile_n(tmp.path(), &v, 2, &[]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    for step in [0, 5, 10] {
+        let pvtu = std::fs::read_to_string(dir.join(format!("vtk/step{step:07}.pvtu"))).unwrap();
+        assert_eq!(pvtu.matches("<Piece Source=").count(), 2, "step {step}");
+    }
+    let pvd = std::fs::read_to_string(dir.join("eisph.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 3);
+    let (u, p) = common::read_fields(&dir);
+    let mut at = 0;
+    for k in 0..2 {
+        let b = std::fs::read(dir.join(format!("vtk/step0000010_p{k}.vtu"))).unwrap();
+        let piece = eisph::output::vtk::read_vtu(&b).unwrap();
+        assert!(piece.partition.iter().all(|&x| x == k));
+        for (i, vel) in piece.velocity.iter().enumerate() {
+            assert_eq!(vel[0], u[0][at + i]);
+            assert_eq!(vel[1], u[1][at + i]);
+            assert_eq!(vel[2], 0.0);
+            assert_eq!(piece.pressure[i], p[at + i]);
+        }
+        at += piece.pressure.len();
+    }
+    assert_eq!(at, p.len(), "the pieces cover every particle once");
+}

@@ -322,6 +322,7 @@ fn run_dim<const D: usize>(
                 g,
                 inject: opts.inject,
                 backend,
+                dir,
                 commands,
                 reports: rep_tx.clone(),
             };
@@ -427,6 +428,25 @@ fn main_thread<const D: usize>(
     let mut step = 0u64;
     let (mut dts, mut its, mut res) = (Vec::new(), Vec::new(), Vec::new());
     let mut steady = false;
+    let mut vtk_series: Vec<(f64, String)> = Vec::new();
+    let write_vtk = |step: u64, t: f64, series: &mut Vec<(f64, String)>| -> Result<(), RunError> {
+        if p.output.vtk_interval_steps.is_none() || series.last().is_some_and(|e| e.0 == t) {
+            return Ok(());
+        }
+        broadcast(Command::Vtk { step })?;
+        let pieces = gather(&reports, n, "the VTK pieces", |_, r| match r {
+            Report::VtkWritten(f) => Some(f),
+            _ => None,
+        })?;
+        let name = format!("step{step:07}.pvtu");
+        dir.write(
+            &format!("vtk/{name}"),
+            output::vtk::pvtu(&pieces).as_bytes(),
+        )?;
+        series.push((t, format!("vtk/{name}")));
+        dir.write("eisph.pvd", output::vtk::pvd(series).as_bytes())
+    };
+    write_vtk(0, 0.0, &mut vtk_series)?;
     let loop_start = Instant::now();
     let main_loop = info_span!("Main Loop").entered();
     while t < end * (1.0 - 1e-12) {
@@ -502,6 +522,9 @@ fn main_thread<const D: usize>(
             "step {step} t = {t:.4} solver its {}",
             info.iterations
         ));
+        if p.output.vtk_interval_steps.is_some_and(|k| step % k == 0) {
+            write_vtk(step, t, &mut vtk_series)?;
+        }
         if let Some(tol) = p.time.steady_tolerance
             && change / dt < tol
         {
@@ -510,6 +533,7 @@ fn main_thread<const D: usize>(
         }
     }
     drop(main_loop);
+    write_vtk(step, t, &mut vtk_series)?;
     bar.finish_and_clear();
     let main_loop_seconds = loop_start.elapsed().as_secs_f64();
     for ctl in controls.iter_mut() {

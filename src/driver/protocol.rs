@@ -15,6 +15,8 @@ pub enum Command {
     PressureReady,
     /// Send the core's velocity and pressure.
     Gather,
+    /// Write this partition's VTK piece of step `step`.
+    Vtk { step: u64 },
     /// Leave.
     Stop,
 }
@@ -31,6 +33,8 @@ pub enum Report<const D: usize> {
     RhsReady,
     /// The core's fields, answering [`Command::Gather`].
     Fields { u: [Vec<f64>; D], p: Vec<f64> },
+    /// The VTK piece is written (its file name in `vtk/`).
+    VtkWritten(String),
     /// Seconds the worker waited for halo messages, answering [`Command::Stop`].
     Done { halo_wait_seconds: f64 },
     /// The worker failed; it has stopped.

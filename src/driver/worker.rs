@@ -33,6 +33,7 @@ pub struct WorkerInput<'a, const D: usize> {
     pub g: [f64; D],
     pub inject: Option<Injection>,
     pub backend: BackendKind,
+    pub dir: &'a crate::output::RunDir,
     pub commands: Receiver<Command>,
     pub reports: Sender<(usize, Report<D>)>,
 }
@@ -157,7 +158,17 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
             }
             memory::checkpoint("Free Original PPE", None);
             let be = CpuBackend::new(&sph, &bnd, w.flow, &ppe, w.g, u0, pressure, rhs);
-            drive(be, &mut w.links, &w.commands, &send, &part, w.inject, None)
+            drive(
+                be,
+                &lat,
+                w.dir,
+                &mut w.links,
+                &w.commands,
+                &send,
+                &part,
+                w.inject,
+                None,
+            )
         }
         BackendKind::Cuda => {
             let cuda_err = |e: crate::backend::cuda::device::CudaError| format!("ST{k}: {e}");
@@ -223,6 +234,8 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
             memory::checkpoint("Free Original PPE", used(&gpu));
             let r = drive(
                 be,
+                &lat,
+                w.dir,
                 &mut w.links,
                 &w.commands,
                 &send,
@@ -251,8 +264,11 @@ fn wait_free(commands: &Receiver<Command>) -> Result<bool, String> {
 }
 
 /// The main loop of a worker, on either backend.
+#[allow(clippy::too_many_arguments)]
 fn drive<const D: usize, B: Backend<D>>(
     mut be: B,
+    lat: &Lattice<D>,
+    dir: &crate::output::RunDir,
     links: &mut Links,
     commands: &Receiver<Command>,
     send: &dyn Fn(Report<D>) -> Result<(), String>,
@@ -348,6 +364,15 @@ fn drive<const D: usize, B: Backend<D>>(
                     u: std::array::from_fn(|a| u[a][..n].to_vec()),
                     p: pr[..n].to_vec(),
                 })?;
+            }
+            Command::Vtk { step } => {
+                let (u, pr) = be.fields();
+                let piece = crate::output::vtk::Piece::of(lat, u, pr, k as i32);
+                let name = format!("step{step:07}_p{k}.vtu");
+                std::fs::create_dir_all(dir.path.join("vtk")).map_err(|e| format!("vtk/: {e}"))?;
+                dir.write(&format!("vtk/{name}"), &crate::output::vtk::vtu(&piece))
+                    .map_err(|e| e.to_string())?;
+                send(Report::VtkWritten(name))?;
             }
             Command::Stop => {
                 drop(main_loop);

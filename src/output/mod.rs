@@ -2,6 +2,7 @@
 
 pub mod lines;
 pub mod rundir;
+pub mod vtk;
 
 pub use rundir::RunDir;
 

@@ -209,6 +209,12 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
     }
     // Whether the lattice splits into that many partitions is the decomposition's check
     // (crate::partition), made before any work.
+    if p.output.vtk_interval_steps == Some(0) {
+        return err(
+            "output.vtk_interval_steps",
+            "must be ≥ 1 (or left out for no VTK)",
+        );
+    }
     if p.partitions == Some(0) {
         return err("partitions", "must be ≥ 1");
     }

@@ -401,6 +401,10 @@ pub struct Output {
     /// Write every particle's final velocity and pressure (`fields.csv`, full precision).
     #[serde(default)]
     pub fields: bool,
+    /// Write VTK files (`vtk/`, for ParaView) every this many steps (steps), and at the
+    /// start and the end; absent: none.
+    #[serde(default)]
+    pub vtk_interval_steps: Option<u64>,
     /// Show a progress bar on a terminal.
     #[serde(default)]
     pub progress: ProgressMode,
@@ -415,6 +419,7 @@ impl Default for Output {
         Output {
             lines: true,
             fields: false,
+            vtk_interval_steps: None,
             progress: ProgressMode::Auto,
         }
     }
