@@ -49,3 +49,10 @@ extern "C" __global__ void scatter_scalar(double* out, const unsigned* idx, cons
     long k = blockIdx.x * (long)blockDim.x + threadIdx.x;
     if (k < n) out[idx[k]] = vals[k];
 }
+
+// Dirichlet wall rows of an analytic flow: p_exact(x_W, 0) times the flow's decay factor.
+extern "C" __global__ void scatter_scaled(double* out, const unsigned* idx, const double* p0,
+                                          double factor, long n) {
+    long k = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (k < n) out[idx[k]] = p0[k] * factor;
+}

@@ -125,6 +125,16 @@ impl Flow {
         }
     }
 
+    /// p_exact(x, t) / p_exact(x, 0), the same at every x for the analytic flows
+    /// (e^(−4νk²t) for Taylor–Green, e^(−6νk²t) for Antuono); None without one.
+    pub fn pressure_decay(&self, t: f64) -> Option<f64> {
+        match self.case {
+            FlowKind::TaylorGreen { k } => Some((-4.0 * self.nu * k * k * t).exp()),
+            FlowKind::Antuono { k, .. } => Some((-6.0 * self.nu * k * k * t).exp()),
+            FlowKind::Cavity { .. } => None,
+        }
+    }
+
     /// The lid's x-velocity at x (cavity only).
     pub fn lid_speed<const D: usize>(&self, x: &[f64; D]) -> f64 {
         match self.case {
@@ -148,6 +158,31 @@ impl Flow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The pressure decays by one factor everywhere (what the CUDA backend's Dirichlet
+    /// walls rely on).
+    #[test]
+    fn pressure_decays_uniformly() {
+        let tg = crate::test_support::tg_flow();
+        for (x, t) in [([0.13, 0.71], 0.3), ([0.9, 0.05], 2.0)] {
+            let p0 = tg.exact::<2>(&x, 0.0).unwrap().1;
+            let pt = tg.exact::<2>(&x, t).unwrap().1;
+            assert!((pt - p0 * tg.pressure_decay(t).unwrap()).abs() < 1e-14);
+        }
+        let an = Flow {
+            case: FlowKind::Antuono {
+                k: 2.0 * std::f64::consts::PI,
+                theta: 0.3,
+                phi: -0.4,
+                psi: 1.1,
+            },
+            ..tg
+        };
+        let x = [0.21, 0.47, 0.83];
+        let p0 = an.exact::<3>(&x, 0.0).unwrap().1;
+        let pt = an.exact::<3>(&x, 0.7).unwrap().1;
+        assert!((pt - p0 * an.pressure_decay(0.7).unwrap()).abs() < 1e-14);
+    }
 
     /// Both analytic fields are divergence-free and solve the Navier–Stokes equations:
     /// checked by central differences of the exact solution.

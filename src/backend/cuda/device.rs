@@ -65,7 +65,10 @@ const ENTRIES: &[(&str, &[&str])] = &[
         "intermediate_velocity",
         &["intermediate_velocity_2d", "intermediate_velocity_3d"],
     ),
-    ("set_rhs", &["set_rhs_2d", "set_rhs_3d", "scatter_scalar"]),
+    (
+        "set_rhs",
+        &["set_rhs_2d", "set_rhs_3d", "scatter_scalar", "scatter_scaled"],
+    ),
     (
         "project_velocity",
         &["project_velocity_2d", "project_velocity_3d"],

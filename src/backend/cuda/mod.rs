@@ -81,6 +81,8 @@ pub struct CudaBackend<'a, const D: usize> {
     dir_rows: Vec<u32>,
     dir_idx: DevBuf<u32>,
     dir_vals: DevBuf<f64>,
+    /// p_exact(x_W, 0) of the Dirichlet rows, when the flow decays uniformly.
+    dir_p0: Option<DevBuf<f64>>,
     scratch: DevBuf<f64>,
     u_host: [Vec<f64>; D],
     p_host: Vec<f64>,
@@ -188,6 +190,18 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             exact_vals: DevBuf::zeros(D * exact.len())?,
             exact_dummies: exact,
             dir_idx: DevBuf::from_slice(&dir_rows)?,
+            dir_p0: match flow.pressure_decay(0.0) {
+                Some(_) => Some(DevBuf::from_slice(
+                    &dir_rows
+                        .iter()
+                        .map(|&r| {
+                            flow.exact::<D>(&lat.x(r as usize), 0.0)
+                                .map_or(0.0, |(_, p)| p)
+                        })
+                        .collect::<Vec<_>>(),
+                )?),
+                None => None,
+            },
             dir_vals: DevBuf::zeros(dir_rows.len())?,
             dir_rows,
             scratch: DevBuf::zeros(1)?,
@@ -334,7 +348,25 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             .dir_rows
             .partition_point(|&r| (r as usize) < rows.start);
         let hi = self.dir_rows.partition_point(|&r| (r as usize) < rows.end);
-        if hi > lo {
+        if hi > lo
+            && let (Some(p0), Some(f)) = (&self.dir_p0, self.flow.pressure_decay(t_next))
+        {
+            let (mut o, mut i, mut v, mut fac, mut n) = (
+                self.rhs.ptr(),
+                self.dir_idx.ptr() + 4 * lo as u64,
+                p0.ptr() + 8 * lo as u64,
+                f,
+                (hi - lo) as i64,
+            );
+            // SAFETY: the index and value ranges [lo, hi) lie in their buffers.
+            unsafe {
+                self.gpu.launch(
+                    "scatter_scaled",
+                    hi - lo,
+                    &mut [p(&mut o), p(&mut i), p(&mut v), p(&mut fac), p(&mut n)],
+                )?
+            };
+        } else if hi > lo {
             let vals: Vec<f64> = self.dir_rows[lo..hi]
                 .iter()
                 .map(|&r| {
