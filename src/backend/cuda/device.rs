@@ -67,7 +67,12 @@ const ENTRIES: &[(&str, &[&str])] = &[
     ),
     (
         "set_rhs",
-        &["set_rhs_2d", "set_rhs_3d", "scatter_scalar", "scatter_scaled"],
+        &[
+            "set_rhs_2d",
+            "set_rhs_3d",
+            "scatter_scalar",
+            "scatter_scaled",
+        ],
     ),
     (
         "project_velocity",
