@@ -24,7 +24,12 @@ struct Cli {
 enum Command {
     /// Run a profile: `eisph run profiles/tgv2d.json` (under `mpirun -np N` for N partitions).
     Run {
-        profile: PathBuf,
+        /// The profile (not with --resume, which reads the run directory's own).
+        #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+        profile: Option<PathBuf>,
+        /// Continue the run in this directory from its checkpoint.bin (same N).
+        #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "force"])]
+        resume: Option<PathBuf>,
         /// Run directory (default runs/<profile name>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -184,7 +189,18 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             inject_failure,
             poison_halo,
             backend,
+            resume,
         } => {
+            // SIGTERM on any rank: rank 0 checkpoints at the end of the step and stops;
+            // the others go on until rank 0 lets them go.
+            let terminate = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            signal_hook::flag::register(signal_hook::consts::SIGTERM, terminate.clone())
+                .map_err(|e| RunError::Usage(format!("cannot catch SIGTERM: {e}")))?;
+            let profile = match (&resume, profile) {
+                (Some(d), _) => d.join("profile.json"),
+                (None, Some(p)) => p,
+                (None, None) => unreachable!("clap requires one"),
+            };
             let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)
                 .ok_or_else(|| RunError::Usage("MPI was already initialised".into()))?;
             let world = universe.world();
@@ -210,7 +226,19 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                 }
                 return Ok(());
             }
-            let dir_path = out.unwrap_or_else(|| PathBuf::from("runs").join(&p.name));
+            let (dir_path, force) = match &resume {
+                Some(d) => (d.clone(), true),
+                None => (
+                    out.unwrap_or_else(|| PathBuf::from("runs").join(&p.name)),
+                    force,
+                ),
+            };
+            let start = match &resume {
+                Some(d) => Some(std::sync::Arc::new(
+                    eisph::output::checkpoint::Checkpoint::load(d).map_err(|e| fail(&world, e))?,
+                )),
+                None => None,
+            };
             let dir = RunDir::create(&dir_path, force).map_err(|e| fail(&world, e))?;
             dir.write_json("profile.json", &p)
                 .map_err(|e| fail(&world, e))?;
@@ -219,9 +247,24 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                 poison_halo,
                 inject: inject_failure,
                 backend,
+                resume: start,
+                terminate: Some(terminate),
             };
             let result = driver::run(&p, &dir, &world, &opts);
             match result {
+                Ok(o) if o.metrics.status == "terminated" => {
+                    eprintln!(
+                        "eisph: {} stopped by SIGTERM after step {} (t = {:.6}); checkpoint written: \
+                         continue with `eisph run --resume {}`",
+                        p.name,
+                        o.metrics.steps,
+                        o.metrics.end_time,
+                        dir_path.display()
+                    );
+                    drop(dir);
+                    drop(universe);
+                    std::process::exit(1);
+                }
                 Ok(o) => {
                     let m = &o.metrics;
                     eprintln!(

@@ -130,6 +130,10 @@ pub struct RunOptions {
     pub inject: Option<Injection>,
     /// Which backend the workers run.
     pub backend: BackendChoice,
+    /// Start from this checkpoint (`--resume`).
+    pub resume: Option<Arc<crate::output::checkpoint::Checkpoint>>,
+    /// Set by SIGTERM: checkpoint at the end of the step and stop.
+    pub terminate: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// `--backend`: cpu, cuda, or auto (CUDA when this binary has kernels and the machine a
@@ -323,6 +327,7 @@ fn run_dim<const D: usize>(
                 inject: opts.inject,
                 backend,
                 dir,
+                start: opts.resume.as_deref(),
                 commands,
                 reports: rep_tx.clone(),
             };
@@ -424,10 +429,47 @@ fn main_thread<const D: usize>(
         );
         b
     };
-    let mut t = 0.0f64;
-    let mut step = 0u64;
-    let (mut dts, mut its, mut res) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut t, mut step, mut dts, mut its, mut res) = match &opts.resume {
+        Some(c) => (
+            c.time,
+            c.step,
+            c.dt.clone(),
+            c.iterations.clone(),
+            c.residual.clone(),
+        ),
+        None => (0.0f64, 0u64, Vec::new(), Vec::new(), Vec::new()),
+    };
     let mut steady = false;
+    let mut terminated = false;
+    let gather_fields = || -> Result<([Vec<f64>; D], Vec<f64>), RunError> {
+        broadcast(Command::Gather)?;
+        let parts = gather(&reports, n, "the fields", |_, r| match r {
+            Report::Fields { u, p } => Some((u, p)),
+            _ => None,
+        })?;
+        let mut u: [Vec<f64>; D] = std::array::from_fn(|_| Vec::with_capacity(lat.len()));
+        let mut pr = Vec::with_capacity(lat.len());
+        for (uk, pk) in parts {
+            for a in 0..D {
+                u[a].extend_from_slice(&uk[a]);
+            }
+            pr.extend_from_slice(&pk);
+        }
+        Ok((u, pr))
+    };
+    let save = |step: u64, t: f64, dts: &[f64], its: &[u32], res: &[f64]| -> Result<(), RunError> {
+        let (u, pr) = gather_fields()?;
+        let c = crate::output::checkpoint::Checkpoint {
+            step,
+            time: t,
+            u: u.to_vec(),
+            p: pr,
+            dt: dts.to_vec(),
+            iterations: its.to_vec(),
+            residual: res.to_vec(),
+        };
+        dir.write("checkpoint.bin", &c.to_bytes())
+    };
     let mut vtk_series: Vec<(f64, String)> = Vec::new();
     let write_vtk = |step: u64, t: f64, series: &mut Vec<(f64, String)>| -> Result<(), RunError> {
         if p.output.vtk_interval_steps.is_none() || series.last().is_some_and(|e| e.0 == t) {
@@ -446,7 +488,7 @@ fn main_thread<const D: usize>(
         series.push((t, format!("vtk/{name}")));
         dir.write("eisph.pvd", output::vtk::pvd(series).as_bytes())
     };
-    write_vtk(0, 0.0, &mut vtk_series)?;
+    write_vtk(step, t, &mut vtk_series)?;
     let loop_start = Instant::now();
     let main_loop = info_span!("Main Loop").entered();
     while t < end * (1.0 - 1e-12) {
@@ -525,6 +567,21 @@ fn main_thread<const D: usize>(
         if p.output.vtk_interval_steps.is_some_and(|k| step % k == 0) {
             write_vtk(step, t, &mut vtk_series)?;
         }
+        if opts
+            .terminate
+            .as_ref()
+            .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+        {
+            save(step, t, &dts, &its, &res)?;
+            terminated = true;
+            break;
+        }
+        if p.output
+            .checkpoint_interval_steps
+            .is_some_and(|k| step % k == 0)
+        {
+            save(step, t, &dts, &its, &res)?;
+        }
         if let Some(tol) = p.time.steady_tolerance
             && change / dt < tol
         {
@@ -553,19 +610,7 @@ fn main_thread<const D: usize>(
     }
 
     // The fields, in global numbering: the cores in partition order.
-    broadcast(Command::Gather)?;
-    let parts = gather(&reports, n, "the fields", |_, r| match r {
-        Report::Fields { u, p } => Some((u, p)),
-        _ => None,
-    })?;
-    let mut u: [Vec<f64>; D] = std::array::from_fn(|_| Vec::with_capacity(lat.len()));
-    let mut pr = Vec::with_capacity(lat.len());
-    for (uk, pk) in parts {
-        for a in 0..D {
-            u[a].extend_from_slice(&uk[a]);
-        }
-        pr.extend_from_slice(&pk);
-    }
+    let (u, pr) = gather_fields()?;
     broadcast(Command::Stop)?;
     let halo_wait = gather(&reports, n, "the workers' end", |_, r| match r {
         Report::Done { halo_wait_seconds } => Some(halo_wait_seconds),
@@ -612,7 +657,12 @@ fn main_thread<const D: usize>(
     }
     let (fluid, wall, dummy) = lat.counts();
     let metrics = Metrics {
-        status: "completed".into(),
+        status: if terminated {
+            "terminated"
+        } else {
+            "completed"
+        }
+        .into(),
         error: None,
         profile: p.name.clone(),
         backend: backend.name().into(),

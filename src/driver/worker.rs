@@ -34,6 +34,8 @@ pub struct WorkerInput<'a, const D: usize> {
     pub inject: Option<Injection>,
     pub backend: BackendKind,
     pub dir: &'a crate::output::RunDir,
+    /// The state to start from (`--resume`), global numbering.
+    pub start: Option<&'a crate::output::checkpoint::Checkpoint>,
     pub commands: Receiver<Command>,
     pub reports: Sender<(usize, Report<D>)>,
 }
@@ -101,7 +103,17 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
         Ppe::assemble(&sph, &bnd, &w.flow, p.fluid.body_force.as_deref(), pin)
     };
     memory::checkpoint("Build PPE", None);
-    let (u0, p0) = initial_fields(&lat, &w.flow);
+    let (mut u0, mut p0) = initial_fields(&lat, &w.flow);
+    if let Some(c) = w.start {
+        for l in 0..lat.len() {
+            let g = lat.global_index(l);
+            for a in 0..D {
+                u0[a][l] = c.u[a][g];
+            }
+            p0[l] = c.p[g];
+        }
+    }
+    let t_start = w.start.map_or(0.0, |c| c.time);
     let base = Exports {
         first: part.core.start as u64,
         rows: part.owned() as u64,
@@ -168,6 +180,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 &part,
                 w.inject,
                 None,
+                t_start,
             )
         }
         BackendKind::Cuda => {
@@ -242,6 +255,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 &part,
                 w.inject,
                 Some(&gpu),
+                t_start,
             );
             // The right-hand side and pressure stay exported until the loop is over.
             drop((e_rhs, e_p));
@@ -275,13 +289,14 @@ fn drive<const D: usize, B: Backend<D>>(
     part: &Part,
     inject: Option<Injection>,
     gpu: Option<&device::Gpu>,
+    t_start: f64,
 ) -> Result<(), String> {
     let k = part.index;
     memory::checkpoint(
         "Start Main Loop",
         gpu.and_then(|g| g.mem_info().ok().map(|(f, t)| (t - f) as u64)),
     );
-    be.velocity_bc(Velocity::Current, 0.0);
+    be.velocity_bc(Velocity::Current, t_start);
     send(Report::Ready {
         umax: be.max_speed(),
         change: f64::NAN,

@@ -1,5 +1,6 @@
 //! What a run writes: the run directory, `metrics.json`, line profiles.
 
+pub mod checkpoint;
 pub mod lines;
 pub mod rundir;
 pub mod vtk;

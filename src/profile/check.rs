@@ -215,6 +215,12 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             "must be ≥ 1 (or left out for no VTK)",
         );
     }
+    if p.output.checkpoint_interval_steps == Some(0) {
+        return err(
+            "output.checkpoint_interval_steps",
+            "must be ≥ 1 (or left out for checkpoints on SIGTERM only)",
+        );
+    }
     if p.partitions == Some(0) {
         return err("partitions", "must be ≥ 1");
     }

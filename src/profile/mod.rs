@@ -405,6 +405,10 @@ pub struct Output {
     /// start and the end; absent: none.
     #[serde(default)]
     pub vtk_interval_steps: Option<u64>,
+    /// Write `checkpoint.bin` every this many steps (steps), for `eisph run --resume`; a
+    /// run stopped by SIGTERM writes one too. Absent: only on SIGTERM.
+    #[serde(default)]
+    pub checkpoint_interval_steps: Option<u64>,
     /// Show a progress bar on a terminal.
     #[serde(default)]
     pub progress: ProgressMode,
@@ -420,6 +424,7 @@ impl Default for Output {
             lines: true,
             fields: false,
             vtk_interval_steps: None,
+            checkpoint_interval_steps: None,
             progress: ProgressMode::Auto,
         }
     }
