@@ -43,16 +43,7 @@ fn status_kb(key: &str) -> u64 {
 
 /// Record a checkpoint now, on the calling thread; `device_used` from the caller's GPU.
 pub fn checkpoint(name: &str, device_used: Option<u64>) {
-    let thread = std::thread::current()
-        .name()
-        .map(|n| {
-            if n == "main" {
-                "MT".to_string()
-            } else {
-                n.to_string()
-            }
-        })
-        .unwrap_or_else(|| "unnamed".into());
+    let thread = crate::trace::thread_label();
     let r = Reading {
         checkpoint: name.to_string(),
         thread,

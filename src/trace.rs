@@ -70,18 +70,19 @@ where
     }
 }
 
+/// The calling thread as Table 2 names it: MT for a process's main thread, else its
+/// name (ST0 …).
+pub fn thread_label() -> String {
+    match std::thread::current().name() {
+        Some("main") => "MT".into(),
+        Some(n) => n.into(),
+        None => "unnamed".into(),
+    }
+}
+
 /// Add `seconds` to span `name` of the calling thread.
 pub fn record(name: &str, seconds: f64) {
-    let thread = std::thread::current()
-        .name()
-        .map(|n| {
-            if n == "main" {
-                "MT".to_string()
-            } else {
-                n.to_string()
-            }
-        })
-        .unwrap_or_else(|| "unnamed".into());
+    let thread = thread_label();
     let mut r = RECORDS.lock().unwrap_or_else(|e| e.into_inner());
     *r.entry(thread)
         .or_default()

@@ -39,7 +39,7 @@ fn compare(v: serde_json::Value) {
     v["output"] = serde_json::json!({ "fields": true, "lines": false });
     let (o, cpu) = common::run_profile_n(tmp.path(), &v, 1, &["--backend", "cpu"]);
     assert!(o.status.success(), "{}", common::text(&o));
-    let (uc, pc) = common::read_fields(&cpu);
+    let cpu_fields = common::read_fields(&cpu);
     for n in [1, 4] {
         let mut w = v.clone();
         w["name"] = format!("{}-cuda", v["name"].as_str().unwrap()).into();
@@ -48,13 +48,7 @@ fn compare(v: serde_json::Value) {
         let m = metrics(&gpu);
         assert_eq!(m["backend"], "cuda");
         assert_eq!(m["steps"], metrics(&cpu)["steps"]);
-        let (ug, pg) = common::read_fields(&gpu);
-        let du = ug
-            .iter()
-            .zip(&uc)
-            .map(|(a, b)| common::rel_diff(a, b))
-            .fold(0.0f64, f64::max);
-        let dp = common::rel_diff(&pg, &pc);
+        let (du, dp) = common::field_diff(&common::read_fields(&gpu), &cpu_fields);
         eprintln!(
             "{}: CUDA N = {n} against CPU N = 1: velocity {du:.2e}, pressure {dp:.2e}",
             v["name"]

@@ -20,7 +20,7 @@ fn agree(v: serde_json::Value, ns: &[usize], steps: u64) {
         "N = 1 steps: {}",
         m1["steps"]
     );
-    let (u1, p1) = common::read_fields(&dir1);
+    let one = common::read_fields(&dir1);
     let mut iters = vec![(1, m1["solver_iterations"].clone())];
     for &n in ns {
         let (o, dir) = common::run_profile_n(tmp.path(), &v, n, &[]);
@@ -30,13 +30,7 @@ fn agree(v: serde_json::Value, ns: &[usize], steps: u64) {
                 .unwrap();
         assert_eq!(m["partitions"], n);
         assert_eq!(m["steps"], m1["steps"], "N = {n} steps");
-        let (u, p) = common::read_fields(&dir);
-        let du = u
-            .iter()
-            .zip(&u1)
-            .map(|(a, b)| common::rel_diff(a, b))
-            .fold(0.0f64, f64::max);
-        let dp = common::rel_diff(&p, &p1);
+        let (du, dp) = common::field_diff(&common::read_fields(&dir), &one);
         eprintln!(
             "{}: N = {n}: velocity {du:.2e}, pressure {dp:.2e}",
             v["name"]

@@ -7,7 +7,6 @@ mod common;
 use eisph::output::checkpoint::Checkpoint;
 use std::os::unix::process::CommandExt;
 use std::path::Path;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn profile(name: &str) -> serde_json::Value {
@@ -18,26 +17,6 @@ fn profile(name: &str) -> serde_json::Value {
             "lines": false, "fields": true, "checkpoint_interval_steps": 50
         });
     })
-}
-
-fn command(n: usize, args: &[&str]) -> Command {
-    let mut c = if n == 1 {
-        Command::new(common::eisph())
-    } else {
-        let mut c = Command::new("mpirun");
-        c.args([
-            "--oversubscribe",
-            "--allow-run-as-root",
-            "--bind-to",
-            "none",
-            "-np",
-        ])
-        .arg(n.to_string())
-        .arg(common::eisph());
-        c
-    };
-    c.args(args).env("RUST_LOG", "warn");
-    c
 }
 
 /// Wait until the run directory holds a checkpoint of at least `step`.
@@ -67,12 +46,12 @@ fn stop_and_resume(n: usize, signal: i32) {
     let whole = tmp.path().join("whole");
     let cut = tmp.path().join("cut");
     let p = path.to_str().unwrap();
-    let o = command(n, &["run", p, "--out", whole.to_str().unwrap(), "--quiet"])
+    let o = common::command(n, &["run", p, "--out", whole.to_str().unwrap(), "--quiet"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", common::text(&o));
 
-    let mut child = command(n, &["run", p, "--out", cut.to_str().unwrap(), "--quiet"])
+    let mut child = common::command(n, &["run", p, "--out", cut.to_str().unwrap(), "--quiet"])
         .process_group(0)
         .spawn()
         .unwrap();
@@ -101,7 +80,7 @@ fn stop_and_resume(n: usize, signal: i32) {
             "SIGTERM checkpoints the step it stopped at"
         );
     }
-    let o = command(n, &["run", "--resume", cut.to_str().unwrap(), "--quiet"])
+    let o = common::command(n, &["run", "--resume", cut.to_str().unwrap(), "--quiet"])
         .output()
         .unwrap();
     assert!(o.status.success(), "resume: {}", common::text(&o));

@@ -30,22 +30,45 @@ pub fn run(args: &[&str], cwd: &Path) -> Output {
         .expect("eisph starts")
 }
 
-/// Run `mpirun -np N eisph ARGS` in `cwd` (oversubscribed, allowed as root).
+/// `eisph ARGS` with N ranks: plainly for N = 1, else `mpirun -np N` (oversubscribed,
+/// unbound, allowed as root) — the one helper every multi-rank test goes through.
+pub fn command(n: usize, args: &[&str]) -> Command {
+    let mut c = if n == 1 {
+        Command::new(eisph())
+    } else {
+        let mut c = Command::new("mpirun");
+        c.args([
+            "--oversubscribe",
+            "--allow-run-as-root",
+            "--bind-to",
+            "none",
+            "-np",
+        ])
+        .arg(n.to_string())
+        .arg(eisph());
+        c
+    };
+    c.args(args).env("RUST_LOG", "warn");
+    c
+}
+
+/// Run `mpirun -np N eisph ARGS` in `cwd`.
 pub fn mpirun(n: usize, args: &[&str], cwd: &Path) -> Output {
-    let mut c = Command::new("mpirun");
-    c.args([
-        "--oversubscribe",
-        "--allow-run-as-root",
-        "--bind-to",
-        "none",
-        "-np",
-        &n.to_string(),
-    ])
-    .arg(eisph())
-    .args(args)
-    .current_dir(cwd)
-    .env("RUST_LOG", "warn");
-    c.output().expect("mpirun starts")
+    command(n, args)
+        .current_dir(cwd)
+        .output()
+        .expect("mpirun starts")
+}
+
+/// The largest relative L2 difference over the velocity components, and that of the
+/// pressure, between two runs' fields.
+pub fn field_diff(a: &(Vec<Vec<f64>>, Vec<f64>), b: &(Vec<Vec<f64>>, Vec<f64>)) -> (f64, f64) {
+    let du =
+        a.0.iter()
+            .zip(&b.0)
+            .map(|(x, y)| rel_diff(x, y))
+            .fold(0.0f64, f64::max);
+    (du, rel_diff(&a.1, &b.1))
 }
 
 pub fn text(o: &Output) -> String {
