@@ -61,6 +61,27 @@ enum Command {
         #[arg(long)]
         partitions: Option<usize>,
     },
+    /// A strong or weak scaling series through mpirun: S_N, E_N (eq. 21–22), iterations.
+    Scale {
+        #[arg(value_enum)]
+        kind: eisph::cli::scale::Kind,
+        profile: PathBuf,
+        /// Partition counts, e.g. 1,2,4 (the first is the reference).
+        #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
+        partitions: Vec<usize>,
+        /// Run exactly this many GMRES iterations every step (else the profile's tolerance).
+        #[arg(long)]
+        fixed_iterations: Option<u32>,
+        /// Backend of the runs.
+        #[arg(long, default_value = "cpu")]
+        backend: String,
+        /// Pass --oversubscribe to mpirun (more ranks than cores).
+        #[arg(long)]
+        oversubscribe: bool,
+        /// Where the series goes (default runs/scale-<kind>-<profile name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Measure the CPU backend on a 2D and a 3D problem (a benchmark, not a test).
     Bench {
         /// 2D profile to size from.
@@ -300,6 +321,45 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                     Err(fail(&world, e))
                 }
             }
+        }
+        Command::Scale {
+            kind,
+            profile,
+            partitions,
+            fixed_iterations,
+            backend,
+            oversubscribe,
+            out,
+        } => {
+            let p = profile::load(&profile)?;
+            if partitions.is_empty() || partitions.contains(&0) {
+                return Err(RunError::Usage(
+                    "--partitions: a list of counts ≥ 1, e.g. 1,2,4".into(),
+                ));
+            }
+            if !["cpu", "cuda", "auto"].contains(&backend.as_str()) {
+                return Err(RunError::Usage(format!(
+                    "--backend: expected cpu, cuda or auto, got {backend:?}"
+                )));
+            }
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("runs").join(format!("scale-{kind:?}-{}", p.name).to_lowercase())
+            });
+            let s = eisph::cli::scale::run(
+                &p,
+                kind,
+                &partitions,
+                fixed_iterations,
+                &backend,
+                oversubscribe,
+                &out,
+            )?;
+            print!("{}", eisph::cli::scale::markdown(&s));
+            eprintln!(
+                "eisph: scale.json, scale.md and scale.svg in {}",
+                out.display()
+            );
+            Ok(())
         }
         Command::Bench {
             profile2d,

@@ -1,0 +1,253 @@
+//! `eisph scale strong|weak PROFILE --partitions 1,2,4`: a scaling series through
+//! `mpirun`, with the paper's speed-up and efficiency (eq. 21–22), S_N = T_1 P_N / (T_N P_1)
+//! and E_N = S_N / N, T the main loop's time per step and P the particle count; and the
+//! solver iterations against N (Fig. 14). Strong: the profile as it is. Weak: the domain
+//! (and so the particle count) grows N-fold along x, the decomposition axis (the analytic
+//! Taylor–Green and Antuono flows are periodic in x with period 1, so they stay exact).
+
+use crate::error::RunError;
+use crate::output::rundir::write_atomic;
+use crate::profile::Profile;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Kind {
+    Strong,
+    Weak,
+}
+
+/// One point of the series.
+#[derive(Debug, Clone, Serialize)]
+pub struct Point {
+    pub partitions: usize,
+    pub particles: u64,
+    pub steps: u64,
+    pub seconds_per_step: f64,
+    pub speedup: f64,
+    pub efficiency: f64,
+    pub mean_iterations: f64,
+    pub imbalance: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Series {
+    pub kind: String,
+    pub profile: String,
+    pub fixed_iterations: Option<u32>,
+    pub backend: String,
+    pub points: Vec<Point>,
+}
+
+/// The profile of partition count `n` in a series.
+pub fn profile_for(p: &Profile, kind: Kind, n: usize, fixed: Option<u32>) -> Profile {
+    let mut q = p.clone();
+    q.name = format!(
+        "{}-{}-np{n}",
+        p.name,
+        if kind == Kind::Strong {
+            "strong"
+        } else {
+            "weak"
+        }
+    );
+    q.partitions = None;
+    q.output.lines = false;
+    q.output.progress = crate::profile::ProgressMode::Never;
+    if fixed.is_some() {
+        q.solver.fixed_iterations = fixed;
+    }
+    if kind == Kind::Weak {
+        q.domain.length[0] *= n as f64;
+    }
+    q
+}
+
+/// Run the series; writes scale.json, scale.md and scale.svg into `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    p: &Profile,
+    kind: Kind,
+    ns: &[usize],
+    fixed: Option<u32>,
+    backend: &str,
+    oversubscribe: bool,
+    out: &Path,
+) -> Result<Series, RunError> {
+    std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
+    let exe = std::env::current_exe().map_err(|e| RunError::Usage(format!("own path: {e}")))?;
+    let root = is_root();
+    let mut raw = Vec::new();
+    for &n in ns {
+        let q = profile_for(p, kind, n, fixed);
+        crate::profile::check(&q)?;
+        let path = out.join(format!("{}.json", q.name));
+        write_atomic(
+            &path,
+            serde_json::to_string_pretty(&q)
+                .expect("serialisable")
+                .as_bytes(),
+        )?;
+        let dir: PathBuf = out.join(format!("np{n}"));
+        let mut c = Command::new("mpirun");
+        c.args(["--bind-to", "none", "-np", &n.to_string()]);
+        if oversubscribe {
+            c.arg("--oversubscribe");
+        }
+        if root {
+            c.arg("--allow-run-as-root");
+        }
+        c.arg(&exe)
+            .args(["run"])
+            .arg(&path)
+            .arg("--out")
+            .arg(&dir)
+            .args(["--force", "--quiet", "--backend", backend]);
+        let o = c
+            .output()
+            .map_err(|e| RunError::Usage(format!("cannot start mpirun: {e}")))?;
+        if !o.status.success() {
+            return Err(RunError::Usage(format!(
+                "the N = {n} run failed: {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            )));
+        }
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("metrics.json"))
+                .map_err(|e| RunError::io(&dir, e))?,
+        )
+        .map_err(|e| RunError::Usage(format!("N = {n}: metrics.json: {e}")))?;
+        let steps = m["steps"].as_u64().unwrap_or(0).max(1);
+        let its: Vec<f64> = m["solver_iterations"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+            .unwrap_or_default();
+        raw.push((
+            n,
+            m["particles"]["total"].as_u64().unwrap_or(0),
+            steps,
+            m["main_loop_seconds"].as_f64().unwrap_or(f64::NAN) / steps as f64,
+            its.iter().sum::<f64>() / its.len().max(1) as f64,
+            m["partition_imbalance"].as_f64().unwrap_or(f64::NAN),
+        ));
+    }
+    let (n1, p1, t1) = (raw[0].0 as f64, raw[0].1 as f64, raw[0].3);
+    let points = raw
+        .iter()
+        .map(|&(n, parts, steps, t, its, imb)| {
+            // Relative to the first point (N_1 = 1 in the paper).
+            let s = t1 * parts as f64 / (t * p1);
+            Point {
+                partitions: n,
+                particles: parts,
+                steps,
+                seconds_per_step: t,
+                speedup: s * n1,
+                efficiency: s * n1 / n as f64,
+                mean_iterations: its,
+                imbalance: imb,
+            }
+        })
+        .collect();
+    let series = Series {
+        kind: format!("{kind:?}").to_lowercase(),
+        profile: p.name.clone(),
+        fixed_iterations: fixed,
+        backend: backend.to_string(),
+        points,
+    };
+    write_atomic(
+        &out.join("scale.json"),
+        serde_json::to_string_pretty(&series)
+            .expect("serialisable")
+            .as_bytes(),
+    )?;
+    write_atomic(&out.join("scale.md"), markdown(&series).as_bytes())?;
+    write_atomic(&out.join("scale.svg"), svg(&series).as_bytes())?;
+    Ok(series)
+}
+
+fn is_root() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
+pub fn markdown(s: &Series) -> String {
+    use std::fmt::Write;
+    let mut o = format!(
+        "{} scaling of {} ({} backend{}): S_N = T_1 P_N / (T_N P_1), E_N = S_N / N (eq. 21–22)\n\n| N | particles | s/step | S_N | E_N | GMRES its/step | imbalance |\n|---|---|---|---|---|---|---|\n",
+        s.kind,
+        s.profile,
+        s.backend,
+        s.fixed_iterations
+            .map_or(String::new(), |k| format!(", {k} fixed iterations"))
+    );
+    for p in &s.points {
+        let _ = writeln!(
+            o,
+            "| {} | {} | {:.4} | {:.3} | {:.3} | {:.2} | {:.3} |",
+            p.partitions,
+            p.particles,
+            p.seconds_per_step,
+            p.speedup,
+            p.efficiency,
+            p.mean_iterations,
+            p.imbalance
+        );
+    }
+    o
+}
+
+/// E_N against N, with the ideal line (as the paper's Fig. 15–16).
+pub fn svg(s: &Series) -> String {
+    use plotters::prelude::*;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (720, 480)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let nmax = s.points.iter().map(|p| p.partitions).max().unwrap_or(1) as f64;
+        let Ok(mut chart) = ChartBuilder::on(&root)
+            .caption(
+                format!("{} scaling efficiency, {}", s.kind, s.profile),
+                ("sans-serif", 20),
+            )
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.5f64..nmax + 0.5, 0.0f64..1.2)
+        else {
+            return String::new();
+        };
+        let _ = chart
+            .configure_mesh()
+            .x_desc("partitions N")
+            .y_desc("efficiency E_N")
+            .draw();
+        let ideal = BLACK.mix(0.5);
+        if let Ok(a) =
+            chart.draw_series(LineSeries::new(vec![(0.5, 1.0), (nmax + 0.5, 1.0)], ideal))
+        {
+            a.label("ideal")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ideal));
+        }
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .map(|p| (p.partitions as f64, p.efficiency))
+            .collect();
+        if let Ok(a) = chart.draw_series(LineSeries::new(pts.clone(), BLUE.stroke_width(2))) {
+            a.label("measured")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
+        }
+        let _ = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, BLUE.filled())));
+        let _ = chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerLeft)
+            .draw();
+        let _ = root.present();
+    }
+    out
+}
