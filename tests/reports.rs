@@ -3,17 +3,22 @@
 
 mod common;
 
+/// The tests here time runs: one at a time, so that neither steals the other's cores.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn json(dir: &std::path::Path, f: &str) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join(f)).unwrap()).unwrap()
 }
 
 #[test]
 fn two_partition_run_writes_table_2_and_memory_checkpoints() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().unwrap();
     let v = common::profile_with("tgv2d", |v| {
         v["name"] = "tgv2d-table2".into();
-        v["particles"]["dp"] = 0.01.into();
-        v["time"]["end_time"] = 0.05.into();
+        // Large enough that the solve dwarfs the per-step wake-ups (22,801 particles).
+        v["particles"]["dp"] = 0.00625.into();
+        v["time"]["end_time"] = 0.025.into();
         v["output"] = serde_json::json!({ "lines": false });
     });
     let (o, dir) = common::run_profile_n(tmp.path(), &v, 2, &[]);
@@ -48,6 +53,7 @@ fn two_partition_run_writes_table_2_and_memory_checkpoints() {
     let solve = secs(3, "Solve PPE");
     for k in [1, 2] {
         let wait = secs(k, "Synchronise (Post-Solve)");
+        eprintln!("worker {k} waits {wait:.4} s during the solve; rank 1 solves {solve:.4} s");
         assert!(
             (wait - solve).abs() <= 0.1 * wait,
             "worker {k} waits {wait:.4} s, rank 1 solves {solve:.4} s"
@@ -90,6 +96,7 @@ fn two_partition_run_writes_table_2_and_memory_checkpoints() {
 /// pieces hold the run's final fields (fields.csv) and each particle's partition.
 #[test]
 fn vtk_pieces_read_back_as_the_final_fields() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().unwrap();
     let v = common::profile_with("tgv2d", |v| {
         v["name"] = "tgv2d-vtk".into();
