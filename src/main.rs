@@ -43,6 +43,9 @@ enum Command {
         /// (`worker:K:STEP`, `rank:K:STEP`), to check that the whole job ends.
         #[arg(long, value_name = "worker|rank:K:STEP")]
         inject_failure: Option<eisph::driver::protocol::Injection>,
+        /// Also write a Chrome/Perfetto trace (JSON) of every rank's and thread's spans.
+        #[arg(long, value_name = "FILE")]
+        trace: Option<PathBuf>,
         /// Backend of the worker threads: cpu, cuda, or auto (CUDA when there is a GPU).
         #[arg(long, value_enum, default_value_t = driver::BackendChoice::Auto)]
         backend: driver::BackendChoice,
@@ -211,7 +214,11 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             poison_halo,
             backend,
             resume,
+            trace,
         } => {
+            if trace.is_some() {
+                eisph::trace::keep_events();
+            }
             // SIGTERM on any rank: rank 0 checkpoints at the end of the step and stops;
             // the others go on until rank 0 lets them go.
             let terminate = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -270,6 +277,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                 backend,
                 resume: start,
                 terminate: Some(terminate),
+                trace,
             };
             let result = driver::run(&p, &dir, &world, &opts);
             match result {

@@ -25,6 +25,8 @@ fn ipc_err(e: ipc::IpcError) -> RunError {
 pub struct RankRecords {
     pub timing: std::collections::BTreeMap<String, crate::trace::ThreadTimes>,
     pub memory: crate::memory::RankMemory,
+    /// Trace events, when `--trace` asked for them.
+    pub events: Vec<crate::trace::TraceEvent>,
 }
 
 /// Serve rank 0 until it rings STOP.
@@ -88,6 +90,7 @@ pub fn run(
                 let rec = serde_json::to_vec(&RankRecords {
                     timing: crate::trace::snapshot(),
                     memory: crate::memory::RankMemory::now(rank, crate::memory::take()),
+                    events: crate::trace::take_events(),
                 })
                 .expect("serialisable");
                 world.process_at_rank(0).send(&rec[..]);

@@ -31,6 +31,64 @@ pub type ThreadTimes = BTreeMap<String, f64>;
 
 static RECORDS: Mutex<BTreeMap<String, ThreadTimes>> = Mutex::new(BTreeMap::new());
 
+/// One span as the Chrome/Perfetto trace format has it (a complete event, "ph": "X").
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TraceEvent {
+    pub name: String,
+    pub thread: String,
+    /// Start, microseconds since the Unix epoch (one clock for every process on a node).
+    pub ts: f64,
+    pub dur: f64,
+}
+
+static EVENTS: Mutex<Option<Vec<TraceEvent>>> = Mutex::new(None);
+/// An instant and the wall-clock time at it, in microseconds since the Unix epoch.
+static EPOCH: std::sync::OnceLock<(Instant, f64)> = std::sync::OnceLock::new();
+
+/// Start keeping every span as a trace event (`--trace`).
+pub fn keep_events() {
+    EPOCH.get_or_init(|| {
+        let unix = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64() * 1e6);
+        (Instant::now(), unix)
+    });
+    *EVENTS.lock().unwrap_or_else(|e| e.into_inner()) = Some(Vec::new());
+}
+
+/// The events kept so far, taking them.
+pub fn take_events() -> Vec<TraceEvent> {
+    EVENTS
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .as_mut()
+        .map(std::mem::take)
+        .unwrap_or_default()
+}
+
+/// A Chrome/Perfetto trace (JSON) of every rank's events: pid = rank, one tid a thread.
+pub fn chrome_trace(per_rank: &[Vec<TraceEvent>]) -> serde_json::Value {
+    let mut out = Vec::new();
+    for (rank, evs) in per_rank.iter().enumerate() {
+        let mut threads: Vec<&str> = evs.iter().map(|e| e.thread.as_str()).collect();
+        threads.sort_by_key(|t| thread_order(t));
+        threads.dedup();
+        for (tid, t) in threads.iter().enumerate() {
+            out.push(serde_json::json!({
+                "name": "thread_name", "ph": "M", "pid": rank, "tid": tid,
+                "args": { "name": format!("Process {rank} {t}") }
+            }));
+        }
+        for e in evs {
+            let tid = threads.iter().position(|t| *t == e.thread).unwrap_or(0);
+            out.push(serde_json::json!({
+                "name": e.name, "ph": "X", "ts": e.ts, "dur": e.dur, "pid": rank, "tid": tid
+            }));
+        }
+    }
+    serde_json::json!({ "traceEvents": out, "displayTimeUnit": "ms" })
+}
+
 thread_local! {
     static OPEN: RefCell<Vec<(u64, Instant)>> = const { RefCell::new(Vec::new()) };
 }
@@ -55,18 +113,32 @@ where
     }
 
     fn on_exit(&self, id: &Id, ctx: Context<'_, S>) {
-        let t = OPEN.with(|o| {
+        let opened = OPEN.with(|o| {
             let mut o = o.borrow_mut();
             let k = o.iter().rposition(|(i, _)| *i == id.into_u64())?;
-            Some(o.remove(k).1.elapsed().as_secs_f64())
+            Some(o.remove(k).1)
         });
-        let (Some(t), Some(span)) = (t, ctx.span(id)) else {
+        let (Some(start), Some(span)) = (opened, ctx.span(id)) else {
             return;
         };
         let Some(name) = span.extensions().get::<Name>().map(|n| n.0) else {
             return;
         };
+        let t = start.elapsed().as_secs_f64();
         record(name, t);
+        if let Some(evs) = EVENTS.lock().unwrap_or_else(|e| e.into_inner()).as_mut()
+            && let Some(epoch) = EPOCH.get()
+        {
+            evs.push(TraceEvent {
+                name: name.to_string(),
+                thread: thread_label(),
+                ts: epoch.1
+                    + (start.saturating_duration_since(epoch.0).as_secs_f64()
+                        - epoch.0.saturating_duration_since(start).as_secs_f64())
+                        * 1e6,
+                dur: t * 1e6,
+            });
+        }
     }
 }
 

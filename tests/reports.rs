@@ -128,3 +128,46 @@ fn vtk_pieces_read_back_as_the_final_fields() {
     }
     assert_eq!(at, p.len(), "the pieces cover every particle once");
 }
+
+/// `--trace`: a Chrome/Perfetto trace with every rank as a process and every thread named,
+/// holding the stage spans of the workers and the solver rank.
+#[test]
+fn trace_file_names_every_thread() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().unwrap();
+    let v = common::profile_with("tgv2d", |v| {
+        v["name"] = "tgv2d-trace".into();
+        v["time"]["end_time"] = 0.005.into();
+        v["output"] = serde_json::json!({ "lines": false });
+    });
+    let trace = tmp.path().join("trace.json");
+    let (o, _) = common::run_profile_n(tmp.path(), &v, 2, &["--trace", trace.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", common::text(&o));
+    let t = json(tmp.path(), "trace.json");
+    let ev = t["traceEvents"].as_array().unwrap();
+    let names: Vec<&str> = ev
+        .iter()
+        .filter(|e| e["ph"] == "M")
+        .map(|e| e["args"]["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "Process 0 MT",
+            "Process 0 ST0",
+            "Process 0 ST1",
+            "Process 1 MT"
+        ]
+    );
+    let count = |pid: i64, name: &str| {
+        ev.iter()
+            .filter(|e| e["ph"] == "X" && e["pid"] == pid && e["name"] == name)
+            .count()
+    };
+    assert_eq!(
+        count(0, "Intermediate Velocity"),
+        2 * 5,
+        "two workers, five steps"
+    );
+    assert_eq!(count(1, "Solve PPE"), 5);
+}

@@ -132,6 +132,8 @@ pub struct RunOptions {
     pub backend: BackendChoice,
     /// Start from this checkpoint (`--resume`).
     pub resume: Option<Arc<crate::output::checkpoint::Checkpoint>>,
+    /// Write a Chrome/Perfetto trace of every rank's spans here.
+    pub trace: Option<std::path::PathBuf>,
     /// Set by SIGTERM: checkpoint at the end of the step and stop.
     pub terminate: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
@@ -600,6 +602,7 @@ fn main_thread<const D: usize>(
     // Table 2 and the memory checkpoints: this process's records, then every rank's.
     let mut per_rank = vec![BTreeMap::new(); n];
     let mut mem = Vec::with_capacity(n);
+    let mut events = vec![Vec::new(); n];
     mem.push(crate::memory::RankMemory::now(0, Vec::new()));
     for (k, slot) in per_rank.iter_mut().enumerate().skip(1) {
         let (bytes, _) = world.process_at_rank(k as i32).receive_vec::<u8>();
@@ -607,6 +610,7 @@ fn main_thread<const D: usize>(
             .map_err(|e| RunError::Usage(format!("rank {k} sent unreadable records: {e}")))?;
         *slot = r.timing;
         mem.push(r.memory);
+        events[k] = r.events;
     }
 
     // The fields, in global numbering: the cores in partition order.
@@ -618,6 +622,11 @@ fn main_thread<const D: usize>(
     })?;
 
     per_rank[0] = crate::trace::snapshot();
+    if let Some(path) = &opts.trace {
+        events[0] = crate::trace::take_events();
+        let j = crate::trace::chrome_trace(&events);
+        output::rundir::write_atomic(path, j.to_string().as_bytes())?;
+    }
     mem[0] = crate::memory::RankMemory::now(0, crate::memory::take());
     let mem = crate::memory::MemoryReport { ranks: mem };
     dir.write_json("memory.json", &mem)?;
