@@ -64,6 +64,14 @@ enum Command {
         #[arg(long)]
         partitions: Option<usize>,
     },
+    /// One report.md over run directories: summaries, errors and orders, Table 2, memory.
+    Report {
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Where report.md and its figures go.
+        #[arg(long, default_value = "report")]
+        out: PathBuf,
+    },
     /// A strong or weak scaling series through mpirun: S_N, E_N (eq. 21–22), iterations.
     Scale {
         #[arg(value_enum)]
@@ -329,6 +337,11 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                     Err(fail(&world, e))
                 }
             }
+        }
+        Command::Report { runs, out } => {
+            let path = eisph::cli::report::run(&runs, &out)?;
+            eprintln!("eisph: report in {}", path.display());
+            Ok(())
         }
         Command::Scale {
             kind,

@@ -2,4 +2,5 @@
 
 pub mod bench;
 pub mod check;
+pub mod report;
 pub mod scale;

@@ -1,0 +1,214 @@
+//! `eisph report RUN_DIR… [--out DIR]`: one `report.md` over the runs given, readable
+//! without any other tool — each run's summary, errors, Table 2 and memory checkpoints,
+//! and, where runs of one case differ only in spacing, the errors against dp with the
+//! observed orders and a log–log chart (`convergence.svg`). Every figure is read from the
+//! run directories; nothing is computed that the runs did not measure, except the orders.
+
+use crate::error::RunError;
+use crate::output::rundir::write_atomic;
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+struct Run {
+    dir: PathBuf,
+    name: String,
+    dp: f64,
+    case: String,
+    metrics: serde_json::Value,
+}
+
+fn read_json(p: &Path) -> Result<serde_json::Value, RunError> {
+    let text = std::fs::read_to_string(p).map_err(|e| RunError::io(p, e))?;
+    serde_json::from_str(&text)
+        .map_err(|e| RunError::Usage(format!("{}: not JSON: {e}", p.display())))
+}
+
+fn load(dir: &Path) -> Result<Run, RunError> {
+    let profile = read_json(&dir.join("profile.json"))?;
+    let metrics = read_json(&dir.join("metrics.json"))?;
+    Ok(Run {
+        dir: dir.to_path_buf(),
+        name: profile["name"].as_str().unwrap_or("?").to_string(),
+        dp: profile["particles"]["dp"].as_f64().unwrap_or(f64::NAN),
+        case: profile["case"]["type"].as_str().unwrap_or("?").to_string(),
+        metrics,
+    })
+}
+
+/// Write the report; returns its path.
+pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
+    if dirs.is_empty() {
+        return Err(RunError::Usage(
+            "report: give at least one run directory".into(),
+        ));
+    }
+    std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
+    let runs: Vec<Run> = dirs.iter().map(|d| load(d)).collect::<Result<_, _>>()?;
+    let mut s = String::from("# eisph report\n\n## Runs\n\n");
+    s.push_str("| run | case | dp | particles | partitions | backend | steps | wall (s) | GMRES its (mean / max) | velocity L2 | pressure L2 | status |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in &runs {
+        let m = &r.metrics;
+        let its: Vec<f64> = m["solver_iterations"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+            .unwrap_or_default();
+        let mean = its.iter().sum::<f64>() / its.len().max(1) as f64;
+        let max = its.iter().copied().fold(0.0f64, f64::max);
+        let e = |k: &str| {
+            m["errors"][k]
+                .as_f64()
+                .map_or("–".to_string(), |v| format!("{v:.3e}"))
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} / {} | {} | {} | {} |",
+            r.name,
+            r.case,
+            r.dp,
+            m["particles"]["total"],
+            m["partitions"],
+            m["backend"].as_str().unwrap_or("?"),
+            m["steps"],
+            m["wall_seconds"].as_f64().unwrap_or(f64::NAN),
+            mean,
+            max,
+            e("velocity_l2"),
+            e("pressure_l2"),
+            m["status"].as_str().unwrap_or("?"),
+        );
+    }
+    convergence(&runs, &mut s, out)?;
+    for (k, r) in runs.iter().enumerate() {
+        let _ = writeln!(s, "\n## {} (`{}`)\n", r.name, r.dir.display());
+        if let Some(refc) = r.metrics["reference"]["max_abs_error"].as_object() {
+            s.push_str("Against the reference data (max |computed − reference|):\n\n");
+            for (line, v) in refc {
+                let _ = writeln!(s, "- {line}: {:.4}", v.as_f64().unwrap_or(f64::NAN));
+            }
+            s.push('\n');
+        }
+        if let Ok(t) = std::fs::read_to_string(r.dir.join("timing.md")) {
+            let _ = writeln!(s, "Table 2 (share of each thread's main loop):\n\n{t}");
+        }
+        if let Ok(m) = std::fs::read_to_string(r.dir.join("memory.md")) {
+            let _ = writeln!(s, "Memory at the Fig. 13 checkpoints:\n\n{m}");
+        }
+        let svg = r.dir.join("memory.svg");
+        if svg.exists() {
+            let name = format!("memory-{k}.svg");
+            std::fs::copy(&svg, out.join(&name)).map_err(|e| RunError::io(&svg, e))?;
+            let _ = writeln!(s, "![memory of {}]({name})\n", r.name);
+        }
+    }
+    let path = out.join("report.md");
+    write_atomic(&path, s.as_bytes())?;
+    Ok(path)
+}
+
+/// Runs of one case with analytic errors, by spacing: the errors, observed orders and a
+/// log–log chart.
+fn convergence(runs: &[Run], s: &mut String, out: &Path) -> Result<(), RunError> {
+    let mut groups: std::collections::BTreeMap<&str, Vec<&Run>> = Default::default();
+    for r in runs {
+        if r.metrics["errors"]["velocity_l2"].is_number() && r.dp.is_finite() {
+            groups.entry(r.case.as_str()).or_default().push(r);
+        }
+    }
+    for (case, mut g) in groups {
+        if g.len() < 2 {
+            continue;
+        }
+        g.sort_by(|a, b| b.dp.total_cmp(&a.dp));
+        let _ = writeln!(
+            s,
+            "\n## Convergence: {case}\n\n| dp | velocity L2 | order | pressure L2 | order |\n|---|---|---|---|---|"
+        );
+        let err = |r: &Run, k: &str| r.metrics["errors"][k].as_f64().unwrap_or(f64::NAN);
+        let mut pts = (Vec::new(), Vec::new());
+        for (i, r) in g.iter().enumerate() {
+            let (eu, ep) = (err(r, "velocity_l2"), err(r, "pressure_l2"));
+            pts.0.push((r.dp, eu));
+            pts.1.push((r.dp, ep));
+            let order = |k: &str, e: f64| {
+                if i == 0 {
+                    "–".to_string()
+                } else {
+                    let prev = g[i - 1];
+                    format!("{:.2}", (err(prev, k) / e).ln() / (prev.dp / r.dp).ln())
+                }
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {eu:.3e} | {} | {ep:.3e} | {} |",
+                r.dp,
+                order("velocity_l2", eu),
+                order("pressure_l2", ep)
+            );
+        }
+        let name = format!("convergence-{case}.svg");
+        write_atomic(&out.join(&name), chart(case, &pts.0, &pts.1).as_bytes())?;
+        let _ = writeln!(s, "\n![convergence of {case}]({name})");
+    }
+    Ok(())
+}
+
+fn chart(case: &str, u: &[(f64, f64)], p: &[(f64, f64)]) -> String {
+    use plotters::prelude::*;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (720, 500)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let all: Vec<(f64, f64)> = u.iter().chain(p).copied().filter(|x| x.1 > 0.0).collect();
+        let (x0, x1) = all
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(a, b), x| (a.min(x.0), b.max(x.0)));
+        let (y0, y1) = all
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(a, b), x| (a.min(x.1), b.max(x.1)));
+        let Ok(mut c) = ChartBuilder::on(&root)
+            .caption(format!("L2 error against dp, {case}"), ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(
+                (x0 / 1.5..x1 * 1.5).log_scale(),
+                (y0 / 3.0..y1 * 3.0).log_scale(),
+            )
+        else {
+            return String::new();
+        };
+        let _ = c
+            .configure_mesh()
+            .x_desc("particle spacing dp (L_ref)")
+            .y_desc("relative L2 error")
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw();
+        for (data, color, label) in [(u, BLUE, "velocity"), (p, RED, "pressure")] {
+            if let Ok(a) = c.draw_series(LineSeries::new(data.to_vec(), color.stroke_width(2))) {
+                a.label(label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+            }
+            let _ = c.draw_series(data.iter().map(|&q| Circle::new(q, 4, color.filled())));
+        }
+        // A second-order guide through the finest velocity point.
+        if let Some(&(dx, ey)) = u.last() {
+            let guide: Vec<(f64, f64)> = [x0, x1]
+                .iter()
+                .map(|&x| (x, ey * (x / dx).powi(2)))
+                .collect();
+            let g = BLACK.mix(0.4);
+            if let Ok(a) = c.draw_series(LineSeries::new(guide, g)) {
+                a.label("order 2")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], g));
+            }
+        }
+        let _ = c
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw();
+        let _ = root.present();
+    }
+    out
+}

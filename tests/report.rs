@@ -1,0 +1,48 @@
+//! `eisph report`: two Taylor–Green runs at two spacings give one report with both runs,
+//! their Table 2 and memory, the observed orders, and the convergence chart.
+
+mod common;
+
+#[test]
+fn report_of_two_spacings() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut dirs = Vec::new();
+    for dp in [0.04, 0.02] {
+        let v = common::profile_with("tgv2d", |v| {
+            v["name"] = format!("rep-{dp}").into();
+            v["particles"]["dp"] = dp.into();
+            v["time"]["end_time"] = 0.05.into();
+            v["output"] = serde_json::json!({ "lines": false });
+        });
+        let (o, dir) = common::run_profile_n(tmp.path(), &v, 1, &[]);
+        assert!(o.status.success(), "{}", common::text(&o));
+        dirs.push(dir);
+    }
+    let out = tmp.path().join("rep");
+    let mut args = vec!["report".to_string()];
+    args.extend(dirs.iter().map(|d| d.display().to_string()));
+    args.extend(["--out".into(), out.display().to_string()]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = common::run(&a, tmp.path());
+    assert!(o.status.success(), "{}", common::text(&o));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for want in [
+        "| rep-0.04 |",
+        "| rep-0.02 |",
+        "## Convergence: taylor_green",
+        "| Solve PPE (%) |",
+        "Create Particles",
+    ] {
+        assert!(md.contains(want), "no {want:?} in the report:\n{md}");
+    }
+    // The order row: velocity error falls at about second order between the two spacings.
+    let row = md.lines().find(|l| l.starts_with("| 0.02 |")).unwrap();
+    let order: f64 = row.split('|').nth(3).unwrap().trim().parse().unwrap();
+    assert!(order > 1.5, "{row}");
+    assert!(
+        std::fs::read_to_string(out.join("convergence-taylor_green.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
+    assert!(out.join("memory-0.svg").exists());
+}
