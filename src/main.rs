@@ -64,6 +64,19 @@ enum Command {
         #[arg(long)]
         partitions: Option<usize>,
     },
+    /// A stability map: Δt factors C against Reynolds numbers, each run classified.
+    Stability {
+        profile: PathBuf,
+        /// C values (Δt = dp/(C u_max)).
+        #[arg(long, value_delimiter = ',', default_value = "40,20,10,5,2,1")]
+        dt_factors: Vec<f64>,
+        /// Reynolds numbers.
+        #[arg(long, value_delimiter = ',', default_value = "10,100,1000,10000")]
+        reynolds: Vec<f64>,
+        /// Where the map goes (default runs/stability-<profile name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// One report.md over run directories: summaries, errors and orders, Table 2, memory.
     Report {
         #[arg(required = true)]
@@ -337,6 +350,31 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                     Err(fail(&world, e))
                 }
             }
+        }
+        Command::Stability {
+            profile,
+            dt_factors,
+            reynolds,
+            out,
+        } => {
+            let p = profile::load(&profile)?;
+            if dt_factors.iter().chain(&reynolds).any(|x| !(*x > 0.0)) {
+                return Err(RunError::Usage(
+                    "--dt-factors and --reynolds: positive numbers".into(),
+                ));
+            }
+            let out =
+                out.unwrap_or_else(|| PathBuf::from("runs").join(format!("stability-{}", p.name)));
+            let m = eisph::cli::stability::run(&p, &dt_factors, &reynolds, &out)?;
+            print!(
+                "{}",
+                eisph::cli::stability::markdown(&m, &dt_factors, &reynolds)
+            );
+            eprintln!(
+                "eisph: stability.json, stability.md and stability.svg in {}",
+                out.display()
+            );
+            Ok(())
         }
         Command::Report { runs, out } => {
             let path = eisph::cli::report::run(&runs, &out)?;

@@ -4,3 +4,4 @@ pub mod bench;
 pub mod check;
 pub mod report;
 pub mod scale;
+pub mod stability;

@@ -1,0 +1,238 @@
+//! `eisph stability PROFILE`: a grid of Δt factors C (Δt = dp/(C u_max)) against Reynolds
+//! numbers, one `eisph run` each, every run classified from its own exit code and
+//! `metrics.json`: stable (it reached the end time), unstable (the blow-up error: a
+//! non-finite velocity, or |u| above `time.max_velocity`), solver failure (GMRES did not
+//! converge or gave a non-finite pressure), or error (anything else). Writes
+//! `stability.json`, `stability.md` and the map `stability.svg`.
+
+use crate::error::RunError;
+use crate::output::rundir::write_atomic;
+use crate::profile::Profile;
+use serde::Serialize;
+use std::path::Path;
+use std::process::Command;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    Stable,
+    Unstable,
+    SolverFailure,
+    Error,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Cell {
+    pub dt_factor: f64,
+    pub reynolds: f64,
+    pub outcome: Outcome,
+    pub steps: Option<u64>,
+    pub message: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Map {
+    pub profile: String,
+    pub cells: Vec<Cell>,
+}
+
+/// Classify a finished run from its exit status and its metrics' error text.
+pub fn classify(success: bool, error: Option<&str>) -> Outcome {
+    match (success, error) {
+        (true, _) => Outcome::Stable,
+        (false, Some(e)) if e.contains("blow-up") => Outcome::Unstable,
+        (false, Some(e)) if e.contains("did not converge") || e.contains("non-finite pressure") => {
+            Outcome::SolverFailure
+        }
+        (false, _) => Outcome::Error,
+    }
+}
+
+pub fn run(p: &Profile, cs: &[f64], res: &[f64], out: &Path) -> Result<Map, RunError> {
+    std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
+    let exe = std::env::current_exe().map_err(|e| RunError::Usage(format!("own path: {e}")))?;
+    let mut cells = Vec::new();
+    for &re in res {
+        for &c in cs {
+            let mut q = p.clone();
+            q.name = format!("{}-C{c}-Re{re}", p.name);
+            q.time.dt_factor = c;
+            q.fluid.reynolds = re;
+            q.output.lines = false;
+            q.output.progress = crate::profile::ProgressMode::Never;
+            crate::profile::check(&q)?;
+            let path = out.join(format!("{}.json", q.name));
+            write_atomic(
+                &path,
+                serde_json::to_string_pretty(&q)
+                    .expect("serialisable")
+                    .as_bytes(),
+            )?;
+            let dir = out.join(&q.name);
+            let o = Command::new(&exe)
+                .arg("run")
+                .arg(&path)
+                .arg("--out")
+                .arg(&dir)
+                .args(["--force", "--quiet", "--backend", "cpu"])
+                .output()
+                .map_err(|e| RunError::Usage(format!("cannot start eisph: {e}")))?;
+            let m: Option<serde_json::Value> = std::fs::read_to_string(dir.join("metrics.json"))
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok());
+            let error = m
+                .as_ref()
+                .and_then(|m| m["error"].as_str().map(str::to_string))
+                .or_else(|| {
+                    (!o.status.success())
+                        .then(|| String::from_utf8_lossy(&o.stderr).trim().to_string())
+                });
+            cells.push(Cell {
+                dt_factor: c,
+                reynolds: re,
+                outcome: classify(o.status.success(), error.as_deref()),
+                steps: m.as_ref().and_then(|m| m["steps"].as_u64()),
+                message: error,
+            });
+        }
+    }
+    let map = Map {
+        profile: p.name.clone(),
+        cells,
+    };
+    write_atomic(
+        &out.join("stability.json"),
+        serde_json::to_string_pretty(&map)
+            .expect("serialisable")
+            .as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("stability.md"),
+        markdown(&map, cs, res).as_bytes(),
+    )?;
+    write_atomic(&out.join("stability.svg"), svg(&map).as_bytes())?;
+    Ok(map)
+}
+
+fn word(o: Outcome) -> &'static str {
+    match o {
+        Outcome::Stable => "stable",
+        Outcome::Unstable => "unstable",
+        Outcome::SolverFailure => "solver failure",
+        Outcome::Error => "error",
+    }
+}
+
+pub fn markdown(m: &Map, cs: &[f64], res: &[f64]) -> String {
+    use std::fmt::Write;
+    let mut s = format!(
+        "Stability of {} (rows Re, columns C in Δt = dp/(C u_max))\n\n| Re \\ C |",
+        m.profile
+    );
+    for c in cs {
+        let _ = write!(s, " {c} |");
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|".repeat(cs.len()));
+    s.push('\n');
+    for &re in res {
+        let _ = write!(s, "| {re} |");
+        for &c in cs {
+            let o = m
+                .cells
+                .iter()
+                .find(|x| x.reynolds == re && x.dt_factor == c)
+                .map_or("–", |x| word(x.outcome));
+            let _ = write!(s, " {o} |");
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The map: C on a log axis, Re on a log axis, one coloured mark per run.
+pub fn svg(m: &Map) -> String {
+    use plotters::prelude::*;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (720, 500)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let (c0, c1) = m.cells.iter().fold((f64::MAX, 0.0f64), |(a, b), x| {
+            (a.min(x.dt_factor), b.max(x.dt_factor))
+        });
+        let (r0, r1) = m.cells.iter().fold((f64::MAX, 0.0f64), |(a, b), x| {
+            (a.min(x.reynolds), b.max(x.reynolds))
+        });
+        let Ok(mut ch) = ChartBuilder::on(&root)
+            .caption(format!("Stability map, {}", m.profile), ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(
+                // Room on the right for the legend.
+                (c0 / 1.6..c1 * 6.0).log_scale(),
+                (r0 / 2.0..r1 * 2.0).log_scale(),
+            )
+        else {
+            return String::new();
+        };
+        let _ = ch
+            .configure_mesh()
+            .x_desc("C in Δt = dp / (C u_max)")
+            .y_desc("Reynolds number")
+            .draw();
+        for (o, color) in [
+            (Outcome::Stable, GREEN),
+            (Outcome::Unstable, RED),
+            (Outcome::SolverFailure, MAGENTA),
+            (Outcome::Error, BLACK),
+        ] {
+            let pts: Vec<(f64, f64)> = m
+                .cells
+                .iter()
+                .filter(|x| x.outcome == o)
+                .map(|x| (x.dt_factor, x.reynolds))
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            if let Ok(a) = ch.draw_series(pts.iter().map(|&q| Circle::new(q, 7, color.filled()))) {
+                a.label(word(o))
+                    .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
+            }
+        }
+        let _ = ch
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw();
+        let _ = root.present();
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outcomes_from_the_error_text() {
+        assert_eq!(classify(true, None), Outcome::Stable);
+        assert_eq!(
+            classify(
+                false,
+                Some("step 12, t = 0.1: blow-up: max |u| = 1e3 (bound 100)")
+            ),
+            Outcome::Unstable
+        );
+        assert_eq!(
+            classify(
+                false,
+                Some("rank 0, step 3: the PPE solve did not converge: ...")
+            ),
+            Outcome::SolverFailure
+        );
+        assert_eq!(classify(false, Some("disk full")), Outcome::Error);
+    }
+}
