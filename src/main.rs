@@ -358,7 +358,11 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             out,
         } => {
             let p = profile::load(&profile)?;
-            if dt_factors.iter().chain(&reynolds).any(|x| !(*x > 0.0)) {
+            if dt_factors
+                .iter()
+                .chain(&reynolds)
+                .any(|x| x.is_nan() || *x <= 0.0)
+            {
                 return Err(RunError::Usage(
                     "--dt-factors and --reynolds: positive numbers".into(),
                 ));
