@@ -60,6 +60,23 @@ impl RunError {
         }
     }
 
+    /// The step a failed run stopped at, where the error knows it.
+    pub fn step(&self) -> Option<u64> {
+        match self {
+            RunError::BlowUp { step, .. }
+            | RunError::MaxSteps { step, .. }
+            | RunError::Injected { step, .. } => Some(*step),
+            RunError::Solver(SolverError::NotConverged { step, .. })
+            | RunError::Solver(SolverError::NonFinite { step, .. }) => Some(*step),
+            RunError::Profile(_)
+            | RunError::Usage(_)
+            | RunError::Io { .. }
+            | RunError::Solver(SolverError::Hypre { .. })
+            | RunError::Hypre(_)
+            | RunError::Worker { .. } => None,
+        }
+    }
+
     pub fn io(path: &std::path::Path, source: std::io::Error) -> Self {
         RunError::Io {
             path: path.display().to_string(),

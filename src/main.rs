@@ -345,6 +345,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                         "status": "failed",
                         "error": e.to_string(),
                         "profile": p.name,
+                        "failed_at_step": e.step(),
                     });
                     let _ = dir.write_json("metrics.json", &failed);
                     Err(fail(&world, e))

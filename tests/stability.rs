@@ -46,6 +46,10 @@ fn stability_map_classifies_runs() {
     assert_eq!(bad["outcome"], "unstable", "{bad}");
     assert!(bad["message"].as_str().unwrap().contains("blow-up"));
     assert!(
+        bad["steps"].as_u64().is_some_and(|s| s > 0),
+        "the step it blew up at"
+    );
+    assert!(
         std::fs::read_to_string(out.join("stability.md"))
             .unwrap()
             .contains("| 1000 |")

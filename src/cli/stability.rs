@@ -26,6 +26,7 @@ pub struct Cell {
     pub dt_factor: f64,
     pub reynolds: f64,
     pub outcome: Outcome,
+    /// Steps run (completed runs) or the step a failed run stopped at.
     pub steps: Option<u64>,
     pub message: Option<String>,
 }
@@ -91,7 +92,9 @@ pub fn run(p: &Profile, cs: &[f64], res: &[f64], out: &Path) -> Result<Map, RunE
                 dt_factor: c,
                 reynolds: re,
                 outcome: classify(o.status.success(), error.as_deref()),
-                steps: m.as_ref().and_then(|m| m["steps"].as_u64()),
+                steps: m
+                    .as_ref()
+                    .and_then(|m| m["steps"].as_u64().or(m["failed_at_step"].as_u64())),
                 message: error,
             });
         }
