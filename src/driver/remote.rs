@@ -111,11 +111,15 @@ impl StepIo {
                         CudaMapping::open(&e.pressure, e.local).map_err(ipc_err)?,
                     )
                 };
+                // The owned pressure is written only by this solve (the worker writes its
+                // halo rows alone), so the host copy read once here stays the next guess.
+                let mut p_h = vec![0.0; e.rows as usize];
+                p.read(&mut p_h).map_err(ipc_err)?;
                 Ok(StepIo::Cuda {
                     rhs,
                     p,
                     rhs_h: vec![0.0; e.rows as usize],
-                    p_h: vec![0.0; e.rows as usize],
+                    p_h,
                 })
             }
         }
@@ -133,7 +137,6 @@ impl StepIo {
             StepIo::Host { rhs, p } => Ok(solver.solve(rhs, &mut p[..owned], step)?),
             StepIo::Cuda { rhs, p, rhs_h, p_h } => {
                 rhs.read(rhs_h).map_err(ipc_err)?;
-                p.read(p_h).map_err(ipc_err)?;
                 let info = solver.solve(rhs_h, p_h, step)?;
                 p.write(p_h).map_err(ipc_err)?;
                 Ok(info)
