@@ -262,11 +262,12 @@ fn gather<const D: usize, T>(
             partition: None,
             message: format!("every worker stopped while MT waited for {what}"),
         })?;
-        if let Report::Failed(message) = r {
-            return Err(RunError::Worker {
-                partition: Some(k),
-                message,
-            });
+        if let Report::Failed {
+            message,
+            neighbour_stopped,
+        } = r
+        {
+            return Err(root_failure(reports, k, message, neighbour_stopped));
         }
         let v = take(k, r).ok_or_else(|| RunError::Worker {
             partition: Some(k),
@@ -281,6 +282,37 @@ fn gather<const D: usize, T>(
         got += 1;
     }
     Ok(out.into_iter().map(|v| v.expect("all arrived")).collect())
+}
+
+/// The failure that explains a job's end: a worker that stopped because its neighbour did
+/// is only a consequence, so wait briefly for the report of one that failed on its own.
+fn root_failure<const D: usize>(
+    reports: &Receiver<(usize, Report<D>)>,
+    k: usize,
+    message: String,
+    neighbour_stopped: bool,
+) -> RunError {
+    let first = RunError::Worker {
+        partition: Some(k),
+        message,
+    };
+    if !neighbour_stopped {
+        return first;
+    }
+    let deadline = Instant::now() + std::time::Duration::from_secs(2);
+    while let Ok((j, r)) = reports.recv_deadline(deadline) {
+        if let Report::Failed {
+            message,
+            neighbour_stopped: false,
+        } = r
+        {
+            return RunError::Worker {
+                partition: Some(j),
+                message,
+            };
+        }
+    }
+    first
 }
 
 fn ipc_err(e: ipc::IpcError) -> RunError {

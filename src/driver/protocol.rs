@@ -37,8 +37,12 @@ pub enum Report<const D: usize> {
     VtkWritten(String),
     /// Seconds the worker waited for halo messages, answering [`Command::Stop`].
     Done { halo_wait_seconds: f64 },
-    /// The worker failed; it has stopped.
-    Failed(String),
+    /// The worker failed; it has stopped. `neighbour_stopped`: because a neighbour stopped
+    /// first (that neighbour's own report explains the failure).
+    Failed {
+        message: String,
+        neighbour_stopped: bool,
+    },
 }
 
 /// The handles of one partition's PPE rows, right-hand side and pressure.

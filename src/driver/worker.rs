@@ -40,6 +40,32 @@ pub struct WorkerInput<'a, const D: usize> {
     pub reports: Sender<(usize, Report<D>)>,
 }
 
+/// Why a worker stopped: its own fault, or a neighbour that stopped first (then the
+/// neighbour's report is the one that explains the job's end).
+#[derive(Debug)]
+pub struct Failure {
+    pub message: String,
+    pub neighbour_stopped: bool,
+}
+
+impl From<String> for Failure {
+    fn from(message: String) -> Self {
+        Failure {
+            message,
+            neighbour_stopped: false,
+        }
+    }
+}
+
+impl From<crate::halo::HaloError> for Failure {
+    fn from(e: crate::halo::HaloError) -> Self {
+        Failure {
+            neighbour_stopped: matches!(e, crate::halo::HaloError::Disconnected { .. }),
+            message: e.to_string(),
+        }
+    }
+}
+
 /// Run the worker; a failure or a panic is reported to MT as [`Report::Failed`].
 pub fn run<const D: usize>(w: WorkerInput<'_, D>) {
     let k = w.part.index;
@@ -54,17 +80,23 @@ pub fn run<const D: usize>(w: WorkerInput<'_, D>) {
                 .cloned()
                 .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_else(|| "a panic".into());
-            format!("panicked: {msg}")
+            Failure::from(format!("panicked: {msg}"))
         }
     };
-    let _ = reports.send((k, Report::Failed(err)));
+    let _ = reports.send((
+        k,
+        Report::Failed {
+            message: err.message,
+            neighbour_stopped: err.neighbour_stopped,
+        },
+    ));
 }
 
 fn ipc_err(e: ipc::IpcError) -> String {
     format!("shared memory: {e}")
 }
 
-fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
+fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
     let p = w.profile;
     let part = w.part.clone();
     let k = part.index;
@@ -78,9 +110,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
         w.global.restrict(&part.order(), part.owned())?
     };
     // The halo's positions come from the neighbours, once.
-    w.links
-        .exchange_positions(&mut lat)
-        .map_err(|e| e.to_string())?;
+    w.links.exchange_positions(&mut lat)?;
     let lat = lat;
     let nb = {
         let _s = info_span!("Create Neighbour List").entered();
@@ -162,7 +192,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 let _s = info_span!("Free Original PPE").entered();
                 let open = row_start.opened() + col.opened() + val.opened();
                 if open > 0 {
-                    return Err(still_open(open));
+                    return Err(still_open(open).into());
                 }
                 row_start.free().map_err(|e| still_open(e.opened))?;
                 col.free().map_err(|e| still_open(e.opened))?;
@@ -239,7 +269,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), String> {
                 let _s = info_span!("Free Original PPE").entered();
                 let open = e_rs.opened() + e_col.opened() + e_val.opened();
                 if open > 0 {
-                    return Err(still_open(open));
+                    return Err(still_open(open).into());
                 }
                 drop((e_rs, e_col, e_val));
                 drop((row_start, col, val));
@@ -290,7 +320,7 @@ fn drive<const D: usize, B: Backend<D>>(
     inject: Option<Injection>,
     gpu: Option<&device::Gpu>,
     t_start: f64,
-) -> Result<(), String> {
+) -> Result<(), Failure> {
     let k = part.index;
     memory::checkpoint(
         "Start Main Loop",
@@ -314,7 +344,8 @@ fn drive<const D: usize, B: Backend<D>>(
                 if inject == Some(Injection::Worker { k, step }) {
                     return Err(format!(
                         "step {step}: injected failure (--inject-failure worker:{k}:{step})"
-                    ));
+                    )
+                    .into());
                 }
                 {
                     let _s = info_span!("Intermediate Velocity").entered();
@@ -350,7 +381,9 @@ fn drive<const D: usize, B: Backend<D>>(
                     Ok(Command::PressureReady) => {}
                     Ok(Command::Stop) | Err(_) => return Ok(()),
                     Ok(c) => {
-                        return Err(format!("step {step}: unexpected {c:?} during the solve"));
+                        return Err(
+                            format!("step {step}: unexpected {c:?} during the solve").into()
+                        );
                     }
                 }
                 let change = {
@@ -396,7 +429,7 @@ fn drive<const D: usize, B: Backend<D>>(
                 })?;
                 return Ok(());
             }
-            c => return Err(format!("unexpected {c:?} in the main loop")),
+            c => return Err(format!("unexpected {c:?} in the main loop").into()),
         }
     }
 }
@@ -411,11 +444,11 @@ fn exchange<const D: usize, B: Backend<D>>(
     mut compute: impl FnMut(&mut B, std::ops::Range<usize>),
     inner: &std::ops::Range<usize>,
     boundary: [&std::ops::Range<usize>; 2],
-) -> Result<(), String> {
+) -> Result<(), Failure> {
     links.poison(be, f);
-    links.post(be, f, step).map_err(|e| e.to_string())?;
+    links.post(be, f, step)?;
     compute(be, inner.clone());
-    links.receive(be, f, step).map_err(|e| e.to_string())?;
+    links.receive(be, f, step)?;
     for r in boundary {
         compute(be, r.clone());
     }
