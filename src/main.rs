@@ -106,6 +106,52 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// A speed–accuracy sweep: one run per (dp, h/dp, tolerance, backend), errors against
+    /// wall time and peak memory, the Pareto front marked (CSV, JSON, Markdown, SVG, PNG).
+    Sweep {
+        profile: PathBuf,
+        /// Particle spacings (default: the profile's).
+        #[arg(long, value_delimiter = ',')]
+        dp: Vec<f64>,
+        /// Smoothing lengths h/dp (default: the profile's).
+        #[arg(long, value_delimiter = ',')]
+        h_over_dp: Vec<f64>,
+        /// GMRES relative tolerances (default: the profile's).
+        #[arg(long, value_delimiter = ',')]
+        tolerance: Vec<f64>,
+        /// Backends, e.g. cpu or cpu,cuda.
+        #[arg(long, value_delimiter = ',', default_value = "cpu")]
+        backend: Vec<String>,
+        /// Partitions (MPI ranks) of every run.
+        #[arg(long, default_value_t = 1)]
+        partitions: usize,
+        /// Where the sweep goes (default runs/sweep-<profile name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The largest problem that fits a memory budget, for N = 1 … N partitions (the
+    /// paper's Fig. 12 and Table 1): bisects the lattice on measured peaks.
+    Capacity {
+        profile: PathBuf,
+        /// The budget (GiB = 2^30 bytes).
+        #[arg(long)]
+        budget_gib: f64,
+        /// Search N = 1 … this many partitions.
+        #[arg(long, default_value_t = 1)]
+        partitions: usize,
+        /// Backend of the runs.
+        #[arg(long, default_value = "cpu")]
+        backend: String,
+        /// Which memory the budget is for (default: host on the CPU backend, else device).
+        #[arg(long, value_enum)]
+        memory: Option<eisph::cli::capacity::Memory>,
+        /// Pass --oversubscribe to mpirun (more ranks than cores).
+        #[arg(long)]
+        oversubscribe: bool,
+        /// Where the search goes (default runs/capacity-<profile name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Measure the CPU backend on a 2D and a 3D problem (a benchmark, not a test).
     Bench {
         /// 2D profile to size from.
@@ -194,6 +240,19 @@ fn fail(world: &mpi::topology::SimpleCommunicator, e: RunError) -> RunError {
         world.abort(e.exit_code());
     }
     e
+}
+
+/// Each of `names` is a backend `eisph run` takes.
+fn check_backends(names: &[String], flag: &str) -> Result<(), RunError> {
+    match names
+        .iter()
+        .find(|b| !["cpu", "cuda", "auto"].contains(&b.as_str()))
+    {
+        Some(b) => Err(RunError::Usage(format!(
+            "{flag}: expected cpu, cuda or auto, got {b:?}"
+        ))),
+        None => Ok(()),
+    }
 }
 
 fn with_dp(p: &Profile, dp: f64) -> Result<Profile, RunError> {
@@ -381,6 +440,71 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             );
             Ok(())
         }
+        Command::Sweep {
+            profile,
+            dp,
+            h_over_dp,
+            tolerance,
+            backend,
+            partitions,
+            out,
+        } => {
+            let p = profile::load(&profile)?;
+            check_backends(&backend, "--backend")?;
+            if partitions == 0 {
+                return Err(RunError::Usage("--partitions: must be ≥ 1".into()));
+            }
+            let or = |v: Vec<f64>, d: f64| if v.is_empty() { vec![d] } else { v };
+            let grid = eisph::cli::sweep::Grid {
+                dp: or(dp, p.particles.dp),
+                h_over_dp: or(h_over_dp, p.particles.h_over_dp),
+                tolerance: or(tolerance, p.solver.tolerance),
+                backend,
+                partitions,
+            };
+            let out =
+                out.unwrap_or_else(|| PathBuf::from("runs").join(format!("sweep-{}", p.name)));
+            let s = eisph::cli::sweep::run(&p, &grid, &out)?;
+            print!("{}", eisph::cli::sweep::markdown(&s));
+            eprintln!(
+                "eisph: sweep.csv, sweep.json, sweep.md, sweep.svg and sweep.png in {}",
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Capacity {
+            profile,
+            budget_gib,
+            partitions,
+            backend,
+            memory,
+            oversubscribe,
+            out,
+        } => {
+            use eisph::cli::capacity::Memory;
+            let p = profile::load(&profile)?;
+            check_backends(std::slice::from_ref(&backend), "--backend")?;
+            if partitions == 0 {
+                return Err(RunError::Usage("--partitions: must be ≥ 1".into()));
+            }
+            let memory = memory.unwrap_or(if backend == "cpu" {
+                Memory::Host
+            } else {
+                Memory::Device
+            });
+            let mut launch = eisph::cli::launch::Launch::new(1, &backend);
+            launch.oversubscribe = oversubscribe;
+            let ns: Vec<usize> = (1..=partitions).collect();
+            let out =
+                out.unwrap_or_else(|| PathBuf::from("runs").join(format!("capacity-{}", p.name)));
+            let r = eisph::cli::capacity::run(&p, budget_gib, &ns, &launch, memory, &out)?;
+            print!("{}", eisph::cli::capacity::markdown(&r));
+            eprintln!(
+                "eisph: capacity.json, capacity.md, capacity.svg and capacity.png in {}",
+                out.display()
+            );
+            Ok(())
+        }
         Command::Report { runs, out } => {
             let path = eisph::cli::report::run(&runs, &out)?;
             eprintln!("eisph: report in {}", path.display());
@@ -401,11 +525,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                     "--partitions: a list of counts ≥ 1, e.g. 1,2,4".into(),
                 ));
             }
-            if !["cpu", "cuda", "auto"].contains(&backend.as_str()) {
-                return Err(RunError::Usage(format!(
-                    "--backend: expected cpu, cuda or auto, got {backend:?}"
-                )));
-            }
+            check_backends(std::slice::from_ref(&backend), "--backend")?;
             let out = out.unwrap_or_else(|| {
                 PathBuf::from("runs").join(format!("scale-{kind:?}-{}", p.name).to_lowercase())
             });

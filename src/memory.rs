@@ -124,6 +124,7 @@ pub fn markdown(m: &MemoryReport) -> String {
 /// at each Fig. 13 checkpoint, one line per rank.
 pub fn svg(m: &MemoryReport) -> String {
     use plotters::prelude::*;
+    crate::cli::chart::register_font();
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (900, 520)).into_drawing_area();

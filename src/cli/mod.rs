@@ -1,7 +1,11 @@
 //! The command line (clap): `run`, `check`, `bench`.
 
 pub mod bench;
+pub mod capacity;
+pub mod chart;
 pub mod check;
+pub mod launch;
 pub mod report;
 pub mod scale;
 pub mod stability;
+pub mod sweep;

@@ -154,6 +154,7 @@ fn convergence(runs: &[Run], s: &mut String, out: &Path) -> Result<(), RunError>
 
 fn chart(case: &str, u: &[(f64, f64)], p: &[(f64, f64)]) -> String {
     use plotters::prelude::*;
+    crate::cli::chart::register_font();
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (720, 500)).into_drawing_area();

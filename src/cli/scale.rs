@@ -5,12 +5,12 @@
 //! (and so the particle count) grows N-fold along x, the decomposition axis (the analytic
 //! Taylor–Green and Antuono flows are periodic in x with period 1, so they stay exact).
 
+use super::launch::{self, Launch};
 use crate::error::RunError;
 use crate::output::rundir::write_atomic;
 use crate::profile::Profile;
 use serde::Serialize;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Kind {
@@ -76,48 +76,28 @@ pub fn run(
     out: &Path,
 ) -> Result<Series, RunError> {
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
-    let exe = std::env::current_exe().map_err(|e| RunError::Usage(format!("own path: {e}")))?;
-    let root = is_root();
     let mut raw = Vec::new();
     for &n in ns {
         let q = profile_for(p, kind, n, fixed);
-        crate::profile::check(&q)?;
-        let path = out.join(format!("{}.json", q.name));
-        write_atomic(
-            &path,
-            serde_json::to_string_pretty(&q)
-                .expect("serialisable")
-                .as_bytes(),
-        )?;
-        let dir: PathBuf = out.join(format!("np{n}"));
-        let mut c = Command::new("mpirun");
-        c.args(["--bind-to", "none", "-np", &n.to_string()]);
-        if oversubscribe {
-            c.arg("--oversubscribe");
-        }
-        if root {
-            c.arg("--allow-run-as-root");
-        }
-        c.arg(&exe)
-            .args(["run"])
-            .arg(&path)
-            .arg("--out")
-            .arg(&dir)
-            .args(["--force", "--quiet", "--backend", backend]);
-        let o = c
-            .output()
-            .map_err(|e| RunError::Usage(format!("cannot start mpirun: {e}")))?;
-        if !o.status.success() {
+        let l = Launch {
+            partitions: n,
+            backend: backend.to_string(),
+            oversubscribe,
+            always_mpirun: true,
+        };
+        let f = launch::run(&q, out, Some(&format!("np{n}")), &l)?;
+        if !f.success {
             return Err(RunError::Usage(format!(
                 "the N = {n} run failed: {}",
-                String::from_utf8_lossy(&o.stderr).trim()
+                f.error().unwrap_or_default()
             )));
         }
-        let m: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join("metrics.json"))
-                .map_err(|e| RunError::io(&dir, e))?,
-        )
-        .map_err(|e| RunError::Usage(format!("N = {n}: metrics.json: {e}")))?;
+        let Some(m) = f.metrics.as_ref() else {
+            return Err(RunError::Usage(format!(
+                "N = {n}: no metrics.json in {}",
+                f.dir.display()
+            )));
+        };
         let steps = m["steps"].as_u64().unwrap_or(0).max(1);
         let its: Vec<f64> = m["solver_iterations"]
             .as_array()
@@ -168,11 +148,6 @@ pub fn run(
     Ok(series)
 }
 
-fn is_root() -> bool {
-    // SAFETY: geteuid has no preconditions.
-    unsafe { libc::geteuid() == 0 }
-}
-
 pub fn markdown(s: &Series) -> String {
     use std::fmt::Write;
     let mut o = format!(
@@ -202,6 +177,7 @@ pub fn markdown(s: &Series) -> String {
 /// E_N against N, with the ideal line (as the paper's Fig. 15–16).
 pub fn svg(s: &Series) -> String {
     use plotters::prelude::*;
+    crate::cli::chart::register_font();
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (720, 480)).into_drawing_area();

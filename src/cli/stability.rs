@@ -5,12 +5,12 @@
 //! converge or gave a non-finite pressure), or error (anything else). Writes
 //! `stability.json`, `stability.md` and the map `stability.svg`.
 
+use super::launch::{self, Launch};
 use crate::error::RunError;
 use crate::output::rundir::write_atomic;
 use crate::profile::Profile;
 use serde::Serialize;
 use std::path::Path;
-use std::process::Command;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -51,7 +51,6 @@ pub fn classify(success: bool, error: Option<&str>) -> Outcome {
 
 pub fn run(p: &Profile, cs: &[f64], res: &[f64], out: &Path) -> Result<Map, RunError> {
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
-    let exe = std::env::current_exe().map_err(|e| RunError::Usage(format!("own path: {e}")))?;
     let mut cells = Vec::new();
     for &re in res {
         for &c in cs {
@@ -61,40 +60,14 @@ pub fn run(p: &Profile, cs: &[f64], res: &[f64], out: &Path) -> Result<Map, RunE
             q.fluid.reynolds = re;
             q.output.lines = false;
             q.output.progress = crate::profile::ProgressMode::Never;
-            crate::profile::check(&q)?;
-            let path = out.join(format!("{}.json", q.name));
-            write_atomic(
-                &path,
-                serde_json::to_string_pretty(&q)
-                    .expect("serialisable")
-                    .as_bytes(),
-            )?;
-            let dir = out.join(&q.name);
-            let o = Command::new(&exe)
-                .arg("run")
-                .arg(&path)
-                .arg("--out")
-                .arg(&dir)
-                .args(["--force", "--quiet", "--backend", "cpu"])
-                .output()
-                .map_err(|e| RunError::Usage(format!("cannot start eisph: {e}")))?;
-            let m: Option<serde_json::Value> = std::fs::read_to_string(dir.join("metrics.json"))
-                .ok()
-                .and_then(|t| serde_json::from_str(&t).ok());
-            let error = m
-                .as_ref()
-                .and_then(|m| m["error"].as_str().map(str::to_string))
-                .or_else(|| {
-                    (!o.status.success())
-                        .then(|| String::from_utf8_lossy(&o.stderr).trim().to_string())
-                });
+            let f = launch::run(&q, out, None, &Launch::new(1, "cpu"))?;
+            let error = f.error();
+            let m = f.metrics.as_ref();
             cells.push(Cell {
                 dt_factor: c,
                 reynolds: re,
-                outcome: classify(o.status.success(), error.as_deref()),
-                steps: m
-                    .as_ref()
-                    .and_then(|m| m["steps"].as_u64().or(m["failed_at_step"].as_u64())),
+                outcome: classify(f.success, error.as_deref()),
+                steps: m.and_then(|m| m["steps"].as_u64().or(m["failed_at_step"].as_u64())),
                 message: error,
             });
         }
@@ -156,6 +129,7 @@ pub fn markdown(m: &Map, cs: &[f64], res: &[f64]) -> String {
 /// The map: C on a log axis, Re on a log axis, one coloured mark per run.
 pub fn svg(m: &Map) -> String {
     use plotters::prelude::*;
+    crate::cli::chart::register_font();
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (720, 500)).into_drawing_area();

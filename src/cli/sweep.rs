@@ -1,0 +1,462 @@
+//! `eisph sweep PROFILE --dp … --h-over-dp … --tolerance … [--backend …]`: one run per
+//! combination, each point's error against its wall time and against its peak memory, and
+//! the Pareto front of each pair (the points no other point beats on both): `sweep.csv`,
+//! `sweep.json`, `sweep.md` and the chart `sweep.svg` / `sweep.png`.
+//!
+//! The error is the relative L2 error against the analytic solution where the case has
+//! one (Taylor–Green, Antuono), else the largest |u − Ghia| over the reference lines
+//! (cavity). Peak memory is the job's host peak (the sum over ranks of each process's
+//! high-water mark) for CPU points and the device's peak in use for CUDA points.
+
+use super::chart::{self, Chart};
+use super::launch::{self, Launch};
+use crate::error::RunError;
+use crate::output::rundir::write_atomic;
+use crate::profile::Profile;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// The grid of a sweep.
+#[derive(Debug, Clone)]
+pub struct Grid {
+    pub dp: Vec<f64>,
+    pub h_over_dp: Vec<f64>,
+    pub tolerance: Vec<f64>,
+    pub backend: Vec<String>,
+    pub partitions: usize,
+}
+
+/// One run of the sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct Point {
+    pub dp: f64,
+    pub h_over_dp: f64,
+    pub tolerance: f64,
+    pub backend: String,
+    /// "completed" or "failed".
+    pub status: String,
+    pub error: Option<String>,
+    pub particles: Option<u64>,
+    pub steps: Option<u64>,
+    /// Whole run, set-up included (s).
+    pub wall_seconds: Option<f64>,
+    pub main_loop_seconds: Option<f64>,
+    pub mean_iterations: Option<f64>,
+    /// Sum over ranks of the process high-water marks (bytes).
+    pub peak_host_bytes: Option<u64>,
+    /// Device memory in use at its highest checkpoint (bytes); CUDA points only.
+    pub peak_device_bytes: Option<u64>,
+    /// The memory the chart uses: device for CUDA points, host otherwise (bytes).
+    pub peak_memory_bytes: Option<u64>,
+    pub velocity_error: Option<f64>,
+    pub pressure_error: Option<f64>,
+    /// On the Pareto front of (wall time, velocity error) / (peak memory, velocity error).
+    pub front_time: bool,
+    pub front_memory: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Sweep {
+    pub profile: String,
+    /// What velocity_error means for this case.
+    pub error_kind: String,
+    pub partitions: usize,
+    pub points: Vec<Point>,
+}
+
+/// Which of the points (x, y), both to be small, no other point beats: another point
+/// dominates one when it is no worse in both and better in one. NaN points are never on it.
+pub fn pareto(pts: &[(f64, f64)]) -> Vec<bool> {
+    pts.iter()
+        .map(|&(x, y)| {
+            x.is_finite()
+                && y.is_finite()
+                && !pts
+                    .iter()
+                    .any(|&(a, b)| a <= x && b <= y && (a < x || b < y))
+        })
+        .collect()
+}
+
+fn error_kind(p: &Profile) -> &'static str {
+    use crate::profile::Case;
+    match p.case {
+        Case::TaylorGreen { .. } | Case::Antuono { .. } => "relative L2 error",
+        Case::LidDrivenCavity { .. } => "max |u − Ghia| (u_ref)",
+    }
+}
+
+/// Run the grid; writes the files into `out`.
+pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
+    std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
+    let mut combos = Vec::new();
+    for b in &g.backend {
+        for &tol in &g.tolerance {
+            for &h in &g.h_over_dp {
+                for &dp in &g.dp {
+                    combos.push((b.clone(), tol, h, dp));
+                }
+            }
+        }
+    }
+    let bar = indicatif::ProgressBar::new(combos.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template("sweep {pos}/{len} [{elapsed}] {msg}")
+            .expect("a valid template"),
+    );
+    let mut points = Vec::new();
+    for (backend, tol, h, dp) in combos {
+        let mut q = p.clone();
+        q.name = format!("{}-dp{dp}-h{h:.4}-tol{tol:e}-{backend}", p.name);
+        q.particles.dp = dp;
+        q.particles.h_over_dp = h;
+        q.solver.tolerance = tol;
+        q.partitions = None;
+        q.output.lines = false;
+        q.output.progress = crate::profile::ProgressMode::Never;
+        bar.set_message(q.name.clone());
+        let f = launch::run(&q, out, None, &Launch::new(g.partitions, &backend))?;
+        bar.inc(1);
+        let velocity_error = f.metric("/errors/velocity_l2").or_else(|| {
+            f.metrics.as_ref()?["reference"]["max_abs_error"]
+                .as_object()
+                .map(|o| o.values().filter_map(|v| v.as_f64()).fold(0.0, f64::max))
+        });
+        let peak_device_bytes = f.peak_device_bytes();
+        let peak_host_bytes = f.peak_host_bytes();
+        points.push(Point {
+            dp,
+            h_over_dp: h,
+            tolerance: tol,
+            status: if f.success { "completed" } else { "failed" }.into(),
+            error: f.error(),
+            particles: f.metric("/particles/total").map(|x| x as u64),
+            steps: f.metric("/steps").map(|x| x as u64),
+            wall_seconds: f.metric("/wall_seconds"),
+            main_loop_seconds: f.metric("/main_loop_seconds"),
+            mean_iterations: f.mean_iterations(),
+            peak_memory_bytes: if backend == "cpu" {
+                peak_host_bytes
+            } else {
+                peak_device_bytes.or(peak_host_bytes)
+            },
+            backend,
+            peak_host_bytes,
+            peak_device_bytes,
+            velocity_error: velocity_error.filter(|_| f.success),
+            pressure_error: f.metric("/errors/pressure_l2").filter(|_| f.success),
+            front_time: false,
+            front_memory: false,
+        });
+    }
+    bar.finish_and_clear();
+    mark_fronts(&mut points);
+    let s = Sweep {
+        profile: p.name.clone(),
+        error_kind: error_kind(p).into(),
+        partitions: g.partitions,
+        points,
+    };
+    write_atomic(
+        &out.join("sweep.json"),
+        serde_json::to_string_pretty(&s)
+            .expect("serialisable")
+            .as_bytes(),
+    )?;
+    write_atomic(&out.join("sweep.csv"), csv(&s).as_bytes())?;
+    write_atomic(&out.join("sweep.md"), markdown(&s).as_bytes())?;
+    chart::write(&s, out, "sweep")?;
+    Ok(s)
+}
+
+fn mark_fronts(points: &mut [Point]) {
+    let nan = f64::NAN;
+    let e: Vec<f64> = points
+        .iter()
+        .map(|p| p.velocity_error.unwrap_or(nan))
+        .collect();
+    let t: Vec<(f64, f64)> = points
+        .iter()
+        .zip(&e)
+        .map(|(p, &e)| (p.wall_seconds.unwrap_or(nan), e))
+        .collect();
+    let m: Vec<(f64, f64)> = points
+        .iter()
+        .zip(&e)
+        .map(|(p, &e)| (p.peak_memory_bytes.map_or(nan, |b| b as f64), e))
+        .collect();
+    for ((p, ft), fm) in points.iter_mut().zip(pareto(&t)).zip(pareto(&m)) {
+        p.front_time = ft;
+        p.front_memory = fm;
+    }
+}
+
+fn opt<T: ToString>(x: &Option<T>) -> String {
+    x.as_ref().map_or(String::new(), T::to_string)
+}
+
+pub fn csv(s: &Sweep) -> String {
+    let mut o = String::from(
+        "dp,h_over_dp,tolerance,backend,status,particles,steps,wall_seconds,main_loop_seconds,\
+         mean_iterations,peak_host_bytes,peak_device_bytes,peak_memory_bytes,velocity_error,\
+         pressure_error,front_time,front_memory\n",
+    );
+    for p in &s.points {
+        let row = [
+            p.dp.to_string(),
+            p.h_over_dp.to_string(),
+            p.tolerance.to_string(),
+            p.backend.clone(),
+            p.status.clone(),
+            opt(&p.particles),
+            opt(&p.steps),
+            opt(&p.wall_seconds),
+            opt(&p.main_loop_seconds),
+            opt(&p.mean_iterations),
+            opt(&p.peak_host_bytes),
+            opt(&p.peak_device_bytes),
+            opt(&p.peak_memory_bytes),
+            opt(&p.velocity_error),
+            opt(&p.pressure_error),
+            p.front_time.to_string(),
+            p.front_memory.to_string(),
+        ];
+        o.push_str(&row.join(","));
+        o.push('\n');
+    }
+    o
+}
+
+pub fn markdown(s: &Sweep) -> String {
+    use std::fmt::Write;
+    let mut o = format!(
+        "Sweep of {} ({} partition{}): error = {}; * marks the Pareto front \
+         (time / memory)\n\n| dp | h/dp | tol | backend | particles | wall (s) | peak (MiB) | \
+         GMRES its | velocity error | pressure error | front |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        s.profile,
+        s.partitions,
+        if s.partitions == 1 { "" } else { "s" },
+        s.error_kind
+    );
+    for p in &s.points {
+        let mark = match (p.front_time, p.front_memory) {
+            (true, true) => "* / *",
+            (true, false) => "* / ",
+            (false, true) => " / *",
+            (false, false) => "",
+        };
+        let f = |x: Option<f64>, d: usize| x.map_or("–".into(), |v| format!("{v:.d$}"));
+        let e = |x: Option<f64>| x.map_or("–".into(), |v| format!("{v:.3e}"));
+        let _ = writeln!(
+            o,
+            "| {} | {:.4} | {:e} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            p.dp,
+            p.h_over_dp,
+            p.tolerance,
+            p.backend,
+            p.particles.map_or("–".into(), |x| x.to_string()),
+            f(p.wall_seconds, 2),
+            f(p.peak_memory_bytes.map(|b| b as f64 / 1048576.0), 1),
+            f(p.mean_iterations, 1),
+            e(p.velocity_error),
+            e(p.pressure_error),
+            if p.status == "completed" {
+                mark.to_string()
+            } else {
+                format!("failed: {}", p.error.clone().unwrap_or_default())
+            }
+        );
+    }
+    o
+}
+
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+impl Sweep {
+    /// The groups of points drawn as one series: same h/dp, tolerance and backend.
+    fn groups(&self) -> Vec<(String, Vec<&Point>)> {
+        let mut g: Vec<(String, Vec<&Point>)> = Vec::new();
+        for p in self.points.iter().filter(|p| p.velocity_error.is_some()) {
+            let key = format!(
+                "h/dp {:.3}, tol {:.0e}, {}",
+                p.h_over_dp, p.tolerance, p.backend
+            );
+            match g.iter_mut().find(|(k, _)| *k == key) {
+                Some((_, v)) => v.push(p),
+                None => g.push((key, vec![p])),
+            }
+        }
+        for (_, v) in &mut g {
+            v.sort_by(|a, b| b.dp.total_cmp(&a.dp));
+        }
+        g
+    }
+
+    fn panel<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        memory: bool,
+    ) -> Result<(), String> {
+        let x = |p: &Point| {
+            if memory {
+                p.peak_memory_bytes.map(|b| b as f64 / 1048576.0)
+            } else {
+                p.wall_seconds
+            }
+        };
+        let on_front = |p: &Point| if memory { p.front_memory } else { p.front_time };
+        let done: Vec<&Point> = self
+            .points
+            .iter()
+            .filter(|p| p.velocity_error.is_some() && x(p).is_some())
+            .collect();
+        let xs = done.iter().filter_map(|p| x(p));
+        let (x0, x1) = xs.fold((f64::MAX, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+        let es = done.iter().filter_map(|p| p.velocity_error);
+        let (e0, e1) = es.fold((f64::MAX, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+        let mut ch = ChartBuilder::on(area)
+            .caption(
+                if memory {
+                    "Error against peak memory"
+                } else {
+                    "Error against wall time"
+                },
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .margin_right(28)
+            .x_label_area_size(48)
+            .y_label_area_size(72)
+            .build_cartesian_2d(
+                chart::log_range(x0, x1).log_scale(),
+                chart::log_range(e0, e1).log_scale(),
+            )
+            .map_err(|e| e.to_string())?;
+        ch.configure_mesh()
+            .x_desc(if memory {
+                "peak memory (MiB; host for CPU runs, device for GPU runs)"
+            } else {
+                "wall time (s)"
+            })
+            .y_desc(format!("velocity {}", self.error_kind))
+            .x_label_formatter(&|v| chart::tick(*v))
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 15))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (k, (key, pts)) in self.groups().into_iter().enumerate() {
+            let c = COLOURS[k % COLOURS.len()];
+            let line: Vec<(f64, f64)> = pts
+                .iter()
+                .filter_map(|p| Some((x(p)?, p.velocity_error?)))
+                .collect();
+            let gpu = pts.first().is_some_and(|p| p.backend != "cpu");
+            let a = ch
+                .draw_series(LineSeries::new(line.clone(), c.stroke_width(1)))
+                .map_err(|e| e.to_string())?;
+            a.label(key).legend(move |(x, y)| {
+                EmptyElement::at((x + 9, y))
+                    + PathElement::new(vec![(-9, 0), (9, 0)], c)
+                    + Circle::new((0, 0), 4, c.filled())
+            });
+            if gpu {
+                ch.draw_series(
+                    line.iter()
+                        .map(|&q| TriangleMarker::new(q, 6, c.filled()).into_dyn()),
+                )
+                .map_err(|e| e.to_string())?;
+            } else {
+                ch.draw_series(line.iter().map(|&q| Circle::new(q, 4, c.filled())))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        // The front: a dashed staircase through its points, and a ring round each.
+        let mut front: Vec<(f64, f64)> = done
+            .iter()
+            .filter(|p| on_front(p))
+            .filter_map(|p| Some((x(p)?, p.velocity_error?)))
+            .collect();
+        front.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut stair = Vec::new();
+        for w in front.windows(2) {
+            stair.push(w[0]);
+            stair.push((w[1].0, w[0].1));
+        }
+        if let Some(&l) = front.last() {
+            stair.push(l);
+        }
+        ch.draw_series(DashedLineSeries::new(stair, 6, 4, BLACK.stroke_width(1)))
+            .map_err(|e| e.to_string())?
+            .label("Pareto front")
+            .legend(|(x, y)| {
+                EmptyElement::at((x + 9, y))
+                    + PathElement::new(vec![(-9, 0), (9, 0)], BLACK)
+                    + Circle::new((0, 0), 7, BLACK.stroke_width(1))
+            });
+        ch.draw_series(
+            front
+                .iter()
+                .map(|&q| Circle::new(q, 8, BLACK.stroke_width(1))),
+        )
+        .map_err(|e| e.to_string())?;
+        ch.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    }
+}
+
+impl Chart for Sweep {
+    fn size(&self) -> (u32, u32) {
+        (1400, 560)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let root = root
+            .titled(
+                &format!(
+                    "Speed against accuracy: {} ({} runs; dp along each line)",
+                    self.profile,
+                    self.points.len()
+                ),
+                ("sans-serif", 22),
+            )
+            .map_err(|e| e.to_string())?;
+        let panels = root.split_evenly((1, 2));
+        self.panel(&panels[0], false)?;
+        self.panel(&panels[1], true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_front_is_the_undominated_points() {
+        let pts = [
+            (1.0, 0.1),  // front: fastest
+            (2.0, 0.05), // front
+            (3.0, 0.06), // dominated by (2, 0.05)
+            (4.0, 0.01), // front: most accurate
+            (4.0, 0.02), // dominated by (4, 0.01): equal time, worse error
+            (f64::NAN, 0.001),
+        ];
+        assert_eq!(pareto(&pts), [true, true, false, true, false, false]);
+        // Two identical points: neither beats the other.
+        assert_eq!(pareto(&[(1.0, 1.0), (1.0, 1.0)]), [true, true]);
+    }
+}
