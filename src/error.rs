@@ -21,9 +21,7 @@ pub enum RunError {
     Solver(#[from] SolverError),
     #[error(transparent)]
     Hypre(#[from] HypreError),
-    #[error(
-        "step {step}, t = {time:.6}: blow-up: {what} (bound {bound}); the run stopped with the last good state in memory"
-    )]
+    #[error("step {step}, t = {time:.6}: blow-up: {what} (bound {bound}); the run stopped")]
     BlowUp {
         step: u64,
         time: f64,
@@ -43,12 +41,24 @@ pub enum RunError {
     },
     #[error("step {step}: reached time.max_steps before end_time (t = {time:.6} of {end_time})")]
     MaxSteps { step: u64, time: f64, end_time: f64 },
+    /// A failure after which the last good state was written to checkpoint.bin.
+    #[error(
+        "{source}; the last good state (step {step}, t = {time:.6}) is in checkpoint.bin: \
+         `eisph run --resume <run directory>` continues from it, after a change to that \
+         directory's profile.json (a smaller time.dt_factor, say)"
+    )]
+    KeptState {
+        source: Box<RunError>,
+        step: u64,
+        time: f64,
+    },
 }
 
 impl RunError {
     /// The process exit code for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
+            RunError::KeptState { source, .. } => source.exit_code(),
             RunError::Profile(_) | RunError::Usage(_) => 2,
             RunError::Io { .. }
             | RunError::Solver(_)
@@ -63,11 +73,13 @@ impl RunError {
     /// The step a failed run stopped at, where the error knows it.
     pub fn step(&self) -> Option<u64> {
         match self {
+            RunError::KeptState { source, .. } => source.step(),
             RunError::BlowUp { step, .. }
             | RunError::MaxSteps { step, .. }
             | RunError::Injected { step, .. } => Some(*step),
             RunError::Solver(SolverError::NotConverged { step, .. })
-            | RunError::Solver(SolverError::NonFinite { step, .. }) => Some(*step),
+            | RunError::Solver(SolverError::NonFinite { step, .. })
+            | RunError::Solver(SolverError::NonFiniteRhs { step, .. }) => Some(*step),
             RunError::Profile(_)
             | RunError::Usage(_)
             | RunError::Io { .. }

@@ -77,9 +77,26 @@ pub fn run(
                         option: format!("rank:{rank}:{step}"),
                     });
                 }
-                {
+                let solved = {
                     let _s = info_span!("Solve PPE").entered();
-                    io.solve(&mut solver, owned, step)?;
+                    io.solve(&mut solver, owned, step)
+                };
+                match solved {
+                    Ok(_) => {}
+                    // A failed solve fails on rank 0 too (the residual is global): rank 0
+                    // writes the last good state and then ends the job, so this rank must
+                    // not end it first. It joins the barrier as if it had solved (where
+                    // rank 0 never comes, rank 0's MPI_Abort ends the wait) and reports
+                    // the failure at the next command if rank 0 did go on.
+                    Err(e @ RunError::Solver(_)) => {
+                        {
+                            let _s = info_span!("Synchronise (Post-Solve)").entered();
+                            world.barrier();
+                        }
+                        Doorbell::of_mapping(&ctl).wait(seen);
+                        return Err(e);
+                    }
+                    Err(e) => return Err(e),
                 }
                 let _s = info_span!("Synchronise (Post-Solve)").entered();
                 world.barrier();

@@ -3,8 +3,11 @@
 //!
 //! Spans are timed from enter to exit on the thread that entered them (the thread's name
 //! is MT, ST0 … on rank 0; ranks ≥ 1 run on their main thread, MT). "Other" is the rest of
-//! that thread's Main Loop span. On the CUDA backend every launch synchronises, so a stage
-//! span's host time is its GPU time.
+//! that thread's Main Loop span. On the CUDA backend the worker's SPH stage spans
+//! (Intermediate Velocity, Set RHS, Project Velocity) take their time from CUDA events —
+//! the GPU time of the stage's kernels ([`span_device_seconds`]) — and their host time,
+//! which adds launch overhead and the host side of the halo exchange, is kept as
+//! "<stage> (host)"; the difference falls into Other.
 
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
@@ -91,6 +94,14 @@ pub fn chrome_trace(per_rank: &[Vec<TraceEvent>]) -> serde_json::Value {
 
 thread_local! {
     static OPEN: RefCell<Vec<(u64, Instant)>> = const { RefCell::new(Vec::new()) };
+    /// A device time for the next span to close on this thread.
+    static DEVICE: std::cell::Cell<Option<f64>> = const { std::cell::Cell::new(None) };
+}
+
+/// Give the span that closes next on this thread a device time (seconds, from CUDA
+/// events) in place of its host time; the host time is recorded as "<name> (host)".
+pub fn span_device_seconds(seconds: f64) {
+    DEVICE.with(|d| d.set(Some(seconds)));
 }
 
 /// The layer: install with `tracing_subscriber::registry().with(TimingLayer)`.
@@ -124,7 +135,14 @@ where
         let Some(name) = span.extensions().get::<Name>().map(|n| n.0) else {
             return;
         };
-        let t = start.elapsed().as_secs_f64();
+        let host = start.elapsed().as_secs_f64();
+        let t = match DEVICE.with(|d| d.take()) {
+            Some(dev) => {
+                record(&format!("{name} (host)"), host);
+                dev
+            }
+            None => host,
+        };
         record(name, t);
         if let Some(evs) = EVENTS.lock().unwrap_or_else(|e| e.into_inner()).as_mut()
             && let Some(epoch) = EPOCH.get()
@@ -177,6 +195,9 @@ pub struct Column {
     pub percent: BTreeMap<String, f64>,
     /// Stage → seconds.
     pub seconds: BTreeMap<String, f64>,
+    /// Stage → host seconds of its spans, where the stage was timed on the device.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub host_seconds: BTreeMap<String, f64>,
 }
 
 /// The table: columns Process 0 MT, ST0 … ST(N-1), then Process 1 … N-1 MT.
@@ -206,11 +227,15 @@ pub fn table(per_rank: &[BTreeMap<String, ThreadTimes>]) -> Table {
             let t = &threads[name];
             let total = t[MAIN_LOOP];
             let mut seconds = BTreeMap::new();
+            let mut host_seconds = BTreeMap::new();
             let mut sum = 0.0;
             for s in STAGES {
                 let v = t.get(s).copied().unwrap_or(0.0);
                 sum += v;
                 seconds.insert(s.to_string(), v);
+                if let Some(h) = t.get(&format!("{s} (host)")) {
+                    host_seconds.insert(s.to_string(), *h);
+                }
             }
             seconds.insert("Other".into(), (total - sum).max(0.0));
             let percent = seconds
@@ -222,6 +247,7 @@ pub fn table(per_rank: &[BTreeMap<String, ThreadTimes>]) -> Table {
                 main_loop_seconds: total,
                 percent,
                 seconds,
+                host_seconds,
             });
         }
     }
@@ -253,6 +279,37 @@ pub fn markdown(t: &Table) -> String {
             let _ = write!(s, " {:.1} |", c.percent.get(stage).copied().unwrap_or(0.0));
         }
         s.push('\n');
+    }
+    if t.columns.iter().any(|c| !c.host_seconds.is_empty()) {
+        s.push_str(
+            "\nStages timed on the GPU take their time from CUDA events (the stage's kernels); \
+             the host time of the same spans (launches and the host side of the halo \
+             exchange) is below, and the difference is in Other.\n\n| host time (s) |",
+        );
+        for c in &t.columns {
+            let _ = write!(s, " {} |", c.thread);
+        }
+        s.push_str("\n|---|");
+        s.push_str(&"---|".repeat(t.columns.len()));
+        s.push('\n');
+        for stage in STAGES {
+            if t.columns
+                .iter()
+                .all(|c| !c.host_seconds.contains_key(stage))
+            {
+                continue;
+            }
+            let _ = write!(s, "| {stage} |");
+            for c in &t.columns {
+                match c.host_seconds.get(stage) {
+                    Some(h) => {
+                        let _ = write!(s, " {h:.3} |");
+                    }
+                    None => s.push_str(" – |"),
+                }
+            }
+            s.push('\n');
+        }
     }
     s
 }
@@ -316,5 +373,39 @@ mod tests {
             );
         }
         assert!(markdown(&t).contains("| Set RHS (%) |"));
+    }
+
+    /// A span given a device time records it, and keeps its host time beside it.
+    #[test]
+    fn device_times_replace_host_times() {
+        let sub = tracing_subscriber::registry().with(TimingLayer);
+        let d = tracing::Dispatch::new(sub);
+        std::thread::Builder::new()
+            .name("ST9".into())
+            .spawn(move || {
+                tracing::dispatcher::with_default(&d, || {
+                    let _l = tracing::info_span!("Main Loop").entered();
+                    let _s = tracing::info_span!("Project Velocity").entered();
+                    std::thread::sleep(std::time::Duration::from_millis(30));
+                    span_device_seconds(0.01);
+                })
+            })
+            .unwrap()
+            .join()
+            .unwrap();
+        let snap = snapshot();
+        let a = &snap["ST9"];
+        assert_eq!(a["Project Velocity"], 0.01);
+        assert!(a["Project Velocity (host)"] >= 0.03);
+        let mut only = BTreeMap::new();
+        only.insert("ST9".to_string(), a.clone());
+        let t = table(&[only]);
+        let c = &t.columns[0];
+        assert!(c.host_seconds["Project Velocity"] >= 0.03);
+        assert!(
+            c.percent["Other"] > 50.0,
+            "the host-only part is Other: {c:?}"
+        );
+        assert!(markdown(&t).contains("| Project Velocity | 0.03"));
     }
 }

@@ -57,6 +57,32 @@ fn compare(v: serde_json::Value) {
             du <= 1e-10 && dp <= 1e-10,
             "N = {n}: velocity {du:e}, pressure {dp:e}"
         );
+        device_timed(&gpu, n);
+    }
+}
+
+/// The workers' SPH stages are timed by CUDA events: a GPU time above zero and no more
+/// than the host time of the same spans, which timing.json keeps beside it.
+fn device_timed(dir: &std::path::Path, n: usize) {
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("timing.json")).unwrap()).unwrap();
+    let workers: Vec<&serde_json::Value> = t["columns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["thread"].as_str().unwrap().contains(" ST"))
+        .collect();
+    assert_eq!(workers.len(), n);
+    for c in workers {
+        for stage in ["Intermediate Velocity", "Set RHS", "Project Velocity"] {
+            let gpu = c["seconds"][stage].as_f64().unwrap();
+            let host = c["host_seconds"][stage].as_f64().unwrap_or(f64::NAN);
+            assert!(
+                gpu > 0.0 && gpu <= host,
+                "{}: {stage}: GPU {gpu} s, host {host} s",
+                c["thread"]
+            );
+        }
     }
 }
 

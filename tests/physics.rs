@@ -56,7 +56,8 @@ fn cavity_2d_matches_ghia_at_re_100() {
         let e = errs[line].as_f64().unwrap();
         assert!(e < 0.02, "{line}: max |u - Ghia| = {e}");
     }
-    let csv = std::fs::read_to_string(tmp.path().join("runs/ldc2d/lines/u_x0.5_ghia.csv")).unwrap();
+    let csv =
+        std::fs::read_to_string(tmp.path().join("runs/ldc2d/lines/u_x0.5_ghia1982.csv")).unwrap();
     assert_eq!(csv.lines().count(), 18, "17 tabulated points and a header");
 }
 

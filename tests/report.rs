@@ -12,7 +12,7 @@ fn report_of_two_spacings() {
             v["name"] = format!("rep-{dp}").into();
             v["particles"]["dp"] = dp.into();
             v["time"]["end_time"] = 0.05.into();
-            v["output"] = serde_json::json!({ "lines": false });
+            v["output"] = serde_json::json!({ "lines": true });
         });
         let (o, dir) = common::run_profile_n(tmp.path(), &v, 1, &[]);
         assert!(o.status.success(), "{}", common::text(&o));
@@ -29,7 +29,9 @@ fn report_of_two_spacings() {
     for want in [
         "| rep-0.04 |",
         "| rep-0.02 |",
-        "## Convergence: taylor_green",
+        "## Convergence: taylor_green-2d, h-dp 1.414",
+        "## Line profiles: taylor_green-2d",
+        "line-taylor_green-2d-y0.5-speed.svg",
         "| Solve PPE (%) |",
         "Create Particles",
     ] {
@@ -40,9 +42,13 @@ fn report_of_two_spacings() {
     let order: f64 = row.split('|').nth(3).unwrap().trim().parse().unwrap();
     assert!(order > 1.5, "{row}");
     assert!(
-        std::fs::read_to_string(out.join("convergence-taylor_green.svg"))
+        std::fs::read_to_string(out.join("convergence-taylor_green-2d__h-dp_1.414.svg"))
             .unwrap()
             .contains("<svg")
     );
+    // The line chart: both runs and the exact profile, as SVG and PNG.
+    let svg = std::fs::read_to_string(out.join("line-taylor_green-2d-y0.5-p.svg")).unwrap();
+    assert!(svg.contains("exact") && svg.contains("dp 0.04") && svg.contains("dp 0.02"));
+    assert!(out.join("line-taylor_green-2d-y0.5-p.png").is_file());
     assert!(out.join("memory-0.svg").exists());
 }

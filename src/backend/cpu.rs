@@ -21,6 +21,8 @@ pub struct CpuBackend<'a, const D: usize, S = Vec<f64>> {
     pub ustar: [Vec<f64>; D],
     pub p: S,
     pub rhs: S,
+    /// The last good state ([`Backend::keep_good`]).
+    pub good: Option<([Vec<f64>; D], Vec<f64>)>,
 }
 
 impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
@@ -52,6 +54,7 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
             u,
             p,
             rhs,
+            good: None,
         }
     }
 
@@ -159,6 +162,22 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
 
     fn fields(&mut self) -> (&[Vec<f64>; D], &[f64]) {
         (&self.u, &self.p)
+    }
+
+    fn keep_good(&mut self) {
+        match &mut self.good {
+            Some((u, p)) => {
+                for a in 0..D {
+                    u[a].copy_from_slice(&self.u[a]);
+                }
+                p.copy_from_slice(&self.p);
+            }
+            None => self.good = Some((self.u.clone(), self.p.to_vec())),
+        }
+    }
+
+    fn good_fields(&mut self) -> Option<([Vec<f64>; D], Vec<f64>)> {
+        self.good.clone()
     }
 
     fn pack(&self, f: HaloField, rows: Range<usize>, out: &mut Vec<f64>) {

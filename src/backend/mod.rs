@@ -52,11 +52,21 @@ pub trait Backend<const D: usize> {
     /// Eq. 10 on the fluid rows of `rows` (walls and dummies take u*); returns
     /// max_i |u^{n+1}_i − uⁿ_i| over those fluid rows.
     fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> f64;
+    /// GPU time (CUDA events) of the device work since the last call, in seconds; None on
+    /// a host backend. The stage spans take their time from it on the GPU.
+    fn take_device_seconds(&mut self) -> Option<f64> {
+        None
+    }
     /// max |u| over owned fluid and wall particles (for Δt); NaN if one is not finite.
     fn max_speed(&self) -> f64;
     /// The velocity and pressure, local numbering, on the host (a device backend copies
     /// them back first).
     fn fields(&mut self) -> (&[Vec<f64>; D], &[f64]);
+    /// Keep a copy of the velocity and pressure as they are now (the last good state),
+    /// in place of the one kept before. Costs (D + 1) doubles a particle.
+    fn keep_good(&mut self);
+    /// The kept state, local numbering, on the host; None when nothing was kept.
+    fn good_fields(&mut self) -> Option<([Vec<f64>; D], Vec<f64>)>;
     /// Append the values of `f` at local particles `rows` to `out`, component by component.
     fn pack(&self, f: HaloField, rows: Range<usize>, out: &mut Vec<f64>);
     /// Write values packed as by [`Backend::pack`] into local particles `rows`.

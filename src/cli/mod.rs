@@ -5,6 +5,7 @@ pub mod capacity;
 pub mod chart;
 pub mod check;
 pub mod launch;
+pub mod lines_chart;
 pub mod report;
 pub mod scale;
 pub mod stability;

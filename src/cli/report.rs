@@ -13,6 +13,7 @@ struct Run {
     dir: PathBuf,
     name: String,
     dp: f64,
+    h_over_dp: f64,
     case: String,
     metrics: serde_json::Value,
 }
@@ -30,7 +31,14 @@ fn load(dir: &Path) -> Result<Run, RunError> {
         dir: dir.to_path_buf(),
         name: profile["name"].as_str().unwrap_or("?").to_string(),
         dp: profile["particles"]["dp"].as_f64().unwrap_or(f64::NAN),
-        case: profile["case"]["type"].as_str().unwrap_or("?").to_string(),
+        h_over_dp: profile["particles"]["h_over_dp"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        case: format!(
+            "{}-{}d",
+            profile["case"]["type"].as_str().unwrap_or("?"),
+            profile["dimensions"].as_u64().unwrap_or(0)
+        ),
         metrics,
     })
 }
@@ -78,6 +86,19 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
         );
     }
     convergence(&runs, &mut s, out)?;
+    super::lines_chart::line_charts(
+        &runs
+            .iter()
+            .map(|r| super::lines_chart::RunLines {
+                dir: r.dir.clone(),
+                label: format!("dp {}, h/dp {:.3}", r.dp, r.h_over_dp),
+                group: r.case.clone(),
+                dp: r.dp,
+            })
+            .collect::<Vec<_>>(),
+        &mut s,
+        out,
+    )?;
     for (k, r) in runs.iter().enumerate() {
         let _ = writeln!(s, "\n## {} (`{}`)\n", r.name, r.dir.display());
         if let Some(refc) = r.metrics["reference"]["max_abs_error"].as_object() {
@@ -108,10 +129,12 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
 /// Runs of one case with analytic errors, by spacing: the errors, observed orders and a
 /// log–log chart.
 fn convergence(runs: &[Run], s: &mut String, out: &Path) -> Result<(), RunError> {
-    let mut groups: std::collections::BTreeMap<&str, Vec<&Run>> = Default::default();
+    // Runs of one case and one h/dp: a series in dp.
+    let mut groups: std::collections::BTreeMap<String, Vec<&Run>> = Default::default();
     for r in runs {
         if r.metrics["errors"]["velocity_l2"].is_number() && r.dp.is_finite() {
-            groups.entry(r.case.as_str()).or_default().push(r);
+            let key = format!("{}, h-dp {:.3}", r.case, r.h_over_dp);
+            groups.entry(key).or_default().push(r);
         }
     }
     for (case, mut g) in groups {
@@ -145,11 +168,24 @@ fn convergence(runs: &[Run], s: &mut String, out: &Path) -> Result<(), RunError>
                 order("pressure_l2", ep)
             );
         }
-        let name = format!("convergence-{case}.svg");
-        write_atomic(&out.join(&name), chart(case, &pts.0, &pts.1).as_bytes())?;
+        let name = format!("convergence-{}.svg", file_stem(&case));
+        write_atomic(&out.join(&name), chart(&case, &pts.0, &pts.1).as_bytes())?;
         let _ = writeln!(s, "\n![convergence of {case}]({name})");
     }
     Ok(())
+}
+
+/// A name fit for a file: letters, digits, '.', '-' and '_' kept, the rest '_'.
+pub fn file_stem(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._-".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 fn chart(case: &str, u: &[(f64, f64)], p: &[(f64, f64)]) -> String {

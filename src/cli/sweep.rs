@@ -113,7 +113,6 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         q.particles.h_over_dp = h;
         q.solver.tolerance = tol;
         q.partitions = None;
-        q.output.lines = false;
         q.output.progress = crate::profile::ProgressMode::Never;
         bar.set_message(q.name.clone());
         let f = launch::run(&q, out, None, &Launch::new(g.partitions, &backend))?;

@@ -475,8 +475,8 @@ fn main_thread<const D: usize>(
     };
     let mut steady = false;
     let mut terminated = false;
-    let gather_fields = || -> Result<([Vec<f64>; D], Vec<f64>), RunError> {
-        broadcast(Command::Gather)?;
+    let gather_fields = |good: bool| -> Result<([Vec<f64>; D], Vec<f64>), RunError> {
+        broadcast(Command::Gather { good })?;
         let parts = gather(&reports, n, "the fields", |_, r| match r {
             Report::Fields { u, p } => Some((u, p)),
             _ => None,
@@ -491,8 +491,14 @@ fn main_thread<const D: usize>(
         }
         Ok((u, pr))
     };
-    let save = |step: u64, t: f64, dts: &[f64], its: &[u32], res: &[f64]| -> Result<(), RunError> {
-        let (u, pr) = gather_fields()?;
+    let save_state = |good: bool,
+                      step: u64,
+                      t: f64,
+                      dts: &[f64],
+                      its: &[u32],
+                      res: &[f64]|
+     -> Result<(), RunError> {
+        let (u, pr) = gather_fields(good)?;
         let c = crate::output::checkpoint::Checkpoint {
             step,
             time: t,
@@ -503,6 +509,34 @@ fn main_thread<const D: usize>(
             residual: res.to_vec(),
         };
         dir.write("checkpoint.bin", &c.to_bytes())
+    };
+    let save = |step: u64, t: f64, dts: &[f64], its: &[u32], res: &[f64]| {
+        save_state(false, step, t, dts, its, res)
+    };
+    // The state the workers kept at the start of the last step: (step, t, history length).
+    let mut kept: Option<(u64, f64, usize)> = None;
+    // A failure after which the last good state is written to checkpoint.bin first.
+    let keep_on_disk = |e: RunError,
+                        kept: Option<(u64, f64, usize)>,
+                        dts: &[f64],
+                        its: &[u32],
+                        res: &[f64]|
+     -> RunError {
+        let Some((s, tk, len)) = kept.filter(|_| p.output.keep_last_good) else {
+            return e;
+        };
+        match save_state(true, s, tk, &dts[..len], &its[..len], &res[..len]) {
+            Ok(()) => RunError::KeptState {
+                source: Box::new(e),
+                step: s,
+                time: tk,
+            },
+            // The original failure is what the user must see; the save's failure is logged.
+            Err(w) => {
+                tracing::error!("the last good state could not be written: {w}");
+                e
+            }
+        }
     };
     let mut vtk_series: Vec<(f64, String)> = Vec::new();
     let write_vtk = |step: u64, t: f64, series: &mut Vec<(f64, String)>| -> Result<(), RunError> {
@@ -539,7 +573,7 @@ fn main_thread<const D: usize>(
             .iter()
             .fold(0.0f64, |m, &u| if u.is_nan() { f64::NAN } else { m.max(u) });
         if !umax.is_finite() || umax > p.time.max_velocity {
-            return Err(RunError::BlowUp {
+            let e = RunError::BlowUp {
                 step,
                 time: t,
                 what: if umax.is_finite() {
@@ -548,10 +582,12 @@ fn main_thread<const D: usize>(
                     "a non-finite velocity".into()
                 },
                 bound: p.time.max_velocity,
-            });
+            };
+            return Err(keep_on_disk(e, kept, &dts, &its, &res));
         }
         let dt = time_step(p, nu, umax, t);
         broadcast(Command::Go { step, t, dt })?;
+        kept = Some((step, t, dts.len()));
         {
             let _s = info_span!("Synchronise (Pre-Solve)").entered();
             gather(&reports, n, "the right-hand sides", |_, r| {
@@ -570,7 +606,13 @@ fn main_thread<const D: usize>(
                     option: format!("rank:0:{step}"),
                 });
             }
-            io0.solve(&mut solver, owned0, step)?
+            match io0.solve(&mut solver, owned0, step) {
+                Ok(info) => info,
+                Err(e @ RunError::Solver(_)) => {
+                    return Err(keep_on_disk(e, kept, &dts, &its, &res));
+                }
+                Err(e) => return Err(e),
+            }
         };
         {
             let _s = info_span!("Synchronise (Post-Solve)").entered();
@@ -646,7 +688,7 @@ fn main_thread<const D: usize>(
     }
 
     // The fields, in global numbering: the cores in partition order.
-    let (u, pr) = gather_fields()?;
+    let (u, pr) = gather_fields(false)?;
     broadcast(Command::Stop)?;
     let halo_wait = gather(&reports, n, "the workers' end", |_, r| match r {
         Report::Done { halo_wait_seconds } => Some(halo_wait_seconds),

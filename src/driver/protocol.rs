@@ -13,8 +13,9 @@ pub enum Command {
     Go { step: u64, t: f64, dt: f64 },
     /// The pressure of the current step is in place: run step 3.
     PressureReady,
-    /// Send the core's velocity and pressure.
-    Gather,
+    /// Send the core's velocity and pressure: as they are, or (`good`) the state kept at
+    /// the start of the last step (the last good state).
+    Gather { good: bool },
     /// Write this partition's VTK piece of step `step`.
     Vtk { step: u64 },
     /// Leave.

@@ -211,6 +211,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 w.inject,
                 None,
                 t_start,
+                w.profile.output.keep_last_good,
             )
         }
         BackendKind::Cuda => {
@@ -286,11 +287,43 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 w.inject,
                 Some(&gpu),
                 t_start,
+                w.profile.output.keep_last_good,
             );
             // The right-hand side and pressure stay exported until the loop is over.
             drop((e_rhs, e_p));
             r
         }
+    }
+}
+
+/// Answer [`Command::Gather`]: the core's fields now, or the last good state (the fields
+/// now if none was kept).
+fn send_fields<const D: usize, B: Backend<D>>(
+    be: &mut B,
+    part: &Part,
+    good: bool,
+    send: &dyn Fn(Report<D>) -> Result<(), String>,
+) -> Result<(), String> {
+    let n = part.owned();
+    let kept = if good { be.good_fields() } else { None };
+    let (u, p) = match &kept {
+        Some((u, p)) => (u, p.as_slice()),
+        None => {
+            let (u, p) = be.fields();
+            (u, p)
+        }
+    };
+    send(Report::Fields {
+        u: std::array::from_fn(|a| u[a][..n].to_vec()),
+        p: p[..n].to_vec(),
+    })
+}
+
+/// On a device backend, the stage span about to close takes its time from the GPU's
+/// events (its kernels' time); its host time is kept beside it (trace.rs).
+fn device_time<const D: usize, B: Backend<D>>(be: &mut B) {
+    if let Some(s) = be.take_device_seconds() {
+        crate::trace::span_device_seconds(s);
     }
 }
 
@@ -320,6 +353,7 @@ fn drive<const D: usize, B: Backend<D>>(
     inject: Option<Injection>,
     gpu: Option<&device::Gpu>,
     t_start: f64,
+    keep: bool,
 ) -> Result<(), Failure> {
     let k = part.index;
     memory::checkpoint(
@@ -347,8 +381,12 @@ fn drive<const D: usize, B: Backend<D>>(
                     )
                     .into());
                 }
+                if keep {
+                    be.keep_good();
+                }
                 {
                     let _s = info_span!("Intermediate Velocity").entered();
+                    let _ = be.take_device_seconds();
                     be.velocity_bc(Velocity::Current, t);
                     exchange(
                         links,
@@ -360,6 +398,7 @@ fn drive<const D: usize, B: Backend<D>>(
                         [&b0, &b1],
                     )?;
                     be.velocity_bc(Velocity::Intermediate, t + dt);
+                    device_time(&mut be);
                 }
                 {
                     let _s = info_span!("Set RHS").entered();
@@ -372,10 +411,17 @@ fn drive<const D: usize, B: Backend<D>>(
                         &inner,
                         [&b0, &b1],
                     )?;
+                    device_time(&mut be);
                 }
                 send(Report::RhsReady)?;
                 let wait = info_span!("Synchronise (Post-Solve)").entered();
-                let next = commands.recv();
+                // After a failed solve, MT gathers the last good state before it stops.
+                let next = loop {
+                    match commands.recv() {
+                        Ok(Command::Gather { good }) => send_fields(&mut be, part, good, send)?,
+                        other => break other,
+                    }
+                };
                 drop(wait);
                 match next {
                     Ok(Command::PressureReady) => {}
@@ -388,6 +434,7 @@ fn drive<const D: usize, B: Backend<D>>(
                 }
                 let change = {
                     let _s = info_span!("Project Velocity").entered();
+                    let _ = be.take_device_seconds();
                     let mut change = 0.0f64;
                     exchange(
                         links,
@@ -398,6 +445,7 @@ fn drive<const D: usize, B: Backend<D>>(
                         &inner,
                         [&b0, &b1],
                     )?;
+                    device_time(&mut be);
                     change
                 };
                 send(Report::Ready {
@@ -405,14 +453,7 @@ fn drive<const D: usize, B: Backend<D>>(
                     change,
                 })?;
             }
-            Command::Gather => {
-                let n = part.owned();
-                let (u, pr) = be.fields();
-                send(Report::Fields {
-                    u: std::array::from_fn(|a| u[a][..n].to_vec()),
-                    p: pr[..n].to_vec(),
-                })?;
-            }
+            Command::Gather { good } => send_fields(&mut be, part, good, send)?,
             Command::Vtk { step } => {
                 let (u, pr) = be.fields();
                 let piece = crate::output::vtk::Piece::of(lat, u, pr, k as i32);

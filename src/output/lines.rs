@@ -9,6 +9,44 @@ use std::fmt::Write;
 /// Ghia, Ghia & Shin (1982), 2D cavity centre lines (Re 100 and 1000), embedded.
 pub const GHIA_CSV: &str = include_str!("../../reference/ghia1982.csv");
 
+/// Albensoeder & Kuhlmann (2005), 3D cube centre lines at Re 1000, embedded (the file's
+/// header gives the source and the change of axes).
+pub const ALBENSOEDER_CSV: &str = include_str!("../../reference/albensoeder2005.csv");
+
+/// Reference points: (line name, coordinate, value).
+pub type RefPoints = Vec<(String, f64, f64)>;
+
+/// The reference of a cavity: (source, points) for the lattice's dimension and Reynolds
+/// number, or None where none is tabulated.
+pub fn cavity_reference(dims: usize, reynolds: f64) -> Option<(&'static str, RefPoints)> {
+    let re = |r: f64| (reynolds - r).abs() < 1e-9;
+    match dims {
+        2 if re(100.0) || re(1000.0) => Some((
+            "ghia1982",
+            ghia()
+                .into_iter()
+                .map(|(l, c, a, b)| (l, c, if re(100.0) { a } else { b }))
+                .collect(),
+        )),
+        3 if re(1000.0) => Some((
+            "albensoeder2005",
+            ALBENSOEDER_CSV
+                .lines()
+                .filter(|l| !l.starts_with('#') && !l.starts_with("line"))
+                .filter_map(|l| {
+                    let f: Vec<&str> = l.split(',').collect();
+                    Some((
+                        f.first()?.to_string(),
+                        f.get(1)?.parse().ok()?,
+                        f.get(2)?.parse().ok()?,
+                    ))
+                })
+                .collect(),
+        )),
+        _ => None,
+    }
+}
+
 /// One line of Ghia's table: (line name, coordinate, value at Re 100, value at Re 1000).
 pub fn ghia() -> Vec<(String, f64, f64, f64)> {
     GHIA_CSV
@@ -83,8 +121,9 @@ pub fn analytic_lines<const D: usize>(
 }
 
 /// Cavity centre lines. 2D: u along x = 0.5 (y varying) and v along y = 0.5 (x varying),
-/// plus the comparison with Ghia at their points when Re is 100 or 1000 with a uniform
-/// lid. 3D: u along x = y = 0.5 (z varying) and w along y = z = 0.5 (x varying).
+/// plus the comparison with Ghia at their points when Re is 100 or 1000. 3D: u along
+/// x = y = 0.5 (z varying) and w along y = z = 0.5 (x varying), plus the comparison with
+/// Albensoeder & Kuhlmann (2005) at Re 1000.
 /// Returns the files and the max |computed − Ghia| per line.
 pub fn cavity_lines<const D: usize>(
     lat: &Lattice<D>,
@@ -102,7 +141,7 @@ pub fn cavity_lines<const D: usize>(
     };
     let mut files = Vec::new();
     let mut errs = BTreeMap::new();
-    let table = ghia();
+    let reference = reynolds.and_then(|r| cavity_reference(D, r));
     for (name, along, comp) in specs {
         let mut csv = format!("coordinate,{}\n", ["u", "v", "w"][comp]);
         for x in line_points(lat, along, mid) {
@@ -117,24 +156,18 @@ pub fn cavity_lines<const D: usize>(
             name: format!("{name}.csv"),
             csv,
         });
-        let re_col = match reynolds {
-            Some(r) if (r - 100.0).abs() < 1e-9 => Some(0),
-            Some(r) if (r - 1000.0).abs() < 1e-9 => Some(1),
-            _ => None,
-        };
-        if let (2, Some(col)) = (D, re_col) {
-            let mut csv = String::from("coordinate,computed,ghia1982\n");
+        if let Some((source, table)) = &reference {
+            let mut csv = format!("coordinate,computed,{source}\n");
             let mut worst = 0.0f64;
-            for (_, c, r100, r1000) in table.iter().filter(|r| r.0 == name) {
+            for (_, c, r) in table.iter().filter(|r| r.0 == name) {
                 let mut x = mid;
                 x[along] = c * len[along];
                 let v = lat.interpolate(&u[comp], &x);
-                let r = if col == 0 { *r100 } else { *r1000 };
                 worst = worst.max((v - r).abs());
                 let _ = writeln!(csv, "{c:.4},{v:.8},{r:.5}");
             }
             files.push(LineFile {
-                name: format!("{name}_ghia.csv"),
+                name: format!("{name}_{source}.csv"),
                 csv,
             });
             errs.insert(name.to_string(), worst);

@@ -412,6 +412,11 @@ pub struct Output {
     /// Show a progress bar on a terminal.
     #[serde(default)]
     pub progress: ProgressMode,
+    /// Keep a copy of each step's starting velocity and pressure ((D + 1) doubles a
+    /// particle, on the device for CUDA), so that a run that blows up or whose solve fails
+    /// writes the last good state to `checkpoint.bin`; default true.
+    #[serde(default = "yes")]
+    pub keep_last_good: bool,
 }
 
 fn yes() -> bool {
@@ -426,6 +431,7 @@ impl Default for Output {
             vtk_interval_steps: None,
             checkpoint_interval_steps: None,
             progress: ProgressMode::Auto,
+            keep_last_good: true,
         }
     }
 }

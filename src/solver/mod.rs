@@ -53,6 +53,11 @@ pub enum SolverError {
         "rank {rank}, step {step}: the PPE solve gave a non-finite pressure (relative residual {residual:.3e})"
     )]
     NonFinite { rank: i32, step: u64, residual: f64 },
+    #[error(
+        "rank {rank}, step {step}: blow-up: the right-hand side or the pressure guess is not \
+         finite, or so large that its norm is not (u* has blown up); the solve was not started"
+    )]
+    NonFiniteRhs { rank: i32, step: u64 },
 }
 
 /// hypre's library state: `HYPRE_Init` on creation, `HYPRE_Finalize` when the last user
@@ -180,6 +185,8 @@ pub struct PpeSolver {
     first: i32,
     indices: Vec<i32>,
     params: SolverParams,
+    /// The solver's own copy of the communicator (the right-hand side check).
+    comm: mpi::topology::SimpleCommunicator,
 }
 
 impl PpeSolver {
@@ -295,6 +302,7 @@ impl PpeSolver {
             first,
             indices: row_ids,
             params: params.clone(),
+            comm: comm.duplicate(),
         };
         s.set_iteration_mode().map_err(h)?;
         let (pa, pb, px) = s.objects().map_err(h)?;
@@ -356,6 +364,19 @@ impl PpeSolver {
         let n = self.indices.len();
         assert_eq!(b.len(), n, "right-hand side length");
         assert_eq!(x.len(), n, "solution length");
+        // hypre would only say "INFs and/or NaNs detected": every rank learns whether any
+        // rank's right-hand side is not finite, and all stop with the same error.
+        {
+            use mpi::collective::{CommunicatorCollectives, SystemOperation};
+            let finite = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().is_finite();
+            let bad = i32::from(!(finite(b) && finite(x)));
+            let mut any = 0i32;
+            self.comm
+                .all_reduce_into(&bad, &mut any, SystemOperation::max());
+            if any != 0 {
+                return Err(SolverError::NonFiniteRhs { rank, step });
+            }
+        }
         // SAFETY: indices, b and x hold n entries each; the vectors span these rows.
         unsafe {
             result::HYPRE_IJVectorInitialize(self.b.0).map_err(h)?;

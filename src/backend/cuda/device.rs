@@ -171,20 +171,37 @@ impl Gpu {
             .get(name)
             .ok_or_else(|| CudaError(format!("no kernel {name}")))?;
         let grid = n.div_ceil(BLOCK as usize) as u32;
-        // SAFETY: forwarded from the caller.
-        ck(&format!("launch {name}"), unsafe {
-            result::launch_kernel(
-                f,
-                (grid, 1, 1),
-                (BLOCK, 1, 1),
-                0,
-                result::stream::null(),
-                params,
-            )
+        // Timed with a pair of events on the stream: the kernel's GPU time is added to the
+        // calling thread's busy time (the stage spans take it, see `take_busy_seconds`).
+        let (r, ms) = self.time_ms(|| {
+            // SAFETY: forwarded from the caller.
+            ck(&format!("launch {name}"), unsafe {
+                result::launch_kernel(
+                    f,
+                    (grid, 1, 1),
+                    (BLOCK, 1, 1),
+                    0,
+                    result::stream::null(),
+                    params,
+                )
+            })
         })?;
+        r?;
+        BUSY_MS.with(|b| b.set(b.get() + ms));
         // The launch's own errors (bad parameters, faults) surface here.
         ck(&format!("after {name}"), result::ctx::synchronize())
     }
+}
+
+thread_local! {
+    /// GPU time of the kernels this thread launched since the last take (ms).
+    static BUSY_MS: std::cell::Cell<f64> = const { std::cell::Cell::new(0.0) };
+}
+
+/// The GPU time (CUDA events) of the kernels the calling thread launched since the last
+/// call, in seconds; resets it.
+pub fn take_busy_seconds() -> f64 {
+    BUSY_MS.with(|b| b.replace(0.0)) * 1e-3
 }
 
 impl Drop for Gpu {
@@ -256,6 +273,20 @@ impl<T: Copy> DevBuf<T> {
         ck("cuMemcpyHtoD", unsafe {
             result::memcpy_htod_sync(dst, src)
         })
+    }
+
+    /// Copy all of `src` (same length) into this buffer, on the device.
+    pub fn copy_from(&self, src: &DevBuf<T>) -> Result<(), CudaError> {
+        assert_eq!(self.len, src.len, "device copy of unequal buffers");
+        if self.len == 0 {
+            return Ok(());
+        }
+        let bytes = self.len * std::mem::size_of::<T>();
+        // SAFETY: both allocations hold `bytes` bytes; the null stream is always valid.
+        ck("cuMemcpyDtoD", unsafe {
+            result::memcpy_dtod_async(self.ptr, src.ptr, bytes, result::stream::null())
+        })?;
+        ck("cuCtxSynchronize", result::ctx::synchronize())
     }
 
     /// Copy elements [at, at + dst.len()) to the host.

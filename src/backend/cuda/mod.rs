@@ -86,6 +86,8 @@ pub struct CudaBackend<'a, const D: usize> {
     scratch: DevBuf<f64>,
     u_host: [Vec<f64>; D],
     p_host: Vec<f64>,
+    /// The last good state on the device ([`Backend::keep_good`]), allocated at first use.
+    good: Option<([DevBuf<f64>; D], DevBuf<f64>)>,
 }
 
 impl<'a, const D: usize> CudaBackend<'a, D> {
@@ -207,6 +209,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             scratch: DevBuf::zeros(1)?,
             u_host: std::array::from_fn(|_| vec![0.0; n]),
             p_host: vec![0.0; n],
+            good: None,
             gpu,
         })
     }
@@ -465,6 +468,21 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         })
     }
 
+    fn try_keep_good(&mut self) -> Result<(), CudaError> {
+        if self.good.is_none() {
+            let u: Vec<DevBuf<f64>> = (0..D)
+                .map(|a| DevBuf::zeros(self.u[a].len()))
+                .collect::<Result<_, _>>()?;
+            let u = u.try_into().map_err(|_| CudaError("dimension".into()))?;
+            self.good = Some((u, DevBuf::zeros(self.p.len())?));
+        }
+        let (u, p) = self.good.as_ref().expect("allocated above");
+        for a in 0..D {
+            u[a].copy_from(&self.u[a])?;
+        }
+        p.copy_from(&self.p)
+    }
+
     fn bufs(&self, f: HaloField) -> Vec<&DevBuf<f64>> {
         match f {
             HaloField::Velocity => self.u.iter().collect(),
@@ -502,6 +520,10 @@ impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
         or_die(self.try_project(dt, rows))
     }
 
+    fn take_device_seconds(&mut self) -> Option<f64> {
+        Some(device::take_busy_seconds())
+    }
+
     fn max_speed(&self) -> f64 {
         or_die(self.try_max_speed())
     }
@@ -512,6 +534,21 @@ impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
         }
         or_die(self.p.read(0, &mut self.p_host));
         (&self.u_host, &self.p_host)
+    }
+
+    fn keep_good(&mut self) {
+        or_die(self.try_keep_good())
+    }
+
+    fn good_fields(&mut self) -> Option<([Vec<f64>; D], Vec<f64>)> {
+        let (u, p) = self.good.as_ref()?;
+        let mut uh: [Vec<f64>; D] = std::array::from_fn(|a| vec![0.0; u[a].len()]);
+        let mut ph = vec![0.0; p.len()];
+        for a in 0..D {
+            or_die(u[a].read(0, &mut uh[a]));
+        }
+        or_die(p.read(0, &mut ph));
+        Some((uh, ph))
     }
 
     fn pack(&self, f: HaloField, rows: Range<usize>, out: &mut Vec<f64>) {
