@@ -73,6 +73,16 @@ enum Command {
         /// Reynolds numbers.
         #[arg(long, value_delimiter = ',', default_value = "10,100,1000,10000")]
         reynolds: Vec<f64>,
+        /// Partitions (MPI ranks) of every run.
+        #[arg(long, default_value_t = 1)]
+        partitions: usize,
+        /// Smoothing length h/dp of every run (default: the profile's).
+        #[arg(long)]
+        h_over_dp: Option<f64>,
+        /// Leave the pressure unpinned (pressure.allow_singular: an all-Neumann PPE is then
+        /// singular).
+        #[arg(long)]
+        unpinned: bool,
         /// Where the map goes (default runs/stability-<profile name>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -415,9 +425,23 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             profile,
             dt_factors,
             reynolds,
+            partitions,
+            h_over_dp,
+            unpinned,
             out,
         } => {
-            let p = profile::load(&profile)?;
+            let mut p = profile::load(&profile)?;
+            if partitions == 0 {
+                return Err(RunError::Usage("--partitions: must be ≥ 1".into()));
+            }
+            if let Some(h) = h_over_dp {
+                p.particles.h_over_dp = h;
+            }
+            if unpinned {
+                p.pressure.pin = None;
+                p.pressure.allow_singular = true;
+            }
+            profile::check(&p)?;
             if dt_factors
                 .iter()
                 .chain(&reynolds)
@@ -429,7 +453,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             }
             let out =
                 out.unwrap_or_else(|| PathBuf::from("runs").join(format!("stability-{}", p.name)));
-            let m = eisph::cli::stability::run(&p, &dt_factors, &reynolds, &out)?;
+            let m = eisph::cli::stability::run(&p, &dt_factors, &reynolds, partitions, &out)?;
             print!(
                 "{}",
                 eisph::cli::stability::markdown(&m, &dt_factors, &reynolds)

@@ -28,12 +28,18 @@ pub struct Cell {
     pub outcome: Outcome,
     /// Steps run (completed runs) or the step a failed run stopped at.
     pub steps: Option<u64>,
+    /// Mean GMRES iterations a step of a completed run.
+    pub mean_iterations: Option<f64>,
     pub message: Option<String>,
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Map {
     pub profile: String,
+    pub partitions: usize,
+    /// Whether the profile pins the pressure (an all-Neumann PPE is singular unpinned).
+    pub pinned: bool,
+    pub h_over_dp: f64,
     pub cells: Vec<Cell>,
 }
 
@@ -49,7 +55,14 @@ pub fn classify(success: bool, error: Option<&str>) -> Outcome {
     }
 }
 
-pub fn run(p: &Profile, cs: &[f64], res: &[f64], out: &Path) -> Result<Map, RunError> {
+/// Run the grid with `partitions` ranks a run (through mpirun for more than one).
+pub fn run(
+    p: &Profile,
+    cs: &[f64],
+    res: &[f64],
+    partitions: usize,
+    out: &Path,
+) -> Result<Map, RunError> {
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
     let mut cells = Vec::new();
     for &re in res {
@@ -60,7 +73,9 @@ pub fn run(p: &Profile, cs: &[f64], res: &[f64], out: &Path) -> Result<Map, RunE
             q.fluid.reynolds = re;
             q.output.lines = false;
             q.output.progress = crate::profile::ProgressMode::Never;
-            let f = launch::run(&q, out, None, &Launch::new(1, "cpu"))?;
+            let mut l = Launch::new(partitions, "cpu");
+            l.oversubscribe = true;
+            let f = launch::run(&q, out, None, &l)?;
             let error = f.error();
             let m = f.metrics.as_ref();
             cells.push(Cell {
@@ -68,12 +83,16 @@ pub fn run(p: &Profile, cs: &[f64], res: &[f64], out: &Path) -> Result<Map, RunE
                 reynolds: re,
                 outcome: classify(f.success, error.as_deref()),
                 steps: m.and_then(|m| m["steps"].as_u64().or(m["failed_at_step"].as_u64())),
+                mean_iterations: f.mean_iterations(),
                 message: error,
             });
         }
     }
     let map = Map {
         profile: p.name.clone(),
+        partitions,
+        pinned: p.pressure.pin.is_some(),
+        h_over_dp: p.particles.h_over_dp,
         cells,
     };
     write_atomic(
@@ -102,8 +121,11 @@ fn word(o: Outcome) -> &'static str {
 pub fn markdown(m: &Map, cs: &[f64], res: &[f64]) -> String {
     use std::fmt::Write;
     let mut s = format!(
-        "Stability of {} (rows Re, columns C in Δt = dp/(C u_max))\n\n| Re \\ C |",
-        m.profile
+        "Stability of {} (N = {}, h/dp = {:.4}{}; rows Re, columns C in Δt = dp/(C u_max))\n\n| Re \\ C |",
+        m.profile,
+        m.partitions,
+        m.h_over_dp,
+        if m.pinned { "" } else { ", pressure not pinned" }
     );
     for c in cs {
         let _ = write!(s, " {c} |");
@@ -118,7 +140,10 @@ pub fn markdown(m: &Map, cs: &[f64], res: &[f64]) -> String {
                 .cells
                 .iter()
                 .find(|x| x.reynolds == re && x.dt_factor == c)
-                .map_or("–", |x| word(x.outcome));
+                .map_or("–".to_string(), |x| match (x.outcome, x.mean_iterations) {
+                    (Outcome::Stable, Some(i)) => format!("stable ({i:.1} its)"),
+                    (o, _) => word(o).to_string(),
+                });
             let _ = write!(s, " {o} |");
         }
         s.push('\n');
@@ -141,7 +166,13 @@ pub fn svg(m: &Map) -> String {
             (a.min(x.reynolds), b.max(x.reynolds))
         });
         let Ok(mut ch) = ChartBuilder::on(&root)
-            .caption(format!("Stability map, {}", m.profile), ("sans-serif", 20))
+            .caption(
+                format!(
+                    "Stability map, {} (N = {}, h/dp = {:.3})",
+                    m.profile, m.partitions, m.h_over_dp
+                ),
+                ("sans-serif", 20),
+            )
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(70)

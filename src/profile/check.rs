@@ -76,12 +76,12 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
         }
         Case::LidDrivenCavity { lid_speed, .. } => {
             positive("case.lid_speed", *lid_speed)?;
-            if p.pressure.pin.is_none() {
+            if p.pressure.pin.is_none() && !p.pressure.allow_singular {
                 return err(
                     "pressure.pin",
                     "every wall of the cavity is Neumann, so the pressure is defined only up to a \
                      constant and the PPE is singular: pin one particle (e.g. [0, 0.5] in 2D, \
-                     [0, 0.5, 0] in 3D)",
+                     [0, 0.5, 0] in 3D), or set pressure.allow_singular to run it anyway",
                 );
             }
         }

@@ -211,6 +211,11 @@ pub struct Pressure {
     /// Pressure of the pinned particle (ρ_ref u_ref²).
     #[serde(default)]
     pub pin_value: f64,
+    /// Allow a cavity without a pin: the all-Neumann PPE is then singular (the pressure
+    /// is defined up to a constant) and GMRES may or may not converge on it — the paper's
+    /// §4.2 experiment. Default false (a cavity must pin).
+    #[serde(default)]
+    pub allow_singular: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The 3D lid-driven cavity at Re 1000 (profiles/validation/ldc3d-re1000.json) on the GPU:
+# N partitions on the one GPU under MPS, the CUDA backend, hypre on one core a rank.
+# Usage: scripts/device/cavity3d.sh DP N END_TIME  (e.g. 0.03125 8 30). Copies the run
+# directory's reports and lines to $OUT/cavity3d-<dp>-np<N>/.
+set -uo pipefail
+source "$(dirname "$0")/env.sh"
+dp=${1:-0.03125}; n=${2:-8}; end=${3:-30}
+name=ldc3d-re1000-dp$dp-np$n
+python3 - "$dp" "$end" "$name" <<'PY'
+import json, sys
+v = json.load(open("profiles/validation/ldc3d-re1000.json"))
+v["particles"]["dp"] = float(sys.argv[1])
+v["time"]["end_time"] = float(sys.argv[2])
+v["name"] = sys.argv[3]
+json.dump(v, open(f"/tmp/{sys.argv[3]}.json", "w"))
+PY
+eisph check /tmp/$name.json | head -4
+start=$(date +%s)
+# A run past ${LIMIT_S:-540} s gets SIGTERM: it writes checkpoint.bin and stops.
+scripts/mps-run.sh timeout -s TERM "${LIMIT_S:-540}" mpirun --bind-to none -np "$n" eisph run /tmp/$name.json \
+  --backend cuda --out /tmp/$name --force --quiet 2>&1 | tail -4
+echo "cavity3d: dp $dp, N $n, end $end: $(( $(date +%s) - start )) s"
+mkdir -p "${OUT:-/tmp}/$name"
+cp -r /tmp/$name/{lines,metrics.json,profile.json,timing.md,timing.json,memory.md,memory.json,checkpoint.bin} \
+  "${OUT:-/tmp}/$name/" 2>/dev/null
+python3 -c "
+import json; m = json.load(open('/tmp/$name/metrics.json'))
+its = m.get('solver_iterations', [])
+print('steps', m.get('steps'), 'end', m.get('end_time'), 'steady', m.get('steady_state_reached'),
+      'main loop s', m.get('main_loop_seconds'), 'its/step', sum(its)/max(len(its),1),
+      'ref', m.get('reference'), 'error', m.get('error'))"
