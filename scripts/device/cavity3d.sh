@@ -2,7 +2,8 @@
 # The 3D lid-driven cavity at Re 1000 (profiles/validation/ldc3d-re1000.json) on the GPU:
 # N partitions on the one GPU under MPS, the CUDA backend, hypre on one core a rank.
 # Usage: scripts/device/cavity3d.sh DP N END_TIME  (e.g. 0.03125 8 30). Copies the run
-# directory's reports and lines to $OUT/cavity3d-<dp>-np<N>/.
+# directory's reports and lines to $OUT/<name>/. RESUME=DIR continues the run directory DIR
+# (carried; it holds checkpoint.bin and profile.json) instead of starting one.
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp=${1:-0.03125}; n=${2:-8}; end=${3:-30}
@@ -18,8 +19,14 @@ PY
 eisph check /tmp/$name.json | head -4
 start=$(date +%s)
 # A run past ${LIMIT_S:-540} s gets SIGTERM: it writes checkpoint.bin and stops.
-scripts/mps-run.sh timeout -s TERM "${LIMIT_S:-540}" mpirun --bind-to none -np "$n" eisph run /tmp/$name.json \
-  --backend cuda --out /tmp/$name --force --quiet 2>&1 | tail -4
+if [ -n "${RESUME:-}" ]; then
+  rm -rf /tmp/$name && cp -r "$RESUME" /tmp/$name
+  args=(--resume /tmp/$name)
+else
+  args=(/tmp/$name.json --out /tmp/$name --force)
+fi
+scripts/mps-run.sh timeout -s TERM "${LIMIT_S:-540}" mpirun --bind-to none -np "$n" eisph run \
+  "${args[@]}" --backend cuda --quiet 2>&1 | tail -4
 echo "cavity3d: dp $dp, N $n, end $end: $(( $(date +%s) - start )) s"
 mkdir -p "${OUT:-/tmp}/$name"
 cp -r /tmp/$name/{lines,metrics.json,profile.json,timing.md,timing.json,memory.md,memory.json,checkpoint.bin} \

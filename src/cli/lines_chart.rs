@@ -103,7 +103,7 @@ impl Chart for LineChart {
             .x_desc(&self.x_label)
             .y_desc(&self.y_label)
             .x_label_formatter(&|v| chart::tick(*v))
-            .y_label_formatter(&|v| format!("{v:.3}"))
+            .y_label_formatter(&|v| format!("{:.3}", if v.abs() < 1e-9 { 0.0 } else { *v }))
             .label_style(("sans-serif", 13))
             .axis_desc_style(("sans-serif", 15))
             .draw()

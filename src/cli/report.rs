@@ -14,6 +14,7 @@ struct Run {
     name: String,
     dp: f64,
     h_over_dp: f64,
+    reynolds: f64,
     case: String,
     metrics: serde_json::Value,
 }
@@ -34,6 +35,7 @@ fn load(dir: &Path) -> Result<Run, RunError> {
         h_over_dp: profile["particles"]["h_over_dp"]
             .as_f64()
             .unwrap_or(f64::NAN),
+        reynolds: profile["fluid"]["reynolds"].as_f64().unwrap_or(f64::NAN),
         case: format!(
             "{}-{}d",
             profile["case"]["type"].as_str().unwrap_or("?"),
@@ -92,7 +94,9 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
             .map(|r| super::lines_chart::RunLines {
                 dir: r.dir.clone(),
                 label: format!("dp {}, h/dp {:.3}", r.dp, r.h_over_dp),
-                group: r.case.clone(),
+                // One chart a flow: runs of one case and Reynolds number (the reference
+                // data of a cavity depend on Re).
+                group: format!("{} Re {}", r.case, r.reynolds),
                 dp: r.dp,
             })
             .collect::<Vec<_>>(),

@@ -125,7 +125,11 @@ pub fn markdown(m: &Map, cs: &[f64], res: &[f64]) -> String {
         m.profile,
         m.partitions,
         m.h_over_dp,
-        if m.pinned { "" } else { ", pressure not pinned" }
+        if m.pinned {
+            ""
+        } else {
+            ", pressure not pinned"
+        }
     );
     for c in cs {
         let _ = write!(s, " {c} |");
@@ -140,9 +144,11 @@ pub fn markdown(m: &Map, cs: &[f64], res: &[f64]) -> String {
                 .cells
                 .iter()
                 .find(|x| x.reynolds == re && x.dt_factor == c)
-                .map_or("–".to_string(), |x| match (x.outcome, x.mean_iterations) {
-                    (Outcome::Stable, Some(i)) => format!("stable ({i:.1} its)"),
-                    (o, _) => word(o).to_string(),
+                .map_or("–".to_string(), |x| {
+                    match (x.outcome, x.mean_iterations) {
+                        (Outcome::Stable, Some(i)) => format!("stable ({i:.1} its)"),
+                        (o, _) => word(o).to_string(),
+                    }
                 });
             let _ = write!(s, " {o} |");
         }
