@@ -63,12 +63,17 @@ struct LineChart {
     reference: Option<(String, Vec<(f64, f64)>)>,
 }
 
-const COLOURS: [RGBColor; 6] = [
+/// The "tab10" palette: ten distinguishable colours.
+const COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
 ];
 
