@@ -30,8 +30,8 @@ fn report_of_two_spacings() {
         "| rep-0.04 |",
         "| rep-0.02 |",
         "## Convergence: taylor_green-2d, h-dp 1.414",
-        "## Line profiles: taylor_green-2d",
-        "line-taylor_green-2d-y0.5-speed.svg",
+        "## Line profiles: taylor_green-2d Re 1000",
+        "line-taylor_green-2d_Re_1000-y0.5-speed.svg",
         "| Solve PPE (%) |",
         "Create Particles",
     ] {
@@ -47,8 +47,11 @@ fn report_of_two_spacings() {
             .contains("<svg")
     );
     // The line chart: both runs and the exact profile, as SVG and PNG.
-    let svg = std::fs::read_to_string(out.join("line-taylor_green-2d-y0.5-p.svg")).unwrap();
+    let svg = std::fs::read_to_string(out.join("line-taylor_green-2d_Re_1000-y0.5-p.svg")).unwrap();
     assert!(svg.contains("exact") && svg.contains("dp 0.04") && svg.contains("dp 0.02"));
-    assert!(out.join("line-taylor_green-2d-y0.5-p.png").is_file());
+    assert!(
+        out.join("line-taylor_green-2d_Re_1000-y0.5-p.png")
+            .is_file()
+    );
     assert!(out.join("memory-0.svg").exists());
 }

@@ -18,7 +18,7 @@
 use super::chart::{self, Chart};
 use super::launch::{self, Finished, Launch};
 use crate::error::RunError;
-use crate::output::rundir::write_atomic;
+use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::profile::{Case, Profile};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -305,12 +305,7 @@ pub fn run(
         budget_bytes: budget,
         results,
     };
-    write_atomic(
-        &out.join("capacity.json"),
-        serde_json::to_string_pretty(&r)
-            .expect("serialisable")
-            .as_bytes(),
-    )?;
+    write_json_atomic(&out.join("capacity.json"), &r)?;
     write_atomic(&out.join("capacity.md"), markdown(&r).as_bytes())?;
     chart::write(&r, out, "capacity")?;
     Ok(r)

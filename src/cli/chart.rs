@@ -27,6 +27,20 @@ pub fn register_font() {
     });
 }
 
+/// The "tab10" palette: ten distinguishable colours for the series of a chart.
+pub const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
 /// A chart that can draw itself on any plotters backend.
 pub trait Chart {
     /// Pixel size (width, height) of the whole figure.

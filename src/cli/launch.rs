@@ -4,7 +4,7 @@
 //! and reads back what the run wrote (metrics.json, memory.json).
 
 use crate::error::RunError;
-use crate::output::rundir::write_atomic;
+use crate::output::rundir::write_json_atomic;
 use crate::profile::Profile;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -132,12 +132,7 @@ pub fn run(
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
     let exe = std::env::current_exe().map_err(|e| RunError::Usage(format!("own path: {e}")))?;
     let path = out.join(format!("{}.json", q.name));
-    write_atomic(
-        &path,
-        serde_json::to_string_pretty(q)
-            .expect("serialisable")
-            .as_bytes(),
-    )?;
+    write_json_atomic(&path, q)?;
     let dir = out.join(dir_name.unwrap_or(&q.name));
     let mut c = if l.partitions > 1 || l.always_mpirun {
         let mut c = Command::new("mpirun");

@@ -63,20 +63,6 @@ struct LineChart {
     reference: Option<(String, Vec<(f64, f64)>)>,
 }
 
-/// The "tab10" palette: ten distinguishable colours.
-const COLOURS: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
-
 impl Chart for LineChart {
     fn size(&self) -> (u32, u32) {
         (760, 520)
@@ -120,7 +106,7 @@ impl Chart for LineChart {
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
         }
         for (k, (label, pts)) in self.computed.iter().enumerate() {
-            let c = COLOURS[k % COLOURS.len()];
+            let c = chart::PALETTE[k % chart::PALETTE.len()];
             ch.draw_series(LineSeries::new(pts.clone(), c.stroke_width(1)))
                 .map_err(|e| e.to_string())?
                 .label(label.as_str())

@@ -7,7 +7,7 @@
 
 use super::launch::{self, Launch};
 use crate::error::RunError;
-use crate::output::rundir::write_atomic;
+use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::profile::Profile;
 use serde::Serialize;
 use std::path::Path;
@@ -137,12 +137,7 @@ pub fn run(
         backend: backend.to_string(),
         points,
     };
-    write_atomic(
-        &out.join("scale.json"),
-        serde_json::to_string_pretty(&series)
-            .expect("serialisable")
-            .as_bytes(),
-    )?;
+    write_json_atomic(&out.join("scale.json"), &series)?;
     write_atomic(&out.join("scale.md"), markdown(&series).as_bytes())?;
     write_atomic(&out.join("scale.svg"), svg(&series).as_bytes())?;
     Ok(series)

@@ -7,7 +7,7 @@
 
 use super::launch::{self, Launch};
 use crate::error::RunError;
-use crate::output::rundir::write_atomic;
+use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::profile::Profile;
 use serde::Serialize;
 use std::path::Path;
@@ -95,12 +95,7 @@ pub fn run(
         h_over_dp: p.particles.h_over_dp,
         cells,
     };
-    write_atomic(
-        &out.join("stability.json"),
-        serde_json::to_string_pretty(&map)
-            .expect("serialisable")
-            .as_bytes(),
-    )?;
+    write_json_atomic(&out.join("stability.json"), &map)?;
     write_atomic(
         &out.join("stability.md"),
         markdown(&map, cs, res).as_bytes(),

@@ -11,7 +11,7 @@
 use super::chart::{self, Chart};
 use super::launch::{self, Launch};
 use crate::error::RunError;
-use crate::output::rundir::write_atomic;
+use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::profile::Profile;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -157,12 +157,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         partitions: g.partitions,
         points,
     };
-    write_atomic(
-        &out.join("sweep.json"),
-        serde_json::to_string_pretty(&s)
-            .expect("serialisable")
-            .as_bytes(),
-    )?;
+    write_json_atomic(&out.join("sweep.json"), &s)?;
     write_atomic(&out.join("sweep.csv"), csv(&s).as_bytes())?;
     write_atomic(&out.join("sweep.md"), markdown(&s).as_bytes())?;
     chart::write(&s, out, "sweep")?;
@@ -270,15 +265,6 @@ pub fn markdown(s: &Sweep) -> String {
     o
 }
 
-const COLOURS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-];
-
 impl Sweep {
     /// The groups of points drawn as one series: same h/dp, tolerance and backend.
     fn groups(&self) -> Vec<(String, Vec<&Point>)> {
@@ -353,7 +339,7 @@ impl Sweep {
             .draw()
             .map_err(|e| e.to_string())?;
         for (k, (key, pts)) in self.groups().into_iter().enumerate() {
-            let c = COLOURS[k % COLOURS.len()];
+            let c = chart::PALETTE[k % chart::PALETTE.len()];
             let line: Vec<(f64, f64)> = pts
                 .iter()
                 .filter_map(|p| Some((x(p)?, p.velocity_error?)))

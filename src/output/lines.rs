@@ -30,17 +30,8 @@ pub fn cavity_reference(dims: usize, reynolds: f64) -> Option<(&'static str, Ref
         )),
         3 if re(1000.0) => Some((
             "albensoeder2005",
-            ALBENSOEDER_CSV
-                .lines()
-                .filter(|l| !l.starts_with('#') && !l.starts_with("line"))
-                .filter_map(|l| {
-                    let f: Vec<&str> = l.split(',').collect();
-                    Some((
-                        f.first()?.to_string(),
-                        f.get(1)?.parse().ok()?,
-                        f.get(2)?.parse().ok()?,
-                    ))
-                })
+            table_rows(ALBENSOEDER_CSV)
+                .filter_map(|(name, v)| Some((name.to_string(), *v.first()?, *v.get(1)?)))
                 .collect(),
         )),
         _ => None,
@@ -49,19 +40,22 @@ pub fn cavity_reference(dims: usize, reynolds: f64) -> Option<(&'static str, Ref
 
 /// One line of Ghia's table: (line name, coordinate, value at Re 100, value at Re 1000).
 pub fn ghia() -> Vec<(String, f64, f64, f64)> {
-    GHIA_CSV
-        .lines()
+    table_rows(GHIA_CSV)
+        .filter_map(|(name, v)| Some((name.to_string(), *v.first()?, *v.get(1)?, *v.get(2)?)))
+        .collect()
+}
+
+/// The data rows of an embedded reference table (`#` comments and the `line,…` header
+/// skipped): the line name, then the numeric fields.
+fn table_rows(csv: &'static str) -> impl Iterator<Item = (&'static str, Vec<f64>)> {
+    csv.lines()
         .filter(|l| !l.starts_with('#') && !l.starts_with("line"))
         .filter_map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            Some((
-                f.first()?.to_string(),
-                f.get(1)?.parse().ok()?,
-                f.get(2)?.parse().ok()?,
-                f.get(3)?.parse().ok()?,
-            ))
+            let mut f = l.split(',');
+            let name = f.next()?;
+            let v: Vec<f64> = f.map(|x| x.parse().ok()).collect::<Option<_>>()?;
+            Some((name, v))
         })
-        .collect()
 }
 
 /// A CSV file of a line: name and content.

@@ -41,6 +41,16 @@ impl RunDir {
 
 /// Write a file through a temporary sibling and a rename, so that a reader never sees a
 /// half-written file and a crash leaves the previous version in place.
+/// [`write_atomic`] of `value` as pretty JSON.
+pub fn write_json_atomic<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), RunError> {
+    write_atomic(
+        path,
+        serde_json::to_string_pretty(value)
+            .expect("serialisable")
+            .as_bytes(),
+    )
+}
+
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path
