@@ -419,13 +419,7 @@ impl Chart for Report {
             ch.draw_series(pts.iter().map(|&q| Circle::new(q, 4, c.filled())))
                 .map_err(|e| e.to_string())?;
         }
-        ch.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(|e| e.to_string())?;
+        chart::legend(&mut ch, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     }
 }

@@ -41,6 +41,20 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
+/// The legend box every chart uses, at `at`.
+pub fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    ch: &mut ChartContext<'a, DB, CT>,
+    at: SeriesLabelPosition,
+) -> Result<(), String> {
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .position(at)
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
 /// A chart that can draw itself on any plotters backend.
 pub trait Chart {
     /// Pixel size (width, height) of the whole figure.

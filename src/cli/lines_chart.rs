@@ -118,13 +118,7 @@ impl Chart for LineChart {
                 .label(label.as_str())
                 .legend(|(x, y)| Cross::new((x + 9, y), 5, BLACK.stroke_width(2)));
         }
-        ch.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| e.to_string())?;
+        chart::legend(&mut ch, SeriesLabelPosition::UpperRight)?;
         Ok(())
     }
 }

@@ -393,13 +393,7 @@ impl Sweep {
                 .map(|&q| Circle::new(q, 8, BLACK.stroke_width(1))),
         )
         .map_err(|e| e.to_string())?;
-        ch.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| e.to_string())?;
+        chart::legend(&mut ch, SeriesLabelPosition::UpperRight)?;
         Ok(())
     }
 }
