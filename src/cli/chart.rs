@@ -105,8 +105,9 @@ pub fn log_range(lo: f64, hi: f64) -> std::ops::Range<f64> {
     } else {
         (1e-3, 1.0)
     };
-    let a = 10f64.powf((lo.log10() - 0.05).floor());
-    let b = 10f64.powf((hi.log10() + 0.05).ceil());
+    // A hair wider than the decades, so that the end decades are inside and labelled.
+    let a = 10f64.powf((lo.log10() - 0.05).floor()) * 0.999;
+    let b = 10f64.powf((hi.log10() + 0.05).ceil()) * 1.001;
     a..b
 }
 
@@ -135,9 +136,9 @@ mod tests {
     #[test]
     fn log_ranges_cover_the_data() {
         let r = log_range(3.2e-4, 0.051);
-        assert!((r.start - 1e-4).abs() < 1e-18 && (r.end - 0.1).abs() < 1e-12);
+        assert!((r.start / 1e-4 - 0.999).abs() < 1e-12 && (r.end / 0.1 - 1.001).abs() < 1e-12);
         let r = log_range(25.0, 50.0);
-        assert!((r.start - 10.0).abs() < 1e-12 && (r.end - 100.0).abs() < 1e-12);
+        assert!((r.start / 10.0 - 0.999).abs() < 1e-12 && (r.end / 100.0 - 1.001).abs() < 1e-12);
         // On a decade: widened.
         let r = log_range(1e-3, 1e-2);
         assert!(r.start < 1e-3 && r.end > 1e-2);

@@ -332,6 +332,9 @@ impl Sweep {
                 "wall time (s)"
             })
             .y_desc(format!("velocity {}", self.error_kind))
+            // Within a decade plotters labels the multiples too; over several, the decades.
+            .x_labels(12)
+            .y_labels(12)
             .x_label_formatter(&|v| chart::tick(*v))
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .label_style(("sans-serif", 13))
