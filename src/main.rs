@@ -119,7 +119,13 @@ enum Command {
     /// A speed–accuracy sweep: one run per (dp, h/dp, tolerance, backend), errors against
     /// wall time and peak memory, the Pareto front marked (CSV, JSON, Markdown, SVG, PNG).
     Sweep {
-        profile: PathBuf,
+        /// The profile (not with --redraw).
+        #[arg(required_unless_present = "redraw", conflicts_with = "redraw")]
+        profile: Option<PathBuf>,
+        /// Write the table, CSV and chart of the sweep in this directory again from its
+        /// sweep.json, running nothing.
+        #[arg(long, value_name = "DIR")]
+        redraw: Option<PathBuf>,
         /// Particle spacings (default: the profile's).
         #[arg(long, value_delimiter = ',')]
         dp: Vec<f64>,
@@ -465,13 +471,27 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             Ok(())
         }
         Command::Sweep {
-            profile,
+            redraw: Some(dir), ..
+        } => {
+            let s = eisph::cli::sweep::redraw(&dir)?;
+            print!("{}", eisph::cli::sweep::markdown(&s));
+            eprintln!("eisph: sweep redrawn in {}", dir.display());
+            Ok(())
+        }
+        Command::Sweep {
+            profile: None,
+            redraw: None,
+            ..
+        } => unreachable!("clap requires a profile or --redraw"),
+        Command::Sweep {
+            profile: Some(profile),
             dp,
             h_over_dp,
             tolerance,
             backend,
             partitions,
             out,
+            redraw: None,
         } => {
             let p = profile::load(&profile)?;
             check_backends(&backend, "--backend")?;

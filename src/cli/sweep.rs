@@ -15,7 +15,7 @@ use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::profile::Profile;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The grid of a sweep.
@@ -29,7 +29,7 @@ pub struct Grid {
 }
 
 /// One run of the sweep.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Point {
     pub dp: f64,
     pub h_over_dp: f64,
@@ -57,7 +57,7 @@ pub struct Point {
     pub front_memory: bool,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Sweep {
     pub profile: String,
     /// What velocity_error means for this case.
@@ -157,11 +157,27 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         partitions: g.partitions,
         points,
     };
-    write_json_atomic(&out.join("sweep.json"), &s)?;
-    write_atomic(&out.join("sweep.csv"), csv(&s).as_bytes())?;
-    write_atomic(&out.join("sweep.md"), markdown(&s).as_bytes())?;
-    chart::write(&s, out, "sweep")?;
+    write_all(&s, out)?;
     Ok(s)
+}
+
+/// Read `dir/sweep.json` and write its table, CSV and chart again (after a change to the
+/// chart, say), running nothing.
+pub fn redraw(dir: &Path) -> Result<Sweep, RunError> {
+    let path = dir.join("sweep.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| RunError::io(&path, e))?;
+    let mut s: Sweep = serde_json::from_str(&text)
+        .map_err(|e| RunError::Usage(format!("{}: not a sweep: {e}", path.display())))?;
+    mark_fronts(&mut s.points);
+    write_all(&s, dir)?;
+    Ok(s)
+}
+
+fn write_all(s: &Sweep, out: &Path) -> Result<(), RunError> {
+    write_json_atomic(&out.join("sweep.json"), s)?;
+    write_atomic(&out.join("sweep.csv"), csv(s).as_bytes())?;
+    write_atomic(&out.join("sweep.md"), markdown(s).as_bytes())?;
+    chart::write(s, out, "sweep")
 }
 
 fn mark_fronts(points: &mut [Point]) {
