@@ -278,11 +278,10 @@ pub fn run(
     for &n in ns {
         let mut l = launch.clone();
         l.partitions = n;
-        // Start from the last answer scaled by N (memory grows about linearly with N).
+        // Start from the last answer: the budget is the same for every N, and more
+        // partitions only add their own overheads (halos, processes).
         let k0 = match results.last() {
-            Some(c) => {
-                (c.largest.cells as f64 * (n as f64 / c.partitions as f64).sqrt()).round() as usize
-            }
+            Some(c) => c.largest.cells,
             None => p.cells()[0],
         };
         let s = Search {
