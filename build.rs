@@ -1,4 +1,4 @@
-//! Build script: links hypre (Debian's `libhypre-dev`, a CPU build) and compiles the CUDA
+//! Build script: compiles the CUDA
 //! kernels (`cuda/*.cu`) to PTX for compute capability 8.0 and 9.0 with nvcc, embedding
 //! them in the binary. nvcc is looked up as $NVCC, then on PATH, then in the pip wheel
 //! `nvidia-cuda-nvcc` (site-packages/nvidia/cu13/bin). Without nvcc the build goes on, CPU
@@ -41,12 +41,7 @@ fn find_nvcc() -> Option<PathBuf> {
 const ARCHS: [u32; 2] = [80, 90];
 
 fn main() {
-    // hypre from Debian: /usr/lib/x86_64-linux-gnu/libHYPRE.so. HYPRE_DIR overrides it.
-    println!("cargo:rerun-if-env-changed=HYPRE_DIR");
-    if let Ok(dir) = std::env::var("HYPRE_DIR") {
-        println!("cargo:rustc-link-search=native={dir}/lib");
-    }
-    println!("cargo:rustc-link-lib=dylib=HYPRE");
+    // hypre is not linked: src/solver/sys.rs loads it at run time (EISPH_HYPRE).
 
     println!("cargo:rerun-if-env-changed=NVCC");
     println!("cargo:rerun-if-env-changed=EISPH_REQUIRE_KERNELS");

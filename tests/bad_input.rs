@@ -121,3 +121,39 @@ fn a_run_directory_is_not_overwritten_without_force() {
     assert_eq!(p.solver.tolerance, 1e-12);
     assert_eq!(p.particles.dp, 0.05);
 }
+
+/// hypre is loaded when eisph starts, from `$EISPH_HYPRE` where set: the same binary runs
+/// with a named library, and a missing one is a clear error, not a crash.
+#[test]
+fn hypre_is_chosen_at_launch() {
+    let tmp = tempfile::tempdir().unwrap();
+    let tgv = common::repo().join("profiles/tgv2d.json");
+    let run = |lib: &str, out: &str| {
+        std::process::Command::new(common::eisph())
+            .args([
+                "run",
+                tgv.to_str().unwrap(),
+                "--quiet",
+                "--force",
+                "--out",
+                out,
+            ])
+            .env("EISPH_HYPRE", lib)
+            .current_dir(tmp.path())
+            .output()
+            .unwrap()
+    };
+    let real = std::fs::canonicalize("/usr/lib/x86_64-linux-gnu/libHYPRE.so")
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|_| "libHYPRE.so".into());
+    let o = run(&real, "a");
+    assert!(o.status.success(), "{}", common::text(&o));
+    let o = run("/nonexistent/libHYPRE.so", "b");
+    assert_eq!(o.status.code(), Some(1));
+    let t = common::text(&o);
+    assert!(
+        t.contains("cannot load hypre") && t.contains("/nonexistent/libHYPRE.so"),
+        "{t}"
+    );
+    assert!(!t.contains("panicked"), "{t}");
+}

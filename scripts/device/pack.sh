@@ -8,8 +8,12 @@ cd "$(dirname "$0")/../.."
 cargo build --release
 rm -rf .dist && mkdir -p .dist/bin .dist/lib
 objcopy --strip-debug target/release/eisph .dist/bin/eisph
-for pat in 'libHYPRE*' 'libsuperlu_dist*' 'libCombBLAS*' 'libmetis*' 'libptscotch*' 'libscotch*' 'libmpi_cxx*'; do
-  for f in $(ldd target/release/eisph | awk '{print $3}' | grep -F "/${pat%\*}" || true); do
+# eisph loads hypre at run time (src/solver/sys.rs), so hypre and what it needs are found
+# from the library itself, not from the binary's own dependencies.
+hypre=$(readlink -f /usr/lib/x86_64-linux-gnu/libHYPRE.so)
+cp -L "$hypre" .dist/lib/
+for pat in 'libsuperlu_dist*' 'libCombBLAS*' 'libmetis*' 'libptscotch*' 'libscotch*' 'libmpi_cxx*'; do
+  for f in $(ldd "$hypre" | awk '{print $3}' | grep -F "/${pat%\*}" || true); do
     cp -L "$f" .dist/lib/
   done
 done

@@ -65,7 +65,14 @@ pub enum SolverError {
 pub struct HypreLibrary(());
 
 impl HypreLibrary {
+    /// Load hypre (`sys::load`: `$EISPH_HYPRE` or the system's libHYPRE) and initialise it.
     pub fn init() -> Result<Arc<Self>, HypreError> {
+        let api = sys::load().map_err(|message| HypreError {
+            call: "loading libHYPRE",
+            code: -1,
+            message,
+        })?;
+        tracing::debug!("hypre from {}", api.path);
         // SAFETY: called once MPI is initialised; no arguments.
         unsafe { result::HYPRE_Init() }?;
         Ok(Arc::new(HypreLibrary(())))
@@ -284,8 +291,9 @@ impl PpeSolver {
             result::HYPRE_ParCSRGMRESSetLogging(gmres.0, 1).map_err(h)?;
             result::HYPRE_ParCSRGMRESSetPrecond(
                 gmres.0,
-                Some(sys::HYPRE_BoomerAMGSolve),
-                Some(sys::HYPRE_BoomerAMGSetup),
+                // hypre's own entry points, as GMRES calls them.
+                Some(sys::api().HYPRE_BoomerAMGSolve),
+                Some(sys::api().HYPRE_BoomerAMGSetup),
                 amg.0,
             )
             .map_err(h)?;

@@ -1,4 +1,6 @@
-//! Raw declarations of the hypre 2.26 calls eisph uses (IJ, ParCSR, BoomerAMG, GMRES).
+//! Raw declarations of the hypre 2.26 calls eisph uses (IJ, ParCSR, BoomerAMG, GMRES),
+//! resolved from a libHYPRE loaded at run time, so that one binary runs with either a
+//! CPU or a CUDA build of hypre (`EISPH_HYPRE`).
 //!
 //! Written by hand rather than with bindgen: the surface is about forty functions, the
 //! types are fixed by Debian's build (32-bit `HYPRE_Int` and `HYPRE_BigInt`, double
@@ -32,8 +34,93 @@ pub type HYPRE_PtrToParSolverFcn = Option<
     ) -> HYPRE_Int,
 >;
 
-#[link(name = "HYPRE")]
-unsafe extern "C" {
+/// The library eisph loads when no `EISPH_HYPRE` is given: the development link first,
+/// then Debian 12's versioned file.
+pub const DEFAULT_LIBRARIES: [&str; 2] = ["libHYPRE.so", "libHYPRE-2.26.0.so"];
+
+/// Declares the entry points once: a table of function pointers resolved from the
+/// library at run time ([`load`]) and, for each, a function of the same name that calls
+/// through the table — so that the `result` layer reads as if hypre were linked.
+macro_rules! hypre_api {
+    ($( pub fn $name:ident ( $($arg:ident : $ty:ty),* $(,)? ) $(-> $ret:ty)? ; )*) => {
+        /// hypre's entry points, resolved from the loaded library.
+        pub struct Api {
+            /// Where the library was found.
+            pub path: String,
+            _lib: libloading::Library,
+            $( pub $name: unsafe extern "C" fn($($ty),*) $(-> $ret)?, )*
+        }
+
+        impl Api {
+            /// # Safety
+            /// `lib` is a hypre library of the ABI above (32-bit ints, double reals).
+            unsafe fn resolve(lib: libloading::Library, path: String) -> Result<Self, String> {
+                $(
+                    // SAFETY: the symbol has this signature in hypre 2.26's headers.
+                    let $name = *unsafe {
+                        lib.get::<unsafe extern "C" fn($($ty),*) $(-> $ret)?>(
+                            concat!(stringify!($name), "\0").as_bytes(),
+                        )
+                    }
+                    .map_err(|e| format!("{path}: no {}: {e}", stringify!($name)))?;
+                )*
+                Ok(Api { path, _lib: lib, $($name,)* })
+            }
+        }
+
+        $(
+            /// hypre's function of this name, through the loaded library.
+            ///
+            /// # Safety
+            /// As the hypre function; [`load`] has succeeded.
+            pub unsafe fn $name($($arg: $ty),*) $(-> $ret)? {
+                // SAFETY: forwarded to hypre; the table is loaded (see `api`).
+                unsafe { (api().$name)($($arg),*) }
+            }
+        )*
+    };
+}
+
+static API: std::sync::OnceLock<Api> = std::sync::OnceLock::new();
+
+/// Load hypre once: from `$EISPH_HYPRE` (a path to a libHYPRE shared library: Debian's CPU
+/// build or a CUDA build) when set, else the first of [`DEFAULT_LIBRARIES`] the dynamic
+/// loader finds. Every caller goes through `HypreLibrary::init`, which calls this first.
+pub fn load() -> Result<&'static Api, String> {
+    if let Some(a) = API.get() {
+        return Ok(a);
+    }
+    let candidates: Vec<String> = match std::env::var("EISPH_HYPRE") {
+        Ok(p) if !p.is_empty() => vec![p],
+        _ => DEFAULT_LIBRARIES.iter().map(|s| s.to_string()).collect(),
+    };
+    let mut why = Vec::new();
+    for c in candidates {
+        // SAFETY: loading runs the library's initialisers; hypre's only set up globals.
+        match unsafe { libloading::Library::new(&c) } {
+            // SAFETY: a library called libHYPRE is taken to be hypre of this ABI.
+            Ok(lib) => {
+                let api = unsafe { Api::resolve(lib, c) }?;
+                return Ok(API.get_or_init(|| api));
+            }
+            Err(e) => why.push(format!("{c}: {e}")),
+        }
+    }
+    Err(format!(
+        "cannot load hypre ({}); install libhypre-dev or point EISPH_HYPRE at a libHYPRE .so",
+        why.join("; ")
+    ))
+}
+
+/// The loaded table (for hypre's own function pointers, e.g. a preconditioner's).
+pub fn api() -> &'static Api {
+    // Every path into hypre starts with HypreLibrary::init, which loads the table; a call
+    // before it is a bug in eisph, not a user error.
+    API.get()
+        .expect("hypre is loaded by HypreLibrary::init before any call")
+}
+
+hypre_api! {
     pub fn HYPRE_Init() -> HYPRE_Int;
     pub fn HYPRE_Finalize() -> HYPRE_Int;
     pub fn HYPRE_GetError() -> HYPRE_Int;
