@@ -198,12 +198,7 @@ pub fn svg(m: &MemoryReport) -> String {
                 }
             }
         }
-        let _ = chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw();
+        let _ = crate::cli::chart::legend(&mut chart, SeriesLabelPosition::UpperLeft);
         let _ = root.present();
     }
     out

@@ -19,7 +19,7 @@ use super::chart::{self, Chart};
 use super::launch::{self, Finished, Launch};
 use crate::error::RunError;
 use crate::output::rundir::{write_atomic, write_json_atomic};
-use crate::profile::{Case, Profile};
+use crate::profile::Profile;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
@@ -80,13 +80,6 @@ pub struct Report {
     pub results: Vec<Capacity>,
 }
 
-fn u_ref(p: &Profile) -> f64 {
-    match p.case {
-        Case::LidDrivenCavity { lid_speed, .. } => lid_speed,
-        Case::TaylorGreen { .. } | Case::Antuono { .. } => 1.0,
-    }
-}
-
 /// Whether a failed run failed for want of memory (device allocation, or killed).
 fn out_of_memory(f: &Finished) -> bool {
     let e = f.error().unwrap_or_default().to_lowercase();
@@ -138,7 +131,7 @@ impl Search<'_> {
         q.name = format!("{}-np{}-k{k}", self.p.name, self.n);
         q.particles.dp = dp;
         q.partitions = None;
-        q.time.end_time = 2.0 * dp / (q.time.dt_factor * u_ref(self.p));
+        q.time.end_time = 2.0 * dp / (q.time.dt_factor * self.p.u_ref());
         q.time.steady_tolerance = None;
         q.time.max_steps = None;
         q.output.lines = false;

@@ -243,12 +243,7 @@ fn chart(case: &str, u: &[(f64, f64)], p: &[(f64, f64)]) -> String {
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], g));
             }
         }
-        let _ = c
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
-            .draw();
+        let _ = crate::cli::chart::legend(&mut c, SeriesLabelPosition::LowerRight);
         let _ = root.present();
     }
     out

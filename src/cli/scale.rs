@@ -212,12 +212,7 @@ pub fn svg(s: &Series) -> String {
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
         }
         let _ = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, BLUE.filled())));
-        let _ = chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerLeft)
-            .draw();
+        let _ = crate::cli::chart::legend(&mut chart, SeriesLabelPosition::LowerLeft);
         let _ = root.present();
     }
     out

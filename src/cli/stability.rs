@@ -210,12 +210,7 @@ pub fn svg(m: &Map) -> String {
                     .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
             }
         }
-        let _ = ch
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw();
+        let _ = crate::cli::chart::legend(&mut ch, SeriesLabelPosition::UpperRight);
         let _ = root.present();
     }
     out

@@ -451,13 +451,17 @@ pub enum ProgressMode {
 }
 
 impl Profile {
-    /// Kinematic viscosity ν = u_ref L_ref / Re.
-    pub fn viscosity(&self) -> f64 {
-        let u_ref = match self.case {
+    /// The reference velocity u_ref: the lid speed of a cavity, 1 for the analytic flows.
+    pub fn u_ref(&self) -> f64 {
+        match self.case {
             Case::LidDrivenCavity { lid_speed, .. } => lid_speed,
             Case::TaylorGreen { .. } | Case::Antuono { .. } => 1.0,
-        };
-        u_ref * self.domain.length[0] / self.fluid.reynolds
+        }
+    }
+
+    /// Kinematic viscosity ν = u_ref L_ref / Re.
+    pub fn viscosity(&self) -> f64 {
+        self.u_ref() * self.domain.length[0] / self.fluid.reynolds
     }
 
     /// Smoothing length h.
