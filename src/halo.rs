@@ -33,6 +33,9 @@ pub struct HaloMsg {
     pub field: Option<HaloField>,
     pub step: u64,
     pub data: Vec<f64>,
+    /// On a device backend: where the values lie, for a device-to-device copy (`data`
+    /// is then empty).
+    pub device: Option<crate::backend::DeviceSource>,
 }
 
 /// Why an exchange failed.
@@ -134,14 +137,21 @@ impl Links {
         }
     }
 
-    /// Post my halo of `f` to each neighbour ("my halo is ready").
+    /// Post my halo of `f` to each neighbour ("my halo is ready"): on a device backend
+    /// where it lies (the neighbour copies it device to device), else a packed copy.
     pub fn post<const D: usize, B: Backend<D>>(
         &self,
-        be: &B,
+        be: &mut B,
         f: HaloField,
         step: u64,
     ) -> Result<(), HaloError> {
-        self.post_with(Some(f), step, f.width(D), |r, out| be.pack(f, r, out))
+        self.post_with(Some(f), step, f.width(D), |r, out| {
+            let dev = be.post_device(f, r.clone());
+            if dev.is_none() {
+                be.pack(f, r, out);
+            }
+            dev
+        })
     }
 
     fn post_with(
@@ -149,15 +159,16 @@ impl Links {
         f: Option<HaloField>,
         step: u64,
         width: usize,
-        pack: impl Fn(Range<usize>, &mut Vec<f64>),
+        mut pack: impl FnMut(Range<usize>, &mut Vec<f64>) -> Option<crate::backend::DeviceSource>,
     ) -> Result<(), HaloError> {
         for s in &self.sides {
             let mut data = Vec::with_capacity(s.send.len() * width);
-            pack(s.send.clone(), &mut data);
+            let device = pack(s.send.clone(), &mut data);
             s.to.send(HaloMsg {
                 field: f,
                 step,
                 data,
+                device,
             })
             .map_err(|_| HaloError::Disconnected {
                 from: s.neighbour,
@@ -185,9 +196,11 @@ impl Links {
                 for c in pos.iter() {
                     out.extend_from_slice(&c[r.clone()]);
                 }
+                None
             })?;
         }
-        self.receive_with(None, 0, |r, data| {
+        self.receive_with(None, 0, |r, msg| {
+            let data = &msg.data;
             let n = r.len();
             for (a, c) in lat.pos.iter_mut().enumerate() {
                 c[r.clone()].copy_from_slice(&data[a * n..(a + 1) * n]);
@@ -202,14 +215,17 @@ impl Links {
         f: HaloField,
         step: u64,
     ) -> Result<(), HaloError> {
-        self.receive_with(Some(f), step, |r, data| be.unpack(f, r, data))
+        self.receive_with(Some(f), step, |r, msg| match &msg.device {
+            Some(src) => be.receive_device(f, r, src),
+            None => be.unpack(f, r, &msg.data),
+        })
     }
 
     fn receive_with(
         &mut self,
         f: Option<HaloField>,
         step: u64,
-        mut unpack: impl FnMut(Range<usize>, &[f64]),
+        mut unpack: impl FnMut(Range<usize>, &HaloMsg),
     ) -> Result<(), HaloError> {
         let mut pending: Vec<usize> = (0..self.sides.len()).collect();
         while !pending.is_empty() {
@@ -236,7 +252,11 @@ impl Links {
                     got_step: msg.step,
                 });
             }
-            if msg.data.len() % s.recv.len().max(1) != 0 {
+            let bad = match &msg.device {
+                Some(d) => d.rows != s.recv.len(),
+                None => msg.data.len() % s.recv.len().max(1) != 0,
+            };
+            if bad {
                 return Err(HaloError::OutOfOrder {
                     from: s.neighbour,
                     expected: f,
@@ -245,7 +265,7 @@ impl Links {
                     got_step: msg.step,
                 });
             }
-            unpack(s.recv.clone(), &msg.data);
+            unpack(s.recv.clone(), &msg);
             pending.retain(|&p| p != i);
         }
         Ok(())
@@ -320,7 +340,7 @@ mod tests {
                 .collect();
             for k in 0..2 {
                 links[k].poison(&mut bes[k], HaloField::Velocity);
-                links[k].post(&bes[k], HaloField::Velocity, 0).unwrap();
+                links[k].post(&mut bes[k], HaloField::Velocity, 0).unwrap();
             }
             for k in 0..2 {
                 let part = &dec.parts[k];

@@ -644,11 +644,23 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                     print!("{} on {}: ", c.case, g.gpu);
                     print!("{}", bench::render(&report));
                     println!(
-                        "device memory {:.1} MiB = {:.0} B/particle; RHS down {:.4} s, pressure up {:.4} s\n",
+                        "device memory {:.1} MiB = {:.0} B/particle; RHS down {:.4} s, pressure up {:.4} s",
                         g.device_bytes as f64 / 1048576.0,
                         g.device_bytes_per_particle,
                         g.rhs_down_seconds,
                         g.pressure_up_seconds
+                    );
+                    let k = &g.ppe_on_device;
+                    println!(
+                        "PPE on the GPU: {:.4} s (host {:.3} s), structure {}, max |Δ| {:.1e}\n",
+                        k.device_seconds,
+                        k.host_seconds,
+                        if k.structure_equal {
+                            "equal"
+                        } else {
+                            "DIFFERENT"
+                        },
+                        k.max_abs_difference
                     );
                 }
                 if let Some(j) = json {

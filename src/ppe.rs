@@ -75,75 +75,43 @@ impl Ppe {
         let mut val: Vec<f64> = Vec::with_capacity(sph.nb.pairs() + n);
         let mut kind = Vec::with_capacity(n);
         let mut value = Vec::with_capacity(n);
-        let mut wall_cursor = 0usize;
-        let mut dummy_cursor = 0usize;
         let two_over_rho = 2.0 / flow.rho;
-        let mut row: Vec<(u32, f64)> = Vec::with_capacity(256);
-        for i in 0..n {
-            row.clear();
-            let wall_bc = (lat.kind[i] == Kind::Wall).then(|| {
-                let (w, b) = bnd.walls[wall_cursor];
-                debug_assert_eq!(w as usize, i);
-                wall_cursor += 1;
-                bc::rule(b).pressure
-            });
-            let (k, v) = if pin.is_some_and(|(p, _)| p == i) {
-                row.push((gl(i), 1.0));
-                (RowKind::Pin, pin.map_or(0.0, |(_, v)| v))
-            } else {
-                match (lat.kind[i], wall_bc) {
-                    (Kind::Fluid, _) | (Kind::Wall, Some(PressureBc::Neumann)) => {
-                        let mut diag = 0.0;
-                        sph.for_each_pair(i, |j, _, vg| {
-                            let c = two_over_rho * vg;
-                            diag += c;
-                            row.push((gl(j), -c));
-                        });
-                        row.push((gl(i), diag));
-                        let s = 1.0 / diag;
-                        for e in row.iter_mut() {
-                            e.1 *= s;
-                        }
-                        (RowKind::Laplace, s)
+        let mut lrow: Vec<(u32, f64)> = Vec::with_capacity(256);
+        rows(sph, bnd, flow, body_force, pin, |i, r| {
+            let (k, v) = match r {
+                Row::Laplace => {
+                    // The formula of cuda/ppe.cu's Laplace rows, term by term.
+                    lrow.clear();
+                    let mut diag = 0.0;
+                    sph.for_each_pair(i, |j, _, vg| {
+                        let c = two_over_rho * vg;
+                        diag += c;
+                        lrow.push((gl(j), -c));
+                    });
+                    lrow.push((gl(i), diag));
+                    let s = 1.0 / diag;
+                    for e in lrow.iter_mut() {
+                        e.1 *= s;
                     }
-                    (Kind::Wall, _) => {
-                        row.push((gl(i), 1.0));
-                        (RowKind::WallDirichlet, 0.0)
+                    lrow.sort_unstable_by_key(|e| e.0);
+                    for &(c, x) in &lrow {
+                        col.push(c);
+                        val.push(x);
                     }
-                    (Kind::Dummy, _) => {
-                        let d = lat.dummies[dummy_cursor];
-                        let b = bnd.dummies[dummy_cursor];
-                        debug_assert_eq!(d.dummy as usize, i);
-                        row.push((gl(i), 1.0));
-                        match bc::rule(b).pressure {
-                            PressureBc::Dirichlet => {
-                                row.push((gl(d.wall as usize), -2.0));
-                                row.push((gl(d.interp as usize), 1.0));
-                                (RowKind::DummyDirichlet, 0.0)
-                            }
-                            PressureBc::Neumann => {
-                                row.push((gl(d.interp as usize), -1.0));
-                                let (dxi, nrm) = lat.dummy_geometry(&d);
-                                let gn: f64 =
-                                    body_force.map_or(0.0, |g| (0..D).map(|a| g[a] * nrm[a]).sum());
-                                (RowKind::DummyNeumann, 2.0 * dxi * flow.rho * gn)
-                            }
-                        }
+                    (RowKind::Laplace, s)
+                }
+                Row::Fixed(k, v, entries) => {
+                    for &(c, x) in entries {
+                        col.push(c);
+                        val.push(x);
                     }
+                    (k, v)
                 }
             };
-            if lat.kind[i] == Kind::Dummy {
-                dummy_cursor += 1;
-            }
-            row.sort_unstable_by_key(|e| e.0);
-            for &(c, x) in &row {
-                col.push(c);
-                val.push(x);
-            }
             row_start.push(col.len());
             kind.push(k);
             value.push(v);
-        }
+        });
         Ppe {
             row_start,
             col,
@@ -153,6 +121,55 @@ impl Ppe {
             pin: pin.map(|(p, _)| p),
             first: lat.global_index(0),
         }
+    }
+
+    /// The PPE without its Laplace rows' values, for assembly on a device: `row_start`
+    /// (a Laplace row holds its neighbours and itself), the kinds and right-hand-side
+    /// values (0 for Laplace rows: the device writes 1/diagonal), `col` and `val` empty;
+    /// and the boundary rows' entries at their places in the CSR arrays. A few bytes a
+    /// particle on the host instead of the whole matrix.
+    pub fn layout<const D: usize>(
+        sph: &Sph<'_, D>,
+        bnd: &Boundaries,
+        flow: &Flow,
+        body_force: Option<&[f64]>,
+        pin: Option<(usize, f64)>,
+    ) -> (Self, FixedEntries) {
+        let lat: &Lattice<D> = sph.lat;
+        let n = lat.owned;
+        let mut row_start = Vec::with_capacity(n + 1);
+        row_start.push(0usize);
+        let mut kind = Vec::with_capacity(n);
+        let mut value = Vec::with_capacity(n);
+        let mut fixed = FixedEntries::default();
+        let mut at = 0usize;
+        rows(sph, bnd, flow, body_force, pin, |i, r| {
+            let (k, v, len) = match r {
+                Row::Laplace => (RowKind::Laplace, 0.0, sph.nb.of(i).len() + 1),
+                Row::Fixed(k, v, entries) => {
+                    for (m, &(c, x)) in entries.iter().enumerate() {
+                        fixed.at.push((at + m) as u64);
+                        fixed.col.push(c);
+                        fixed.val.push(x);
+                    }
+                    (k, v, entries.len())
+                }
+            };
+            at += len;
+            row_start.push(at);
+            kind.push(k);
+            value.push(v);
+        });
+        let ppe = Ppe {
+            row_start,
+            col: Vec::new(),
+            val: Vec::new(),
+            kind,
+            value,
+            pin: pin.map(|(p, _)| p),
+            first: lat.global_index(0),
+        };
+        (ppe, fixed)
     }
 
     /// Drop the matrix (kinds and values stay, for the RHS).
@@ -188,6 +205,90 @@ impl Ppe {
         (self.row_start[i]..self.row_start[i + 1])
             .find(|&k| self.col[k] as usize == i)
             .map_or(0.0, |k| self.val[k])
+    }
+}
+
+/// The boundary rows' entries (walls with a Dirichlet pressure, dummies, the pin), each
+/// at its index in the CSR arrays: [`Ppe::layout`]'s part of a device assembly.
+#[derive(Debug, Clone, Default)]
+pub struct FixedEntries {
+    pub at: Vec<u64>,
+    pub col: Vec<u32>,
+    pub val: Vec<f64>,
+}
+
+/// One row of the PPE, as the BC table makes it.
+enum Row<'r> {
+    /// Σ_j c_ij (p_i − p_j), scaled to a unit diagonal (computed by the backend).
+    Laplace,
+    /// A boundary row: its kind, right-hand-side value and entries, sorted by column.
+    Fixed(RowKind, f64, &'r [(u32, f64)]),
+}
+
+/// Walk the owned rows in order, telling each one's form (one place for the BC table's
+/// pressure rows, shared by the host and the device assembly).
+fn rows<const D: usize>(
+    sph: &Sph<'_, D>,
+    bnd: &Boundaries,
+    flow: &Flow,
+    body_force: Option<&[f64]>,
+    pin: Option<(usize, f64)>,
+    mut each: impl FnMut(usize, Row<'_>),
+) {
+    let lat: &Lattice<D> = sph.lat;
+    let gl = |i: usize| lat.global_index(i) as u32;
+    let mut wall_cursor = 0usize;
+    let mut dummy_cursor = 0usize;
+    let mut row: Vec<(u32, f64)> = Vec::with_capacity(4);
+    for i in 0..lat.owned {
+        row.clear();
+        let wall_bc = (lat.kind[i] == Kind::Wall).then(|| {
+            let (w, b) = bnd.walls[wall_cursor];
+            debug_assert_eq!(w as usize, i);
+            wall_cursor += 1;
+            bc::rule(b).pressure
+        });
+        let dummy = (lat.kind[i] == Kind::Dummy).then(|| {
+            let d = (lat.dummies[dummy_cursor], bnd.dummies[dummy_cursor]);
+            debug_assert_eq!(d.0.dummy as usize, i);
+            dummy_cursor += 1;
+            d
+        });
+        let (k, v) = if let Some((_, v)) = pin.filter(|(p, _)| *p == i) {
+            row.push((gl(i), 1.0));
+            (RowKind::Pin, v)
+        } else {
+            match (lat.kind[i], wall_bc, dummy) {
+                (Kind::Fluid, _, _) | (Kind::Wall, Some(PressureBc::Neumann), _) => {
+                    each(i, Row::Laplace);
+                    continue;
+                }
+                (Kind::Wall, _, _) => {
+                    row.push((gl(i), 1.0));
+                    (RowKind::WallDirichlet, 0.0)
+                }
+                (Kind::Dummy, _, None) => unreachable!("a dummy has its table entry"),
+                (Kind::Dummy, _, Some((d, b))) => {
+                    row.push((gl(i), 1.0));
+                    match bc::rule(b).pressure {
+                        PressureBc::Dirichlet => {
+                            row.push((gl(d.wall as usize), -2.0));
+                            row.push((gl(d.interp as usize), 1.0));
+                            (RowKind::DummyDirichlet, 0.0)
+                        }
+                        PressureBc::Neumann => {
+                            row.push((gl(d.interp as usize), -1.0));
+                            let (dxi, nrm) = lat.dummy_geometry(&d);
+                            let gn: f64 =
+                                body_force.map_or(0.0, |g| (0..D).map(|a| g[a] * nrm[a]).sum());
+                            (RowKind::DummyNeumann, 2.0 * dxi * flow.rho * gn)
+                        }
+                    }
+                }
+            }
+        };
+        row.sort_unstable_by_key(|e| e.0);
+        each(i, Row::Fixed(k, v, &row));
     }
 }
 
@@ -240,6 +341,47 @@ mod tests {
                             ppe.value[i]
                         );
                     }
+                }
+            }
+        }
+    }
+
+    /// The device assembly's layout is the host matrix's: the same row pointers, kinds and
+    /// boundary values, and its fixed entries are the host's boundary rows, in place.
+    #[test]
+    fn layout_matches_the_assembled_matrix() {
+        let (dp, hr) = (0.1, 2f64.sqrt());
+        let (lat, nb) = grid2(dp, hr);
+        let sph = Sph::new(
+            &lat,
+            &nb,
+            hr * dp,
+            CoefficientStorage::Stored,
+            GradientCorrection::None,
+        );
+        for flow in [cavity_flow(), tg_flow()] {
+            let bnd = Boundaries::new(&flow, &lat);
+            let g = [0.0, -9.81];
+            let pin = Some((lat.nearest_inside(&[0.0, 0.5]), 0.25));
+            let full = Ppe::assemble(&sph, &bnd, &flow, Some(&g), pin);
+            let (lay, fixed) = Ppe::layout(&sph, &bnd, &flow, Some(&g), pin);
+            assert_eq!(lay.row_start, full.row_start);
+            assert_eq!(lay.kind, full.kind);
+            assert!(lay.col.is_empty() && lay.val.is_empty());
+            let mut covered = vec![false; full.nnz()];
+            for k in 0..fixed.at.len() {
+                let at = fixed.at[k] as usize;
+                assert_eq!((fixed.col[k], fixed.val[k]), (full.col[at], full.val[at]));
+                covered[at] = true;
+            }
+            for i in 0..full.rows() {
+                let r = full.row_start[i]..full.row_start[i + 1];
+                let laplace = full.kind[i] == RowKind::Laplace;
+                assert!(r.clone().all(|k| covered[k] != laplace), "row {i}");
+                if laplace {
+                    assert_eq!(lay.value[i], 0.0);
+                } else {
+                    assert_eq!(lay.value[i], full.value[i]);
                 }
             }
         }

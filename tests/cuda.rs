@@ -58,6 +58,27 @@ fn compare(v: serde_json::Value) {
             "N = {n}: velocity {du:e}, pressure {dp:e}"
         );
         device_timed(&gpu, n);
+        // The error norms, from the GPU's reduction, against the CPU's (analytic flows).
+        let (ec, eg) = (&metrics(&cpu)["errors"], &m["errors"]);
+        if !ec.is_null() {
+            for k in ["velocity_l2", "pressure_l2"] {
+                let (a, b) = (ec[k].as_f64().unwrap(), eg[k].as_f64().unwrap());
+                assert!((a - b).abs() <= 1e-8 * a, "N = {n}: {k} CUDA {b}, CPU {a}");
+            }
+        }
+        // N > 1: every worker's halo arrived by device-to-device copies, timed.
+        let copies = m["halo_copies"].as_array().expect("halo copies on CUDA");
+        assert_eq!(copies.len(), n);
+        for c in copies {
+            let k = c["copies"].as_u64().unwrap();
+            assert_eq!(k > 0, n > 1, "N = {n}: {c}");
+            if n > 1 {
+                assert!(
+                    c["bytes"].as_u64().unwrap() > 0 && c["bandwidth_gb_s"].as_f64().unwrap() > 0.0
+                );
+                eprintln!("{}: halo copies {c}", v["name"]);
+            }
+        }
     }
 }
 

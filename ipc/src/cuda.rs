@@ -162,13 +162,17 @@ impl<T: Element> CudaMapping<T> {
         })
     }
 
-    /// Copy `src` into elements [0, src.len()) (synchronous).
+    /// Copy `src` into elements [0, src.len()), complete on the device when this returns
+    /// (a copy from pageable memory may otherwise still be in flight; the exporter, in
+    /// another process, reads after the next MPI barrier).
     pub fn write(&mut self, src: &[T]) -> Result<(), IpcError> {
         assert!(src.len() <= self.len);
         // SAFETY: the mapping holds len ≥ src.len() elements of T.
         cu("cuMemcpyHtoD", unsafe {
             sys::cuMemcpyHtoD_v2(self.dptr, src.as_ptr().cast(), std::mem::size_of_val(src))
-        })
+        })?;
+        // SAFETY: no arguments; the caller's context is current.
+        cu("cuCtxSynchronize", unsafe { sys::cuCtxSynchronize() })
     }
 }
 
@@ -177,6 +181,146 @@ impl<T: Element> Drop for CudaMapping<T> {
         if self.ipc {
             // SAFETY: opened by cuIpcOpenMemHandle and closed only here.
             let _ = unsafe { sys::cuIpcCloseMemHandle(self.dptr) };
+        }
+    }
+}
+
+/// An inter-process event (cuIpcGetEventHandle): the exporter records it on its stream
+/// after the work an importer must see (in eisph: the worker, after Set RHS); the importer
+/// waits for it before it reads (the solver rank, before it copies the right-hand side).
+/// A handle names an event, not a buffer: element type U64, length 0.
+pub struct CudaEvent {
+    event: sys::CUevent,
+    handle: sys::CUipcEventHandle,
+}
+
+// SAFETY: an event handle may be used from any thread with a context current.
+unsafe impl Send for CudaEvent {}
+
+impl CudaEvent {
+    /// Create the event (interprocess, no timing) in the current context.
+    pub fn new() -> Result<Self, IpcError> {
+        let mut event = std::ptr::null_mut();
+        let flags = sys::CUevent_flags::CU_EVENT_INTERPROCESS as u32
+            | sys::CUevent_flags::CU_EVENT_DISABLE_TIMING as u32;
+        // SAFETY: event receives a new event of the current context.
+        cu("cuEventCreate", unsafe {
+            sys::cuEventCreate(&mut event, flags)
+        })?;
+        let mut handle = std::mem::MaybeUninit::<sys::CUipcEventHandle>::uninit();
+        // SAFETY: handle is written by the call; event is live.
+        let r = unsafe { sys::cuIpcGetEventHandle(handle.as_mut_ptr(), event) };
+        if let Err(e) = cu("cuIpcGetEventHandle", r) {
+            // SAFETY: created above and not shared.
+            let _ = unsafe { sys::cuEventDestroy_v2(event) };
+            return Err(e);
+        }
+        Ok(CudaEvent {
+            event,
+            // SAFETY: initialised by the successful call above.
+            handle: unsafe { handle.assume_init() },
+        })
+    }
+
+    pub fn raw(&self) -> sys::CUevent {
+        self.event
+    }
+
+    /// Record the event on `stream`.
+    ///
+    /// # Safety
+    /// `stream` is a live stream of the event's context.
+    pub unsafe fn record(&self, stream: sys::CUstream) -> Result<(), IpcError> {
+        // SAFETY: both live (the stream by the caller).
+        cu("cuEventRecord", unsafe {
+            sys::cuEventRecord(self.event, stream)
+        })
+    }
+
+    /// The handle an importer opens.
+    pub fn export(&self) -> Handle {
+        let mut token = Vec::with_capacity(4 + 8 + 64);
+        token.extend_from_slice(&std::process::id().to_le_bytes());
+        token.extend_from_slice(&(self.event as usize as u64).to_le_bytes());
+        token.extend(self.handle.reserved.iter().map(|&c| c as u8));
+        Handle {
+            transport: TransportKind::CudaIpc,
+            elem: ElemType::U64,
+            len: 0,
+            token,
+        }
+    }
+}
+
+impl Drop for CudaEvent {
+    fn drop(&mut self) {
+        // SAFETY: created in new and destroyed only here.
+        let _ = unsafe { sys::cuEventDestroy_v2(self.event) };
+    }
+}
+
+/// An opened [`CudaEvent`]: the importer's handle to wait on.
+pub struct CudaEventMapping {
+    event: sys::CUevent,
+    ipc: bool,
+}
+
+// SAFETY: as for CudaEvent.
+unsafe impl Send for CudaEventMapping {}
+
+impl CudaEventMapping {
+    /// Open an event handle (in the exporting process itself, the event is used directly:
+    /// CUDA refuses an IPC open there).
+    ///
+    /// # Safety
+    /// A CUDA context of the exporter's device is current on this thread, and (in the
+    /// exporting process) the exported event outlives this mapping.
+    pub unsafe fn open(h: &Handle) -> Result<Self, IpcError> {
+        h.check::<u64>(0)?;
+        if h.transport != TransportKind::CudaIpc {
+            return Err(IpcError::Transport(format!(
+                "a {:?} handle given as a CUDA event",
+                h.transport
+            )));
+        }
+        let t = &h.token;
+        if t.len() != 4 + 8 + 64 {
+            return Err(IpcError::Malformed("CUDA event token has the wrong length"));
+        }
+        let pid = u32::from_le_bytes(t[0..4].try_into().expect("4"));
+        if pid == std::process::id() {
+            let ev = u64::from_le_bytes(t[4..12].try_into().expect("8")) as usize;
+            return Ok(CudaEventMapping {
+                event: ev as sys::CUevent,
+                ipc: false,
+            });
+        }
+        let mut handle = sys::CUipcEventHandle { reserved: [0; 64] };
+        for (d, s) in handle.reserved.iter_mut().zip(&t[12..76]) {
+            *d = *s as _;
+        }
+        let mut event = std::ptr::null_mut();
+        // SAFETY: event receives the opened event; the handle came from cuIpcGetEventHandle.
+        cu("cuIpcOpenEventHandle", unsafe {
+            sys::cuIpcOpenEventHandle(&mut event, handle)
+        })?;
+        Ok(CudaEventMapping { event, ipc: true })
+    }
+
+    /// Block until the exporter's last record of the event has completed.
+    pub fn synchronize(&self) -> Result<(), IpcError> {
+        // SAFETY: a live event (opened, or the exporter's own in this process).
+        cu("cuEventSynchronize", unsafe {
+            sys::cuEventSynchronize(self.event)
+        })
+    }
+}
+
+impl Drop for CudaEventMapping {
+    fn drop(&mut self) {
+        if self.ipc {
+            // SAFETY: opened by cuIpcOpenEventHandle; an opened event is destroyed once.
+            let _ = unsafe { sys::cuEventDestroy_v2(self.event) };
         }
     }
 }

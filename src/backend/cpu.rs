@@ -23,6 +23,8 @@ pub struct CpuBackend<'a, const D: usize, S = Vec<f64>> {
     pub rhs: S,
     /// The last good state ([`Backend::keep_good`]).
     pub good: Option<([Vec<f64>; D], Vec<f64>)>,
+    /// max |u^{n+1} − uⁿ| since the last [`Backend::take_change`].
+    pub change: f64,
 }
 
 impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
@@ -55,6 +57,7 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
             p,
             rhs,
             good: None,
+            change: 0.0,
         }
     }
 
@@ -76,6 +79,32 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
 impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, D, S> {
     fn name(&self) -> &'static str {
         "cpu"
+    }
+
+    fn error_sums(&mut self, t: f64) -> super::ErrorSums {
+        // The formula of cuda/errors.cu.
+        let lat = self.sph.lat;
+        let mut v = [0.0; 7];
+        for i in 0..lat.owned {
+            if lat.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let Some((ue, pe)) = self.flow.exact::<D>(&lat.x(i), t) else {
+                continue;
+            };
+            for a in 0..D {
+                let d = self.u[a][i] - ue[a];
+                v[0] += d * d;
+                v[1] += ue[a] * ue[a];
+            }
+            let d = self.p[i] - pe;
+            v[2] += d * d;
+            v[3] += pe * pe;
+            v[4] += d;
+            v[5] += pe;
+            v[6] += 1.0;
+        }
+        v
     }
 
     fn velocity_bc(&mut self, which: Velocity, t: f64) {
@@ -114,9 +143,9 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
         }
     }
 
-    fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> f64 {
+    fn project_velocity(&mut self, dt: f64, rows: Range<usize>) {
         let lat = self.sph.lat;
-        let mut change = 0.0f64;
+        let mut change = self.change;
         for i in rows {
             if lat.kind[i] == Kind::Fluid {
                 let v = project_velocity::at(
@@ -140,7 +169,11 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
                 }
             }
         }
-        change
+        self.change = change;
+    }
+
+    fn take_change(&mut self) -> f64 {
+        std::mem::take(&mut self.change)
     }
 
     fn max_speed(&self) -> f64 {

@@ -37,6 +37,35 @@ impl HaloField {
     }
 }
 
+/// A halo left in device memory for its receiver to copy (device backends, Fig. 5): the
+/// sender's field at the rows it sends, valid once `event` (recorded on the sender's
+/// compute stream after the field's last write) has completed. Raw CUDA handles, as
+/// integers; the sender keeps them alive for the whole main loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DeviceSource {
+    /// Each component's device address at the first sent row (unused components 0).
+    pub ptr: [u64; 3],
+    pub rows: usize,
+    /// The sender's context (a peer copy when it is not the receiver's).
+    pub ctx: usize,
+    pub event: usize,
+}
+
+/// What a worker's device-to-device halo copies moved, from CUDA events on its copy stream.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HaloCopies {
+    pub copies: u64,
+    pub bytes: u64,
+    pub seconds: f64,
+    /// Copies from another GPU (cuMemcpyPeerAsync).
+    pub peer_copies: u64,
+}
+
+/// Partial sums of the error norms over a partition's owned fluid particles against the
+/// analytic flow at t: Σ|u − u_e|², Σ|u_e|², Σ(p − p_e)², Σp_e², Σ(p − p_e), Σp_e, count.
+/// Rank 0 adds the partitions' sums (`driver::errors_from_sums`).
+pub type ErrorSums = [f64; 7];
+
 /// The SPH side of one time step on one partition. Steps take the range of owned rows
 /// to compute, so that a worker computes its core before its halo arrives and the rows
 /// beside the halo after (Fig. 5).
@@ -49,9 +78,11 @@ pub trait Backend<const D: usize> {
     fn intermediate_velocity(&mut self, dt: f64, rows: Range<usize>);
     /// The PPE right-hand side of `rows` for t^{n+1} = t_next.
     fn set_rhs(&mut self, dt: f64, t_next: f64, rows: Range<usize>);
-    /// Eq. 10 on the fluid rows of `rows` (walls and dummies take u*); returns
-    /// max_i |u^{n+1}_i − uⁿ_i| over those fluid rows.
-    fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> f64;
+    /// Eq. 10 on the fluid rows of `rows` (walls and dummies take u*).
+    fn project_velocity(&mut self, dt: f64, rows: Range<usize>);
+    /// max_i |u^{n+1}_i − uⁿ_i| over the fluid rows projected since the last call (kept on
+    /// the device until asked, so that the projection's parts run without a wait).
+    fn take_change(&mut self) -> f64;
     /// GPU time (CUDA events) of the device work since the last call, in seconds; None on
     /// a host backend. The stage spans take their time from it on the GPU.
     fn take_device_seconds(&mut self) -> Option<f64> {
@@ -67,6 +98,26 @@ pub trait Backend<const D: usize> {
     fn keep_good(&mut self);
     /// The kept state, local numbering, on the host; None when nothing was kept.
     fn good_fields(&mut self) -> Option<([Vec<f64>; D], Vec<f64>)>;
+    /// A device backend leaves the halo of `f` in place for the neighbour to copy: it
+    /// marks the field ready and names where it is. None: send it packed ([`Backend::pack`]).
+    fn post_device(&mut self, _f: HaloField, _rows: Range<usize>) -> Option<DeviceSource> {
+        None
+    }
+    /// Copy a neighbour's [`DeviceSource`] into my halo rows `rows`, ordered after its ready
+    /// event and before my next kernels (on a copy stream, overlapping what runs now).
+    /// Only a device backend is ever given one (all partitions share one backend kind).
+    fn receive_device(&mut self, _f: HaloField, _rows: Range<usize>, _src: &DeviceSource) {
+        panic!("a device halo was sent to a host backend");
+    }
+    /// What the device halo copies moved so far (None on a host backend).
+    fn halo_copies(&mut self) -> Option<HaloCopies> {
+        None
+    }
+    /// The right-hand side of this step is complete in the order of the backend's work
+    /// (a device backend records its inter-process event for the solver rank).
+    fn rhs_ready(&mut self) {}
+    /// The error sums over the owned fluid ([`ErrorSums`]) at time t (analytic flows).
+    fn error_sums(&mut self, t: f64) -> ErrorSums;
     /// Append the values of `f` at local particles `rows` to `out`, component by component.
     fn pack(&self, f: HaloField, rows: Range<usize>, out: &mut Vec<f64>);
     /// Write values packed as by [`Backend::pack`] into local particles `rows`.

@@ -120,7 +120,8 @@ pub fn bench_case<const D: usize>(
             solve = (t.elapsed().as_secs_f64(), info.iterations);
         }
         let t = Instant::now();
-        std::hint::black_box(be.project_velocity(dt, 0..n));
+        be.project_velocity(dt, 0..n);
+        std::hint::black_box(be.take_change());
         pv.push(t.elapsed().as_secs_f64());
     }
     let (fluid, _, _) = lat.counts();
@@ -232,11 +233,37 @@ pub fn bench_case_cuda<const D: usize>(
     let t = Instant::now();
     let mut ppe = Ppe::assemble(&sph, &bnd, &flow, None, pin_of(p, lat));
     let ppe_assembly_seconds = t.elapsed().as_secs_f64();
-    ppe.free_matrix();
     let n = lat.len();
     let (u, p0) = crate::driver::initial_fields(lat, &flow);
+    // The PPE assembled on the GPU, as a CUDA run does, against the host's.
+    let (layout, fixed) = Ppe::layout(&sph, &bnd, &flow, None, pin_of(p, lat));
     let mut be =
-        CudaBackend::new(gpu.clone(), &sph, &bnd, flow, &ppe, [0.0; D], u, p0).map_err(cuda)?;
+        CudaBackend::new(gpu.clone(), &sph, &bnd, flow, &layout, [0.0; D], u, p0).map_err(cuda)?;
+    let _ = be.take_device_seconds();
+    let dppe = be.assemble_ppe(&layout, &fixed).map_err(cuda)?;
+    let ppe_device_seconds = be.take_device_seconds().unwrap_or(f64::NAN);
+    let ppe_check = {
+        let mut rs = vec![0usize; dppe.row_start.len()];
+        let mut col = vec![0u32; dppe.col.len()];
+        let mut val = vec![0.0; dppe.val.len()];
+        dppe.row_start.read(0, &mut rs).map_err(cuda)?;
+        dppe.col.read(0, &mut col).map_err(cuda)?;
+        dppe.val.read(0, &mut val).map_err(cuda)?;
+        let mut scale = vec![0.0; n];
+        be.read_rhs_scale(&mut scale).map_err(cuda)?;
+        PpeCheck {
+            structure_equal: rs == ppe.row_start && col == ppe.col,
+            max_abs_difference: val
+                .iter()
+                .zip(&ppe.val)
+                .chain(scale.iter().zip(&ppe.value))
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs())),
+            host_seconds: ppe_assembly_seconds,
+            device_seconds: ppe_device_seconds,
+        }
+    };
+    drop(dppe);
+    ppe.free_matrix();
     let (free1, _) = gpu.mem_info().map_err(cuda)?;
     be.velocity_bc(Velocity::Current, 0.0);
     let dt = p.particles.dp / (p.time.dt_factor * be.max_speed().max(1e-30));
@@ -264,6 +291,8 @@ pub fn bench_case_cuda<const D: usize>(
                 .1
                 * 1e-3,
         );
+        let _ = be.take_change();
+        let _ = be.take_device_seconds();
     }
     let (fluid, _, _) = lat.counts();
     let times = [median(iv), median(rhs), median(pv)];
@@ -283,6 +312,7 @@ pub fn bench_case_cuda<const D: usize>(
             pressure_up_seconds: median(up),
             device_bytes: used,
             device_bytes_per_particle: used as f64 / n as f64,
+            ppe_on_device: ppe_check,
         },
     ))
 }
@@ -300,6 +330,19 @@ pub struct CudaFigures {
     /// Device memory the backend took (free before − free after upload).
     pub device_bytes: usize,
     pub device_bytes_per_particle: f64,
+    /// The PPE assembled on the GPU (cuda/ppe.cu) against the host's (src/ppe.rs).
+    pub ppe_on_device: PpeCheck,
+}
+
+/// The device PPE assembly against the host's: the same row pointers and columns, the
+/// largest difference of a value or a row's RHS scale, and the time of each.
+#[derive(Debug, Clone, Serialize)]
+pub struct PpeCheck {
+    pub structure_equal: bool,
+    pub max_abs_difference: f64,
+    pub host_seconds: f64,
+    /// GPU time of the assembly kernels (CUDA events).
+    pub device_seconds: f64,
 }
 
 /// The step figures from median times, with the compulsory-traffic model of the CPU bench.

@@ -201,51 +201,22 @@ pub fn initial_fields<const D: usize>(lat: &Lattice<D>, flow: &Flow) -> ([Vec<f6
     (u, pr)
 }
 
-/// Relative L2 errors over the fluid at time t.
-pub fn errors<const D: usize>(
-    lat: &Lattice<D>,
-    flow: &Flow,
-    u: &[Vec<f64>; D],
-    p: &[f64],
-    t: f64,
-) -> Option<Errors> {
-    if !flow.has_exact() {
-        return None;
-    }
-    let fluid: Vec<usize> = (0..lat.len())
-        .filter(|&i| lat.kind[i] == crate::lattice::Kind::Fluid)
-        .collect();
-    let exact: Vec<([f64; D], f64)> = fluid
-        .iter()
-        .map(|&i| flow.exact::<D>(&lat.x(i), t).expect("analytic case"))
-        .collect();
-    let (mut eu, mut nu) = (0.0, 0.0);
-    for (k, &i) in fluid.iter().enumerate() {
-        for a in 0..D {
-            eu += (u[a][i] - exact[k].0[a]).powi(2);
-            nu += exact[k].0[a].powi(2);
-        }
-    }
-    let mean_removed = !flow.pressure_is_absolute();
-    let (mp, me) = if mean_removed {
-        let m = fluid.len() as f64;
-        (
-            fluid.iter().map(|&i| p[i]).sum::<f64>() / m,
-            exact.iter().map(|e| e.1).sum::<f64>() / m,
-        )
+/// Relative L2 errors from the partitions' [`ErrorSums`](crate::backend::ErrorSums)
+/// (added over the partitions); with the means of p and p_exact removed where the pressure
+/// is defined only up to a constant (Σ(d − d̄)² = Σd² − m d̄², d = p − p_exact).
+pub fn errors_from_sums(s: &crate::backend::ErrorSums, pressure_is_absolute: bool) -> Errors {
+    let m = s[6].max(1.0);
+    let (ep, np) = if pressure_is_absolute {
+        (s[2], s[3])
     } else {
-        (0.0, 0.0)
+        let (dm, pm) = (s[4] / m, s[5] / m);
+        (s[2] - m * dm * dm, s[3] - m * pm * pm)
     };
-    let (mut ep, mut np) = (0.0, 0.0);
-    for (k, &i) in fluid.iter().enumerate() {
-        ep += ((p[i] - mp) - (exact[k].1 - me)).powi(2);
-        np += (exact[k].1 - me).powi(2);
+    Errors {
+        velocity_l2: (s[0] / s[1]).sqrt(),
+        pressure_l2: (ep.max(0.0) / np).sqrt(),
+        pressure_mean_removed: !pressure_is_absolute,
     }
-    Some(Errors {
-        velocity_l2: (eu / nu).sqrt(),
-        pressure_l2: (ep / np).sqrt(),
-        pressure_mean_removed: mean_removed,
-    })
 }
 
 /// Wait for one report of each worker, failing on the first `Failed`.
@@ -689,11 +660,45 @@ fn main_thread<const D: usize>(
 
     // The fields, in global numbering: the cores in partition order.
     let (u, pr) = gather_fields(false)?;
+    // The error norms, each partition's sums from its backend (a kernel on the GPU).
+    let errors = if flow.has_exact() {
+        broadcast(Command::ErrorSums { t })?;
+        let parts = gather(&reports, n, "the error sums", |_, r| match r {
+            Report::ErrorSums(s) => Some(s),
+            _ => None,
+        })?;
+        let mut total = [0.0; 7];
+        for s in &parts {
+            for (a, v) in total.iter_mut().zip(s) {
+                *a += v;
+            }
+        }
+        Some(errors_from_sums(&total, flow.pressure_is_absolute()))
+    } else {
+        None
+    };
     broadcast(Command::Stop)?;
-    let halo_wait = gather(&reports, n, "the workers' end", |_, r| match r {
-        Report::Done { halo_wait_seconds } => Some(halo_wait_seconds),
+    let done = gather(&reports, n, "the workers' end", |_, r| match r {
+        Report::Done {
+            halo_wait_seconds,
+            halo_copies,
+        } => Some((halo_wait_seconds, halo_copies)),
         _ => None,
     })?;
+    let halo_wait: Vec<f64> = done.iter().map(|d| d.0).collect();
+    let halo_copies: Option<Vec<output::HaloCopyFigures>> = done
+        .iter()
+        .map(|d| {
+            d.1.map(|c| output::HaloCopyFigures {
+                copies: c,
+                bandwidth_gb_s: if c.seconds > 0.0 {
+                    c.bytes as f64 / c.seconds / 1e9
+                } else {
+                    0.0
+                },
+            })
+        })
+        .collect();
 
     per_rank[0] = crate::trace::snapshot();
     if let Some(path) = &opts.trace {
@@ -709,7 +714,6 @@ fn main_thread<const D: usize>(
     let table = crate::trace::table(&per_rank);
     dir.write_json("timing.json", &table)?;
     dir.write("timing.md", crate::trace::markdown(&table).as_bytes())?;
-    let errors = errors(lat, &flow, &u, &pr, t);
     let mut reference = None;
     if p.output.lines {
         let files = match p.case {
@@ -766,6 +770,7 @@ fn main_thread<const D: usize>(
         setup_seconds,
         main_loop_seconds,
         halo_wait_seconds: halo_wait,
+        halo_copies,
         steady_state_reached: steady,
         dt: dts,
         solver_iterations: its,
@@ -781,6 +786,91 @@ fn main_thread<const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Relative L2 errors over the fluid at time t.
+    fn errors<const D: usize>(
+        lat: &Lattice<D>,
+        flow: &Flow,
+        u: &[Vec<f64>; D],
+        p: &[f64],
+        t: f64,
+    ) -> Option<Errors> {
+        if !flow.has_exact() {
+            return None;
+        }
+        let fluid: Vec<usize> = (0..lat.len())
+            .filter(|&i| lat.kind[i] == crate::lattice::Kind::Fluid)
+            .collect();
+        let exact: Vec<([f64; D], f64)> = fluid
+            .iter()
+            .map(|&i| flow.exact::<D>(&lat.x(i), t).expect("analytic case"))
+            .collect();
+        let (mut eu, mut nu) = (0.0, 0.0);
+        for (k, &i) in fluid.iter().enumerate() {
+            for a in 0..D {
+                eu += (u[a][i] - exact[k].0[a]).powi(2);
+                nu += exact[k].0[a].powi(2);
+            }
+        }
+        let mean_removed = !flow.pressure_is_absolute();
+        let (mp, me) = if mean_removed {
+            let m = fluid.len() as f64;
+            (
+                fluid.iter().map(|&i| p[i]).sum::<f64>() / m,
+                exact.iter().map(|e| e.1).sum::<f64>() / m,
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        let (mut ep, mut np) = (0.0, 0.0);
+        for (k, &i) in fluid.iter().enumerate() {
+            ep += ((p[i] - mp) - (exact[k].1 - me)).powi(2);
+            np += (exact[k].1 - me).powi(2);
+        }
+        Some(Errors {
+            velocity_l2: (eu / nu).sqrt(),
+            pressure_l2: (ep / np).sqrt(),
+            pressure_mean_removed: mean_removed,
+        })
+    }
+
+    /// The error norms from the backend's partial sums are the norms computed over the
+    /// lattice's fluid at once (the host formula, kept here as the oracle). Partitions'
+    /// sums add: tests/partitions.rs compares the errors of N = 1, 2, 4.
+    #[test]
+    fn error_sums_over_partitions_give_the_norms() {
+        use crate::backend::Backend;
+        use crate::backend::cpu::CpuBackend;
+        use crate::bc::Boundaries;
+        use crate::operators::Sph;
+        use crate::profile::{CoefficientStorage, GradientCorrection};
+        let (dp, hr) = (0.05, 2f64.sqrt());
+        let (lat, nb) = crate::test_support::grid2(dp, hr);
+        let flow = crate::test_support::tg_flow();
+        let sph = Sph::new(
+            &lat,
+            &nb,
+            hr * dp,
+            CoefficientStorage::Stored,
+            GradientCorrection::None,
+        );
+        let bnd = Boundaries::new(&flow, &lat);
+        let ppe = crate::ppe::Ppe::assemble(&sph, &bnd, &flow, None, None);
+        let (mut u, mut p) = initial_fields(&lat, &flow);
+        // A perturbed state, so that the errors are not zero.
+        for i in 0..lat.len() {
+            u[0][i] *= 1.0 + 0.01 * (i % 7) as f64;
+            p[i] += 1e-3 * (i % 5) as f64;
+        }
+        let t = 0.05;
+        let host = errors(&lat, &flow, &u, &p, t).unwrap();
+        let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, [0.0; 2], u, p, vec![0.0; lat.len()]);
+        let s = be.error_sums(t);
+        let e = errors_from_sums(&s, flow.pressure_is_absolute());
+        assert!(host.velocity_l2 > 1e-4 && host.pressure_l2 > 1e-4);
+        assert!((e.velocity_l2 - host.velocity_l2).abs() < 1e-12 * host.velocity_l2);
+        assert!((e.pressure_l2 - host.pressure_l2).abs() < 1e-12 * host.pressure_l2);
+    }
 
     /// The steps left to the end time are equal and never longer than the stability limit.
     #[test]

@@ -16,6 +16,8 @@ pub enum Command {
     /// Send the core's velocity and pressure: as they are, or (`good`) the state kept at
     /// the start of the last step (the last good state).
     Gather { good: bool },
+    /// Send the error sums against the analytic flow at t ([`crate::backend::ErrorSums`]).
+    ErrorSums { t: f64 },
     /// Write this partition's VTK piece of step `step`.
     Vtk { step: u64 },
     /// Leave.
@@ -36,8 +38,14 @@ pub enum Report<const D: usize> {
     Fields { u: [Vec<f64>; D], p: Vec<f64> },
     /// The VTK piece is written (its file name in `vtk/`).
     VtkWritten(String),
-    /// Seconds the worker waited for halo messages, answering [`Command::Stop`].
-    Done { halo_wait_seconds: f64 },
+    /// Answering [`Command::ErrorSums`].
+    ErrorSums(crate::backend::ErrorSums),
+    /// Seconds the worker waited for halo messages and (device backends) what its halo
+    /// copies moved, answering [`Command::Stop`].
+    Done {
+        halo_wait_seconds: f64,
+        halo_copies: Option<crate::backend::HaloCopies>,
+    },
     /// The worker failed; it has stopped. `neighbour_stopped`: because a neighbour stopped
     /// first (that neighbour's own report explains the failure).
     Failed {
@@ -63,6 +71,8 @@ pub struct Exports {
     pub val: Handle,
     pub rhs: Handle,
     pub pressure: Handle,
+    /// The inter-process event recorded after each step's RHS (CUDA IPC), or a placeholder.
+    pub rhs_ready: Handle,
 }
 
 /// Words of a solver rank's control block (a shared `u32` buffer).
@@ -123,6 +133,7 @@ impl StartUp {
             &e.val,
             &e.rhs,
             &e.pressure,
+            &e.rhs_ready,
             &self.control,
         ] {
             put_handle(&mut out, h);
@@ -145,6 +156,7 @@ impl StartUp {
             val: get_handle(b)?,
             rhs: get_handle(b)?,
             pressure: get_handle(b)?,
+            rhs_ready: get_handle(b)?,
         };
         let control = get_handle(b)?;
         if !b.is_empty() {
@@ -223,6 +235,7 @@ mod tests {
                 val: h(40),
                 rhs: h(20),
                 pressure: h(30),
+                rhs_ready: h(0),
             },
             control: h(4),
         };
@@ -231,6 +244,7 @@ mod tests {
         assert_eq!(r.exports.local, 30);
         assert_eq!(r.exports.device, 2);
         assert_eq!(r.exports.pressure, h(30));
+        assert_eq!(r.exports.rhs_ready, h(0));
         assert_eq!(r.control, h(4));
         assert!(StartUp::from_bytes(&b[..b.len() - 1]).is_err());
         assert_eq!(

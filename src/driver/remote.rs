@@ -91,6 +91,8 @@ pub enum StepIo {
     Cuda {
         rhs: CudaMapping<f64>,
         p: CudaMapping<f64>,
+        /// Recorded by the worker after Set RHS: waited on before the RHS is read.
+        rhs_ready: ipc::cuda::CudaEventMapping,
         rhs_h: Vec<f64>,
         p_h: Vec<f64>,
     },
@@ -105,10 +107,11 @@ impl StepIo {
             }),
             TransportKind::CudaIpc => {
                 // SAFETY: the caller holds the exporter's GPU context current (gpu_for).
-                let (rhs, p) = unsafe {
+                let (rhs, p, rhs_ready) = unsafe {
                     (
                         CudaMapping::open(&e.rhs, e.rows).map_err(ipc_err)?,
                         CudaMapping::open(&e.pressure, e.local).map_err(ipc_err)?,
+                        ipc::cuda::CudaEventMapping::open(&e.rhs_ready).map_err(ipc_err)?,
                     )
                 };
                 // The owned pressure is written only by this solve (the worker writes its
@@ -118,6 +121,7 @@ impl StepIo {
                 Ok(StepIo::Cuda {
                     rhs,
                     p,
+                    rhs_ready,
                     rhs_h: vec![0.0; e.rows as usize],
                     p_h,
                 })
@@ -135,7 +139,14 @@ impl StepIo {
     ) -> Result<SolveInfo, RunError> {
         match self {
             StepIo::Host { rhs, p } => Ok(solver.solve(rhs, &mut p[..owned], step)?),
-            StepIo::Cuda { rhs, p, rhs_h, p_h } => {
+            StepIo::Cuda {
+                rhs,
+                p,
+                rhs_ready,
+                rhs_h,
+                p_h,
+            } => {
+                rhs_ready.synchronize().map_err(ipc_err)?;
                 rhs.read(rhs_h).map_err(ipc_err)?;
                 let info = solver.solve(rhs_h, p_h, step)?;
                 p.write(p_h).map_err(ipc_err)?;

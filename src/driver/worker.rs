@@ -6,7 +6,7 @@ use super::protocol::{BackendKind, Command, Exports, Injection, Report};
 use super::{initial_fields, pin_of};
 use crate::backend::cpu::CpuBackend;
 use crate::backend::cuda::CudaBackend;
-use crate::backend::cuda::device::{self, DevBuf};
+use crate::backend::cuda::device;
 use crate::backend::{Backend, HaloField, Velocity};
 use crate::bc::Boundaries;
 use crate::cases::Flow;
@@ -128,11 +128,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
     let pin = pin_of(p, w.global)
         .filter(|(g, _)| part.core.contains(g))
         .map(|(g, v)| (g - part.core.start, v));
-    let mut ppe = {
-        let _s = info_span!("Build PPE").entered();
-        Ppe::assemble(&sph, &bnd, &w.flow, p.fluid.body_force.as_deref(), pin)
-    };
-    memory::checkpoint("Build PPE", None);
+    let body_force = p.fluid.body_force.as_deref();
     let (mut u0, mut p0) = initial_fields(&lat, &w.flow);
     if let Some(c) = w.start {
         for l in 0..lat.len() {
@@ -144,21 +140,28 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
         }
     }
     let t_start = w.start.map_or(0.0, |c| c.time);
-    let base = Exports {
+    let base = |nnz: usize| Exports {
         first: part.core.start as u64,
         rows: part.owned() as u64,
         local: part.local_len() as u64,
-        nnz: ppe.col.len() as u64,
+        nnz: nnz as u64,
         device: -1,
         row_start: ipc::Handle::placeholder(),
         col: ipc::Handle::placeholder(),
         val: ipc::Handle::placeholder(),
         rhs: ipc::Handle::placeholder(),
         pressure: ipc::Handle::placeholder(),
+        rhs_ready: ipc::Handle::placeholder(),
     };
     let pairs = nb.pairs();
     match w.backend {
         BackendKind::Cpu => {
+            let mut ppe = {
+                let _s = info_span!("Build PPE").entered();
+                Ppe::assemble(&sph, &bnd, &w.flow, body_force, pin)
+            };
+            memory::checkpoint("Build PPE", None);
+            let nnz = ppe.nnz();
             // The rows go into shared memory for the solver rank; the assembly's copy goes.
             let (row_start, col, val) = {
                 let _s = info_span!("Pass PPE to Solver").entered();
@@ -182,7 +185,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                     val: val.export(),
                     rhs: rhs.export(),
                     pressure: pressure.export(),
-                    ..base
+                    ..base(nnz)
                 }),
             })?;
             if !wait_free(&w.commands)? {
@@ -218,20 +221,23 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
             let cuda_err = |e: crate::backend::cuda::device::CudaError| format!("ST{k}: {e}");
             let count = device::device_count().map_err(cuda_err)?;
             let gpu = device::Gpu::open(k % count).map_err(cuda_err)?;
-            let (row_start, col, val) = {
-                let _s = info_span!("Pass PPE to Solver").entered();
-                let r = (
-                    DevBuf::from_slice(&ppe.row_start).map_err(cuda_err)?,
-                    DevBuf::from_slice(&ppe.col).map_err(cuda_err)?,
-                    DevBuf::from_slice(&ppe.val).map_err(cuda_err)?,
-                );
-                ppe.free_matrix();
-                r
-            };
             let used = |g: &device::Gpu| g.mem_info().ok().map(|(f, t)| (t - f) as u64);
-            let be = CudaBackend::new(gpu.clone(), &sph, &bnd, w.flow, &ppe, w.g, u0, p0)
-                .map_err(cuda_err)?;
-            memory::checkpoint("Pass PPE to Solver", used(&gpu));
+            // The host keeps the rows' layout and the boundary rows; the Laplace rows are
+            // assembled on the GPU (cuda/ppe.cu), so the matrix never exists on the host.
+            let (be, dppe, ppe) = {
+                let _s = info_span!("Build PPE").entered();
+                let (ppe, fixed) = Ppe::layout(&sph, &bnd, &w.flow, body_force, pin);
+                let mut be = CudaBackend::new(gpu.clone(), &sph, &bnd, w.flow, &ppe, w.g, u0, p0)
+                    .map_err(cuda_err)?;
+                let dppe = be.assemble_ppe(&ppe, &fixed).map_err(cuda_err)?;
+                device_time(&mut be);
+                (be, dppe, ppe)
+            };
+            memory::checkpoint("Build PPE", used(&gpu));
+            let nnz = dppe.col.len();
+            let (row_start, col, val) = (dppe.row_start, dppe.col, dppe.val);
+            drop(ppe);
+            let pass = info_span!("Pass PPE to Solver").entered();
             // SAFETY: each pointer is the start of a live allocation of that many elements
             // (the DevBufs above and the backend's), kept alive past every importer.
             let ex = unsafe {
@@ -243,6 +249,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                     CudaExport::new::<f64>(be.p.ptr(), be.p.len()),
                 ]
             };
+            let rhs_ready = be.rhs_event.export();
             let [e_rs, e_col, e_val, e_rhs, e_p] = ex;
             let (e_rs, e_col, e_val, e_rhs, e_p) = (
                 e_rs.map_err(ipc_err)?,
@@ -251,6 +258,8 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 e_rhs.map_err(ipc_err)?,
                 e_p.map_err(ipc_err)?,
             );
+            drop(pass);
+            memory::checkpoint("Pass PPE to Solver", used(&gpu));
             send(Report::Exported {
                 pairs,
                 exports: Box::new(Exports {
@@ -260,7 +269,8 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                     val: e_val.export(),
                     rhs: e_rhs.export(),
                     pressure: e_p.export(),
-                    ..base
+                    rhs_ready,
+                    ..base(nnz)
                 }),
             })?;
             if !wait_free(&w.commands)? {
@@ -411,6 +421,7 @@ fn drive<const D: usize, B: Backend<D>>(
                         &inner,
                         [&b0, &b1],
                     )?;
+                    be.rhs_ready();
                     device_time(&mut be);
                 }
                 send(Report::RhsReady)?;
@@ -435,16 +446,16 @@ fn drive<const D: usize, B: Backend<D>>(
                 let change = {
                     let _s = info_span!("Project Velocity").entered();
                     let _ = be.take_device_seconds();
-                    let mut change = 0.0f64;
                     exchange(
                         links,
                         &mut be,
                         HaloField::Pressure,
                         step,
-                        |be, r| change = change.max(be.project_velocity(dt, r)),
+                        |be, r| be.project_velocity(dt, r),
                         &inner,
                         [&b0, &b1],
                     )?;
+                    let change = be.take_change();
                     device_time(&mut be);
                     change
                 };
@@ -454,6 +465,7 @@ fn drive<const D: usize, B: Backend<D>>(
                 })?;
             }
             Command::Gather { good } => send_fields(&mut be, part, good, send)?,
+            Command::ErrorSums { t } => send(Report::ErrorSums(be.error_sums(t)))?,
             Command::Vtk { step } => {
                 let (u, pr) = be.fields();
                 let piece = crate::output::vtk::Piece::of(lat, u, pr, k as i32);
@@ -467,6 +479,7 @@ fn drive<const D: usize, B: Backend<D>>(
                 drop(main_loop);
                 send(Report::Done {
                     halo_wait_seconds: links.waited.as_secs_f64(),
+                    halo_copies: be.halo_copies(),
                 })?;
                 return Ok(());
             }

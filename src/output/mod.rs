@@ -59,6 +59,9 @@ pub struct Metrics {
     pub main_loop_seconds: f64,
     /// Per worker: seconds spent waiting for a neighbour's halo message.
     pub halo_wait_seconds: Vec<f64>,
+    /// Per worker (device backends): its device-to-device halo copies, with their GPU time
+    /// from CUDA events and the bandwidth that gives (bytes / seconds).
+    pub halo_copies: Option<Vec<HaloCopyFigures>>,
     pub steady_state_reached: bool,
     pub dt: Vec<f64>,
     pub solver_iterations: Vec<u32>,
@@ -67,6 +70,15 @@ pub struct Metrics {
     pub reference: Option<ReferenceComparison>,
     /// Peak resident memory of this process (bytes), from /proc/self/status VmHWM.
     pub peak_rss_bytes: Option<u64>,
+}
+
+/// One worker's halo copies (`metrics.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct HaloCopyFigures {
+    #[serde(flatten)]
+    pub copies: crate::backend::HaloCopies,
+    /// bytes / seconds (GB/s); 0 without copies.
+    pub bandwidth_gb_s: f64,
 }
 
 /// Peak resident set size of this process, in bytes (Linux).

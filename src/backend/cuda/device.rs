@@ -79,6 +79,11 @@ const ENTRIES: &[(&str, &[&str])] = &[
         &["project_velocity_2d", "project_velocity_3d"],
     ),
     ("reduce", &["max_speed"]),
+    (
+        "ppe",
+        &["ppe_laplace_2d", "ppe_laplace_3d", "scatter_entries"],
+    ),
+    ("errors", &["error_sums_2d", "error_sums_3d"]),
 ];
 
 /// Threads per block of every launch (the block reductions assume 256).
@@ -139,6 +144,11 @@ impl Gpu {
         Ok(Arc::new(gpu))
     }
 
+    /// The context's raw handle (for peer copies between GPUs).
+    pub fn ctx_raw(&self) -> sys::CUcontext {
+        self.ctx
+    }
+
     /// Make this GPU's context current on the calling thread.
     pub fn bind(&self) -> Result<(), CudaError> {
         // SAFETY: ctx is a retained primary context.
@@ -152,13 +162,17 @@ impl Gpu {
         ck("cuMemGetInfo", result::mem_get_info())
     }
 
-    /// Launch kernel `name` over `n` threads (blocks of [`BLOCK`]) on the default stream.
+    /// Launch kernel `name` over `n` threads (blocks of [`BLOCK`]) on `stream`, without
+    /// waiting for it: a launch's faults surface at the next synchronisation (at the
+    /// latest the stage's end, [`take_busy_seconds`]).
     ///
     /// # Safety
     /// `params` points at one value per kernel parameter, of the kernel's types, and every
-    /// device pointer in them is live and large enough for `n` threads' accesses.
+    /// device pointer in them is live and large enough for `n` threads' accesses until the
+    /// kernel has run; `stream` belongs to this GPU's context.
     pub unsafe fn launch(
         &self,
+        stream: &Stream,
         name: &str,
         n: usize,
         params: &mut [*mut c_void],
@@ -171,37 +185,195 @@ impl Gpu {
             .get(name)
             .ok_or_else(|| CudaError(format!("no kernel {name}")))?;
         let grid = n.div_ceil(BLOCK as usize) as u32;
-        // Timed with a pair of events on the stream: the kernel's GPU time is added to the
-        // calling thread's busy time (the stage spans take it, see `take_busy_seconds`).
-        let (r, ms) = self.time_ms(|| {
-            // SAFETY: forwarded from the caller.
-            ck(&format!("launch {name}"), unsafe {
-                result::launch_kernel(
-                    f,
-                    (grid, 1, 1),
-                    (BLOCK, 1, 1),
-                    0,
-                    result::stream::null(),
-                    params,
-                )
-            })
-        })?;
-        r?;
-        BUSY_MS.with(|b| b.set(b.get() + ms));
-        // The launch's own errors (bad parameters, faults) surface here.
-        ck(&format!("after {name}"), result::ctx::synchronize())
+        // Timed by a pair of events on the stream, read at the stage's end: the kernel's
+        // GPU time goes to the calling thread's busy time.
+        let (a, b) = PENDING.with(|p| p.borrow_mut().pair())?;
+        // SAFETY: a and b are live events; stream is live (caller); params are forwarded.
+        unsafe {
+            ck("cuEventRecord", result::event::record(a, stream.raw()))?;
+            ck(
+                &format!("launch {name}"),
+                result::launch_kernel(f, (grid, 1, 1), (BLOCK, 1, 1), 0, stream.raw(), params),
+            )?;
+            ck("cuEventRecord", result::event::record(b, stream.raw()))?;
+        }
+        PENDING.with(|p| p.borrow_mut().pending.push((a, b)));
+        Ok(())
+    }
+}
+
+/// Event pairs of this thread's launches not yet read, and spare ones for reuse.
+#[derive(Default)]
+struct Pending {
+    pending: Vec<(sys::CUevent, sys::CUevent)>,
+    spare: Vec<(sys::CUevent, sys::CUevent)>,
+}
+
+impl Pending {
+    fn pair(&mut self) -> Result<(sys::CUevent, sys::CUevent), CudaError> {
+        if let Some(p) = self.spare.pop() {
+            return Ok(p);
+        }
+        let flags = sys::CUevent_flags::CU_EVENT_DEFAULT;
+        Ok((
+            ck("cuEventCreate", result::event::create(flags))?,
+            ck("cuEventCreate", result::event::create(flags))?,
+        ))
+    }
+
+    /// Wait for the pending launches; their summed GPU time (ms).
+    fn drain(&mut self) -> Result<f64, CudaError> {
+        let mut ms = 0.0;
+        let mut first_err = None;
+        for (a, b) in self.pending.drain(..) {
+            // SAFETY: a and b were recorded by `launch`.
+            match unsafe { result::event::synchronize(b) }
+                .and_then(|_| unsafe { result::event::elapsed(a, b) })
+            {
+                Ok(t) => ms += t as f64,
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                }
+            }
+            self.spare.push((a, b));
+        }
+        match first_err {
+            None => Ok(ms),
+            Some(e) => Err(CudaError(format!("a kernel failed: {e:?}"))),
+        }
+    }
+}
+
+impl Drop for Pending {
+    fn drop(&mut self) {
+        for (a, b) in self.pending.drain(..).chain(self.spare.drain(..)) {
+            // SAFETY: created by `pair`, destroyed once.
+            unsafe {
+                let _ = result::event::destroy(a);
+                let _ = result::event::destroy(b);
+            }
+        }
     }
 }
 
 thread_local! {
-    /// GPU time of the kernels this thread launched since the last take (ms).
-    static BUSY_MS: std::cell::Cell<f64> = const { std::cell::Cell::new(0.0) };
+    /// This thread's launches whose GPU time is not read yet.
+    static PENDING: std::cell::RefCell<Pending> = std::cell::RefCell::new(Pending::default());
 }
 
 /// The GPU time (CUDA events) of the kernels the calling thread launched since the last
-/// call, in seconds; resets it.
-pub fn take_busy_seconds() -> f64 {
-    BUSY_MS.with(|b| b.replace(0.0)) * 1e-3
+/// call, in seconds, once they have finished; a kernel's failure is the error.
+pub fn take_busy_seconds() -> Result<f64, CudaError> {
+    PENDING.with(|p| p.borrow_mut().drain()).map(|ms| ms * 1e-3)
+}
+
+/// A CUDA stream of the current context (blocking: it orders with the legacy null stream,
+/// on which [`DevBuf`]'s synchronous copies run).
+pub struct Stream(sys::CUstream);
+
+// SAFETY: a stream handle may be used from any thread with its context current.
+unsafe impl Send for Stream {}
+
+impl Stream {
+    pub fn new() -> Result<Self, CudaError> {
+        ck(
+            "cuStreamCreate",
+            result::stream::create(result::stream::StreamKind::Default),
+        )
+        .map(Stream)
+    }
+
+    pub fn raw(&self) -> sys::CUstream {
+        self.0
+    }
+
+    /// Make later work on this stream wait for `e`'s last record.
+    pub fn wait(&self, e: &Event) -> Result<(), CudaError> {
+        // SAFETY: e is a live event.
+        unsafe { self.wait_raw(e.raw()) }
+    }
+
+    /// Make later work on this stream wait for `event`'s last record (the event may be of
+    /// another context or device).
+    ///
+    /// # Safety
+    /// `event` is a live event (another worker's, kept alive by it for the main loop).
+    pub unsafe fn wait_raw(&self, event: sys::CUevent) -> Result<(), CudaError> {
+        // SAFETY: both handles are live (the caller's event, by the contract above).
+        ck("cuStreamWaitEvent", unsafe {
+            result::stream::wait_event(
+                self.0,
+                event,
+                sys::CUevent_wait_flags::CU_EVENT_WAIT_DEFAULT,
+            )
+        })
+    }
+
+    pub fn synchronize(&self) -> Result<(), CudaError> {
+        // SAFETY: a live stream.
+        ck("cuStreamSynchronize", unsafe {
+            result::stream::synchronize(self.0)
+        })
+    }
+}
+
+impl Drop for Stream {
+    fn drop(&mut self) {
+        // SAFETY: created in new, destroyed only here.
+        let _ = unsafe { result::stream::destroy(self.0) };
+    }
+}
+
+/// A CUDA event (for ordering: timing off unless asked).
+pub struct Event(sys::CUevent);
+
+// SAFETY: an event handle may be used from any thread.
+unsafe impl Send for Event {}
+
+impl Event {
+    pub fn new(timing: bool) -> Result<Self, CudaError> {
+        let flags = if timing {
+            sys::CUevent_flags::CU_EVENT_DEFAULT
+        } else {
+            sys::CUevent_flags::CU_EVENT_DISABLE_TIMING
+        };
+        ck("cuEventCreate", result::event::create(flags)).map(Event)
+    }
+
+    pub fn raw(&self) -> sys::CUevent {
+        self.0
+    }
+
+    pub fn record(&self, s: &Stream) -> Result<(), CudaError> {
+        // SAFETY: both live.
+        ck("cuEventRecord", unsafe {
+            result::event::record(self.0, s.raw())
+        })
+    }
+
+    pub fn synchronize(&self) -> Result<(), CudaError> {
+        // SAFETY: a live event.
+        ck("cuEventSynchronize", unsafe {
+            result::event::synchronize(self.0)
+        })
+    }
+
+    /// Milliseconds from `start` to this event (both recorded, timing on).
+    pub fn since(&self, start: &Event) -> Result<f64, CudaError> {
+        self.synchronize()?;
+        // SAFETY: both live and recorded.
+        ck("cuEventElapsedTime", unsafe {
+            result::event::elapsed(start.0, self.0)
+        })
+        .map(|t| t as f64)
+    }
+}
+
+impl Drop for Event {
+    fn drop(&mut self) {
+        // SAFETY: created in new, destroyed only here.
+        let _ = unsafe { result::event::destroy(self.0) };
+    }
 }
 
 impl Drop for Gpu {

@@ -9,13 +9,14 @@
 
 pub mod device;
 
-use super::{Backend, HaloField, Velocity};
+use super::{Backend, DeviceSource, ErrorSums, HaloCopies, HaloField, Velocity};
 use crate::bc::{self, Boundaries, DummyVelocity};
-use crate::cases::Flow;
+use crate::cases::{Flow, FlowKind};
 use crate::lattice::Lattice;
 use crate::operators::Sph;
-use crate::ppe::{Ppe, RowKind};
-use device::{CudaError, DevBuf, Gpu};
+use crate::ppe::{FixedEntries, Ppe, RowKind};
+use cudarc::driver::{result, sys};
+use device::{CudaError, DevBuf, Event, Gpu, Stream};
 use std::ffi::c_void;
 use std::ops::Range;
 use std::sync::Arc;
@@ -47,6 +48,34 @@ fn vec3<const D: usize>(b: &[DevBuf<f64>; D]) -> Vec3Arg {
         c[a] = b[a].ptr();
     }
     Vec3Arg { c }
+}
+
+/// `struct Exact` of cuda/errors.cu.
+#[repr(C)]
+#[derive(Clone, Copy)]
+struct ExactArg {
+    kind: i32,
+    k: f64,
+    theta: f64,
+    phi: f64,
+    psi: f64,
+    nu: f64,
+    rho: f64,
+}
+
+/// The PPE's CSR arrays in device memory (the matrix the solver ranks open).
+pub struct DevicePpe {
+    pub row_start: DevBuf<usize>,
+    pub col: DevBuf<u32>,
+    pub val: DevBuf<f64>,
+}
+
+/// A halo copy in flight: its timing events, bytes and whether it came from another GPU.
+struct CopyTimer {
+    start: Event,
+    end: Event,
+    bytes: u64,
+    peer: bool,
 }
 
 fn p<T>(x: &mut T) -> *mut c_void {
@@ -84,6 +113,23 @@ pub struct CudaBackend<'a, const D: usize> {
     /// p_exact(x_W, 0) of the Dirichlet rows, when the flow decays uniformly.
     dir_p0: Option<DevBuf<f64>>,
     scratch: DevBuf<f64>,
+    /// max |u^{n+1} − uⁿ| of the projections since the last [`Backend::take_change`].
+    change: DevBuf<f64>,
+    sums: DevBuf<f64>,
+    /// The compute stream (every kernel) and the halo copy stream (Fig. 5).
+    s: Stream,
+    copy: Stream,
+    /// Per field: recorded after the field's last write, before its halo is posted.
+    ready: [Event; 3],
+    /// Recorded after a halo copy; the compute stream waits on it.
+    copied: Event,
+    timers: Vec<CopyTimer>,
+    spare_timers: Vec<(Event, Event)>,
+    copies: HaloCopies,
+    /// Contexts whose memory this one reaches directly (peer access enabled, or tried).
+    peers: Vec<usize>,
+    /// The inter-process event the solver rank waits on before it reads the RHS.
+    pub rhs_event: ipc::cuda::CudaEvent,
     u_host: [Vec<f64>; D],
     p_host: Vec<f64>,
     /// The last good state on the device ([`Backend::keep_good`]), allocated at first use.
@@ -207,6 +253,17 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             dir_vals: DevBuf::zeros(dir_rows.len())?,
             dir_rows,
             scratch: DevBuf::zeros(1)?,
+            change: DevBuf::zeros(1)?,
+            sums: DevBuf::zeros(7)?,
+            s: Stream::new()?,
+            copy: Stream::new()?,
+            ready: [Event::new(false)?, Event::new(false)?, Event::new(false)?],
+            copied: Event::new(false)?,
+            timers: Vec::new(),
+            spare_timers: Vec::new(),
+            copies: HaloCopies::default(),
+            peers: Vec::new(),
+            rhs_event: ipc::cuda::CudaEvent::new().map_err(|e| CudaError(e.to_string()))?,
             u_host: std::array::from_fn(|_| vec![0.0; n]),
             p_host: vec![0.0; n],
             good: None,
@@ -237,6 +294,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         // SAFETY: u's components hold every local particle; idx/vals hold n entries.
         unsafe {
             self.gpu.launch(
+                &self.s,
                 "scatter_values",
                 nw,
                 &mut [p(&mut f), p(&mut d), p(&mut idx), p(&mut vp), p(&mut n)],
@@ -252,6 +310,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         // SAFETY: the dummy, wall and interpolation indices are local particles.
         unsafe {
             self.gpu.launch(
+                &self.s,
                 "extrapolate_dummies",
                 ne,
                 &mut [
@@ -281,6 +340,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             // SAFETY: as for the walls.
             unsafe {
                 self.gpu.launch(
+                    &self.s,
                     "scatter_values",
                     nx,
                     &mut [p(&mut f), p(&mut d), p(&mut i2), p(&mut v2), p(&mut n2)],
@@ -303,6 +363,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         // SAFETY: rows lie in the owned particles; every array spans the local particles.
         unsafe {
             self.gpu.launch(
+                &self.s,
                 name,
                 rows.len(),
                 &mut [
@@ -332,6 +393,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         // SAFETY: rows lie in the owned rows; rhs holds every owned row.
         unsafe {
             self.gpu.launch(
+                &self.s,
                 name,
                 rows.len(),
                 &mut [
@@ -364,6 +426,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             // SAFETY: the index and value ranges [lo, hi) lie in their buffers.
             unsafe {
                 self.gpu.launch(
+                    &self.s,
                     "scatter_scaled",
                     hi - lo,
                     &mut [p(&mut o), p(&mut i), p(&mut v), p(&mut fac), p(&mut n)],
@@ -388,6 +451,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             // SAFETY: the index and value ranges [lo, hi) lie in their buffers.
             unsafe {
                 self.gpu.launch(
+                    &self.s,
                     "scatter_scalar",
                     hi - lo,
                     &mut [p(&mut o), p(&mut i), p(&mut vv), p(&mut n)],
@@ -397,13 +461,12 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         Ok(())
     }
 
-    fn try_project(&mut self, dt: f64, rows: Range<usize>) -> Result<f64, CudaError> {
+    fn try_project(&mut self, dt: f64, rows: Range<usize>) -> Result<(), CudaError> {
         let name = if D == 2 {
             "project_velocity_2d"
         } else {
             "project_velocity_3d"
         };
-        self.scratch.write(0, &[0.0])?;
         let g = |a: usize| if a < D { self.g[a] } else { 0.0 };
         let (mut s, mut k, mut pp, mut us, mut u) = (
             self.sph,
@@ -414,10 +477,11 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         );
         let (mut rho, mut g0, mut g1, mut g2) = (self.flow.rho, g(0), g(1), g(2));
         let (mut dtt, mut b, mut e, mut c) =
-            (dt, rows.start as i64, rows.end as i64, self.scratch.ptr());
-        // SAFETY: rows lie in the owned particles; scratch holds one double.
+            (dt, rows.start as i64, rows.end as i64, self.change.ptr());
+        // SAFETY: rows lie in the owned particles; change holds one double.
         unsafe {
             self.gpu.launch(
+                &self.s,
                 name,
                 rows.len(),
                 &mut [
@@ -437,8 +501,13 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
                 ],
             )?
         };
+        Ok(())
+    }
+
+    fn try_take_change(&mut self) -> Result<f64, CudaError> {
         let mut out = [0.0];
-        self.scratch.read(0, &mut out)?;
+        self.change.read(0, &mut out)?;
+        self.change.write(0, &[0.0])?;
         Ok(out[0])
     }
 
@@ -454,6 +523,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         // SAFETY: kind and u span the owned particles; scratch holds one double.
         unsafe {
             self.gpu.launch(
+                &self.s,
                 "max_speed",
                 self.lat.owned,
                 &mut [p(&mut k), p(&mut u), p(&mut d), p(&mut n), p(&mut o)],
@@ -483,6 +553,266 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         p.copy_from(&self.p)
     }
 
+    /// Assemble the PPE on the device: the Laplace rows by cuda/ppe.cu (their 1/diagonal
+    /// into the RHS scale), the boundary rows from `fixed`; `layout` from [`Ppe::layout`].
+    pub fn assemble_ppe(
+        &mut self,
+        layout: &Ppe,
+        fixed: &FixedEntries,
+    ) -> Result<DevicePpe, CudaError> {
+        let nnz = *layout.row_start.last().unwrap_or(&0);
+        let out = DevicePpe {
+            row_start: DevBuf::from_slice(&layout.row_start)?,
+            col: DevBuf::zeros(nnz)?,
+            val: DevBuf::zeros(nnz)?,
+        };
+        let global = if self.lat.is_global() {
+            None
+        } else {
+            Some(DevBuf::from_slice(&self.lat.global[..self.lat.len()])?)
+        };
+        let name = if D == 2 {
+            "ppe_laplace_2d"
+        } else {
+            "ppe_laplace_3d"
+        };
+        let (mut sp, mut rk, mut gl, mut rs, mut c, mut v, mut val) = (
+            self.sph,
+            self.row_kind.ptr(),
+            global.as_ref().map_or(0, |g| g.ptr()),
+            out.row_start.ptr(),
+            out.col.ptr(),
+            out.val.ptr(),
+            self.value.ptr(),
+        );
+        let (mut tr, mut n) = (2.0 / self.flow.rho, self.lat.owned as i64);
+        // SAFETY: row_start holds owned + 1 offsets into col/val (nnz each), sized by the
+        // layout of these very rows; value and row_kind hold every owned row.
+        unsafe {
+            self.gpu.launch(
+                &self.s,
+                name,
+                self.lat.owned,
+                &mut [
+                    p(&mut sp),
+                    p(&mut rk),
+                    p(&mut gl),
+                    p(&mut rs),
+                    p(&mut c),
+                    p(&mut v),
+                    p(&mut val),
+                    p(&mut tr),
+                    p(&mut n),
+                ],
+            )?
+        };
+        let (at, fc, fv) = (
+            DevBuf::from_slice(&fixed.at)?,
+            DevBuf::from_slice(&fixed.col)?,
+            DevBuf::from_slice(&fixed.val)?,
+        );
+        let (mut c, mut v, mut a, mut fc_, mut fv_, mut m) = (
+            out.col.ptr(),
+            out.val.ptr(),
+            at.ptr(),
+            fc.ptr(),
+            fv.ptr(),
+            fixed.at.len() as i64,
+        );
+        // SAFETY: every `at` index lies below nnz (the layout's boundary rows).
+        unsafe {
+            self.gpu.launch(
+                &self.s,
+                "scatter_entries",
+                fixed.at.len(),
+                &mut [
+                    p(&mut c),
+                    p(&mut v),
+                    p(&mut a),
+                    p(&mut fc_),
+                    p(&mut fv_),
+                    p(&mut m),
+                ],
+            )?
+        };
+        device::take_busy_seconds()?;
+        Ok(out)
+    }
+
+    /// The rows' RHS scale (1/diagonal of a Laplace row; a boundary row's value).
+    pub fn read_rhs_scale(&self, out: &mut [f64]) -> Result<(), CudaError> {
+        self.value.read(0, out)
+    }
+
+    fn try_error_sums(&mut self, t: f64) -> Result<ErrorSums, CudaError> {
+        let mut f = match self.flow.case {
+            FlowKind::TaylorGreen { k } => ExactArg {
+                kind: 0,
+                k,
+                theta: 0.0,
+                phi: 0.0,
+                psi: 0.0,
+                nu: self.flow.nu,
+                rho: self.flow.rho,
+            },
+            FlowKind::Antuono { k, theta, phi, psi } => ExactArg {
+                kind: 1,
+                k,
+                theta,
+                phi,
+                psi,
+                nu: self.flow.nu,
+                rho: self.flow.rho,
+            },
+            FlowKind::Cavity { .. } => return Ok([0.0; 7]),
+        };
+        self.sums.write(0, &[0.0; 7])?;
+        let name = if D == 2 {
+            "error_sums_2d"
+        } else {
+            "error_sums_3d"
+        };
+        let (mut sp, mut k, mut u, mut pp, mut tt, mut n, mut o) = (
+            self.sph,
+            self.kind.ptr(),
+            vec3(&self.u),
+            self.p.ptr(),
+            t,
+            self.lat.owned as i64,
+            self.sums.ptr(),
+        );
+        // SAFETY: kind, u and p span the owned particles; sums holds seven doubles.
+        unsafe {
+            self.gpu.launch(
+                &self.s,
+                name,
+                self.lat.owned,
+                &mut [
+                    p(&mut sp),
+                    p(&mut k),
+                    p(&mut u),
+                    p(&mut pp),
+                    p(&mut f),
+                    p(&mut tt),
+                    p(&mut n),
+                    p(&mut o),
+                ],
+            )?
+        };
+        let mut out = [0.0; 7];
+        self.sums.read(0, &mut out)?;
+        Ok(out)
+    }
+
+    fn try_post_device(
+        &mut self,
+        f: HaloField,
+        rows: Range<usize>,
+    ) -> Result<DeviceSource, CudaError> {
+        let ev = &self.ready[f as usize];
+        ev.record(&self.s)?;
+        let mut ptr = [0u64; 3];
+        for (a, b) in self.bufs(f).into_iter().enumerate() {
+            ptr[a] = b.ptr() + 8 * rows.start as u64;
+        }
+        Ok(DeviceSource {
+            ptr,
+            rows: rows.len(),
+            ctx: self.gpu.ctx_raw() as usize,
+            event: ev.raw() as usize,
+        })
+    }
+
+    fn try_receive_device(
+        &mut self,
+        f: HaloField,
+        rows: Range<usize>,
+        src: &DeviceSource,
+    ) -> Result<(), CudaError> {
+        if src.rows != rows.len() {
+            return Err(CudaError(format!(
+                "a device halo of {} rows for {} halo rows",
+                src.rows,
+                rows.len()
+            )));
+        }
+        let mine = self.gpu.ctx_raw() as usize;
+        let peer = src.ctx != mine;
+        if peer && !self.peers.contains(&src.ctx) {
+            // Direct access where the GPUs allow it; otherwise the driver stages the copy.
+            // SAFETY: src.ctx is the live primary context of the sender's GPU.
+            let r = unsafe { sys::cuCtxEnablePeerAccess(src.ctx as sys::CUcontext, 0) };
+            match r {
+                sys::CUresult::CUDA_SUCCESS
+                | sys::CUresult::CUDA_ERROR_PEER_ACCESS_ALREADY_ENABLED
+                | sys::CUresult::CUDA_ERROR_PEER_ACCESS_UNSUPPORTED => {}
+                e => return Err(CudaError(format!("cuCtxEnablePeerAccess: {e:?}"))),
+            }
+            self.peers.push(src.ctx);
+        }
+        let (start, end) = match self.spare_timers.pop() {
+            Some(t) => t,
+            None => (Event::new(true)?, Event::new(true)?),
+        };
+        // SAFETY: the sender's ready event lives as long as its backend, past the loop.
+        unsafe { self.copy.wait_raw(src.event as sys::CUevent)? };
+        start.record(&self.copy)?;
+        let n = rows.len();
+        let bytes = 8 * n;
+        let dsts: Vec<u64> = self
+            .bufs(f)
+            .into_iter()
+            .map(|b| b.ptr() + 8 * rows.start as u64)
+            .collect();
+        for (a, dst) in dsts.into_iter().enumerate() {
+            // SAFETY: the destination rows lie in my buffer; the source rows in the sender's,
+            // which it keeps alive and unwritten until the step's synchronisation.
+            unsafe {
+                if peer {
+                    ck_r(
+                        "cuMemcpyPeerAsync",
+                        result::memcpy_peer_async(
+                            mine as sys::CUcontext,
+                            dst,
+                            src.ctx as sys::CUcontext,
+                            src.ptr[a],
+                            bytes,
+                            self.copy.raw(),
+                        ),
+                    )?
+                } else {
+                    ck_r(
+                        "cuMemcpyDtoDAsync",
+                        result::memcpy_dtod_async(dst, src.ptr[a], bytes, self.copy.raw()),
+                    )?
+                }
+            }
+        }
+        end.record(&self.copy)?;
+        self.copied.record(&self.copy)?;
+        self.s.wait(&self.copied)?;
+        self.timers.push(CopyTimer {
+            start,
+            end,
+            bytes: (bytes * f.width(D)) as u64,
+            peer,
+        });
+        Ok(())
+    }
+
+    /// Read the finished halo copies' times into the totals.
+    fn drain_timers(&mut self) -> Result<(), CudaError> {
+        for t in self.timers.drain(..) {
+            let ms = t.end.since(&t.start)?;
+            self.copies.copies += 1;
+            self.copies.bytes += t.bytes;
+            self.copies.seconds += ms * 1e-3;
+            self.copies.peer_copies += t.peer as u64;
+            self.spare_timers.push((t.start, t.end));
+        }
+        Ok(())
+    }
+
     fn bufs(&self, f: HaloField) -> Vec<&DevBuf<f64>> {
         match f {
             HaloField::Velocity => self.u.iter().collect(),
@@ -497,6 +827,10 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
 /// the panic into its failure report (the whole job then ends).
 fn or_die<T>(r: Result<T, CudaError>) -> T {
     r.unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn ck_r(what: &str, r: Result<(), result::DriverError>) -> Result<(), CudaError> {
+    r.map_err(|e| CudaError(format!("{what}: {e:?}")))
 }
 
 impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
@@ -516,12 +850,40 @@ impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
         or_die(self.try_set_rhs(dt, t_next, rows))
     }
 
-    fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> f64 {
+    fn project_velocity(&mut self, dt: f64, rows: Range<usize>) {
         or_die(self.try_project(dt, rows))
     }
 
+    fn take_change(&mut self) -> f64 {
+        or_die(self.try_take_change())
+    }
+
     fn take_device_seconds(&mut self) -> Option<f64> {
-        Some(device::take_busy_seconds())
+        let s = or_die(device::take_busy_seconds());
+        or_die(self.drain_timers());
+        Some(s)
+    }
+
+    fn post_device(&mut self, f: HaloField, rows: Range<usize>) -> Option<DeviceSource> {
+        Some(or_die(self.try_post_device(f, rows)))
+    }
+
+    fn receive_device(&mut self, f: HaloField, rows: Range<usize>, src: &DeviceSource) {
+        or_die(self.try_receive_device(f, rows, src))
+    }
+
+    fn halo_copies(&mut self) -> Option<HaloCopies> {
+        or_die(self.drain_timers());
+        Some(self.copies)
+    }
+
+    fn rhs_ready(&mut self) {
+        // SAFETY: the event and the stream belong to this GPU's context.
+        or_die(unsafe { self.rhs_event.record(self.s.raw()) }.map_err(|e| CudaError(e.to_string())))
+    }
+
+    fn error_sums(&mut self, t: f64) -> ErrorSums {
+        or_die(self.try_error_sums(t))
     }
 
     fn max_speed(&self) -> f64 {
