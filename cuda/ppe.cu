@@ -68,3 +68,14 @@ extern "C" __global__ void scatter_entries(unsigned* col, double* val, const uns
     col[at[k]] = c[k];
     val[at[k]] = v[k];
 }
+
+// hypre's device assembly arrays (HYPRE_IJMatrixSetValues2) from the CSR row pointers:
+// each row's entry count, global index and first entry's offset, as HYPRE_Int.
+extern "C" __global__ void hypre_rows(const long* row_start, int first, int* ncols, int* rows,
+                                      int* row_index, long n) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    ncols[i] = (int)(row_start[i + 1] - row_start[i]);
+    rows[i] = first + (int)i;
+    row_index[i] = (int)row_start[i];
+}

@@ -5,15 +5,15 @@
 //! solves, writes the pressure through the handle and joins the post-solve barrier.
 
 use crate::driver::protocol::{Injection, StartUp, control};
-use crate::driver::remote::{Rows, StepIo};
+
 use crate::error::RunError;
 use crate::profile::Profile;
-use crate::solver::{HypreLibrary, PpeSolver};
+
 use ipc::host::{Doorbell, Mapping};
 use mpi::collective::CommunicatorCollectives;
 use mpi::point_to_point::{Destination, Source};
 use mpi::topology::{Communicator, SimpleCommunicator};
-use std::sync::Arc;
+
 use tracing::info_span;
 
 fn ipc_err(e: ipc::IpcError) -> RunError {
@@ -42,13 +42,8 @@ pub fn run(
     let e = &msg.exports;
     let ctl = Mapping::<u32>::open(&msg.control, control::LEN as u64).map_err(ipc_err)?;
     let _gpu = crate::driver::remote::gpu_for(e)?;
-    let lib = HypreLibrary::init()?;
-    let mut solver = {
-        let _s = info_span!("Set Up Solver").entered();
-        let rows = Rows::open(e)?;
-        PpeSolver::new(Arc::clone(&lib), world, rows.local_rows(), &p.solver)?
-    };
-    let mut io = StepIo::open(e)?;
+    let (_lib, mut solver, mut io) =
+        crate::driver::remote::open_solver(world, e, _gpu.as_deref(), &p.solver)?;
     let owned = e.rows as usize;
     let dev = |g: &Option<std::sync::Arc<crate::backend::cuda::device::Gpu>>| {
         g.as_ref()

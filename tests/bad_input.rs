@@ -18,6 +18,7 @@ const CASES: &[(&str, &str)] = &[
     ("dp_not_dividing_domain.json", "particles.dp"),
     ("wrong_type.json", "particles.dp"),
     ("unknown_smoother.json", "solver.amg.smoother"),
+    ("device_solve_falgout.json", "solver.amg.coarsening"),
     ("truncated.json", "`"),
 ];
 

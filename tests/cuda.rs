@@ -124,3 +124,75 @@ fn cuda_cavity_2d_matches_cpu() {
         v["time"]["steady_tolerance"] = serde_json::Value::Null;
     }));
 }
+
+/// The PPE solved by a CUDA build of hypre in device memory (`solver.location = device`,
+/// `EISPH_HYPRE_CUDA` naming that build) against Debian's CPU hypre with the same AMG
+/// options: the pressures agree to the solver tolerance, N = 1 and 2 under MPS. Skips
+/// without a GPU or without `EISPH_HYPRE_CUDA`.
+#[test]
+fn cuda_hypre_solves_like_cpu_hypre() {
+    let tmp = tempfile::tempdir().unwrap();
+    if !gpu_present(tmp.path()) {
+        return;
+    }
+    let Ok(lib) = std::env::var("EISPH_HYPRE_CUDA") else {
+        eprintln!("skipped: EISPH_HYPRE_CUDA names no CUDA build of hypre");
+        return;
+    };
+    let v = common::profile_with("tgv2d", |v| {
+        v["name"] = "tgv2d-devsolve".into();
+        v["particles"]["dp"] = 0.01.into();
+        v["time"]["end_time"] = 0.002.into();
+        v["output"] = serde_json::json!({ "fields": true, "lines": false });
+        v["solver"] = serde_json::json!({
+            "tolerance": 1e-10,
+            "amg": { "coarsening": "pmis", "interpolation": "extended_i",
+                     "smoother": "l1_jacobi", "max_interp_elements": 4,
+                     "relax_order": 0, "keep_transpose": true }
+        });
+    });
+    let run = |w: &serde_json::Value, n: usize, hypre: Option<&str>| {
+        let name = w["name"].as_str().unwrap().to_string();
+        let path = tmp.path().join(format!("{name}-np{n}.json"));
+        std::fs::write(&path, serde_json::to_string_pretty(w).unwrap()).unwrap();
+        let out = tmp.path().join("runs").join(format!("{name}-np{n}"));
+        let args = [
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--force",
+            "--backend",
+            "cuda",
+        ];
+        let mut c = common::command(n, &args);
+        match hypre {
+            Some(h) => c.env("EISPH_HYPRE", h),
+            None => c.env_remove("EISPH_HYPRE"),
+        };
+        let o = c.current_dir(tmp.path()).output().unwrap();
+        assert!(o.status.success(), "{name} N = {n}: {}", common::text(&o));
+        out
+    };
+    let host = run(&v, 1, None);
+    let host_fields = common::read_fields(&host);
+    let host_its = metrics(&host)["solver_iterations"].clone();
+    for n in [1, 2] {
+        let mut w = v.clone();
+        w["name"] = "tgv2d-devsolve-gpu".into();
+        w["solver"]["location"] = "device".into();
+        let dev = run(&w, n, Some(&lib));
+        let (du, dp) = common::field_diff(&common::read_fields(&dev), &host_fields);
+        let m = metrics(&dev);
+        eprintln!(
+            "CUDA hypre N = {n} against CPU hypre N = 1: velocity {du:.2e}, pressure {dp:.2e}; \
+             iterations {} (CPU {host_its})",
+            m["solver_iterations"]
+        );
+        assert!(
+            du <= 1e-8 && dp <= 1e-7,
+            "N = {n}: velocity {du:e}, pressure {dp:e}"
+        );
+    }
+}

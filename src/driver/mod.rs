@@ -20,7 +20,7 @@ use crate::operators::Sph;
 use crate::output::{self, Errors, Metrics, ParticleCounts, ReferenceComparison, RunDir};
 use crate::partition::Decomposition;
 use crate::profile::{Case, Profile, ProfileError, ProgressMode};
-use crate::solver::{HypreLibrary, PpeSolver};
+
 use crossbeam_channel::{Receiver, Sender, unbounded};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use ipc::host::{Doorbell, SharedBuf};
@@ -320,6 +320,11 @@ fn run_dim<const D: usize>(
     let (rep_tx, rep_rx) = unbounded::<(usize, Report<D>)>();
     let links = halo::links(&dec, opts.poison_halo);
     let backend = opts.backend.resolve()?;
+    if p.solver.location == crate::profile::SolverLocation::Device && backend != BackendKind::Cuda {
+        return Err(RunError::Usage(
+            "solver.location = device needs the PPE on a GPU: run with --backend cuda".into(),
+        ));
+    }
     std::thread::scope(|s| -> Result<RunOutcome, RunError> {
         for ((part, links), commands) in dec.parts.iter().cloned().zip(links).zip(cmd_rx) {
             let input = WorkerInput {
@@ -393,14 +398,7 @@ fn main_thread<const D: usize>(
     let e0 = &exported[0].0;
     // Partition 0's GPU context, current on MT while it opens and copies CUDA buffers.
     let _gpu0 = remote::gpu_for(e0)?;
-    let lib = HypreLibrary::init()?;
-    let mut solver = {
-        let _s = info_span!("Set Up Solver").entered();
-        let rows = remote::Rows::open(e0)?;
-        PpeSolver::new(Arc::clone(&lib), world, rows.local_rows(), &p.solver)?
-        // The rows close here: hypre holds its own copy.
-    };
-    let mut io0 = remote::StepIo::open(e0)?;
+    let (_lib, mut solver, mut io0) = remote::open_solver(world, e0, _gpu0.as_deref(), &p.solver)?;
     crate::memory::checkpoint("Set Up Solver", None);
     let owned0 = e0.rows as usize;
     let ppe_rows: usize = exported.iter().map(|(e, _)| e.rows as usize).sum();

@@ -82,6 +82,115 @@ impl Rows {
     }
 }
 
+/// hypre, the solver and the per-step buffers of partition `e`, as the profile's
+/// `solver.location` says: on the host (the rows copied or mapped to the host), or on the
+/// device (a CUDA hypre on the partition's GPU, `gpu`). Rows not kept by hypre are closed
+/// when this returns.
+pub fn open_solver<C>(
+    world: &C,
+    e: &Exports,
+    gpu: Option<&Gpu>,
+    params: &crate::solver::SolverParams,
+) -> Result<(Arc<crate::solver::HypreLibrary>, PpeSolver, StepIo), RunError>
+where
+    C: mpi::topology::Communicator + mpi::raw::AsRaw<Raw = crate::solver::sys::MPI_Comm>,
+{
+    use crate::profile::SolverLocation;
+    match (params.location, gpu) {
+        (SolverLocation::Host, _) => {
+            let lib = crate::solver::HypreLibrary::init()?;
+            let solver = {
+                let _s = tracing::info_span!("Set Up Solver").entered();
+                let rows = Rows::open(e)?;
+                PpeSolver::new(Arc::clone(&lib), world, rows.local_rows(), params)?
+            };
+            Ok((lib, solver, StepIo::open(e, false)?))
+        }
+        (SolverLocation::Device, Some(g)) => {
+            let lib = crate::solver::HypreLibrary::init_on(Some(g.ordinal))?;
+            let solver = {
+                let _s = tracing::info_span!("Set Up Solver").entered();
+                let (rows, csr) = device_rows(e, g)?;
+                let s = PpeSolver::build(
+                    Arc::clone(&lib),
+                    world,
+                    crate::solver::Rows::Device(rows),
+                    params,
+                )?;
+                drop(csr);
+                s
+            };
+            Ok((lib, solver, StepIo::open(e, true)?))
+        }
+        (SolverLocation::Device, None) => Err(RunError::Usage(
+            "solver.location = device needs the PPE on a GPU: run with --backend cuda".into(),
+        )),
+    }
+}
+
+/// A partition's PPE rows left on its GPU for a CUDA hypre (`solver.location = device`):
+/// the worker's CSR arrays opened through CUDA IPC and hypre's per-row arrays made from
+/// them by a kernel (cuda/ppe.cu `hypre_rows`); nothing crosses to the host.
+/// The second value holds the CSR mappings: drop it once hypre has its copy, so that the
+/// worker may free them.
+pub fn device_rows(
+    e: &Exports,
+    gpu: &Gpu,
+) -> Result<(crate::solver::DeviceRows, Box<dyn std::any::Any>), RunError> {
+    let cuda = |err: device::CudaError| RunError::Usage(err.to_string());
+    // SAFETY: the caller holds the exporter's GPU context current (gpu_for).
+    let (rs, col, val) = unsafe {
+        (
+            CudaMapping::<usize>::open(&e.row_start, e.rows + 1).map_err(ipc_err)?,
+            CudaMapping::<u32>::open(&e.col, e.nnz).map_err(ipc_err)?,
+            CudaMapping::<f64>::open(&e.val, e.nnz).map_err(ipc_err)?,
+        )
+    };
+    let n = e.rows as usize;
+    let ncols = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
+    let rows = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
+    let index = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
+    let stream = device::Stream::new().map_err(cuda)?;
+    let (mut a, mut f, mut c, mut r, mut x, mut m) = (
+        rs.dptr(),
+        e.first as i32,
+        ncols.ptr(),
+        rows.ptr(),
+        index.ptr(),
+        n as i64,
+    );
+    // SAFETY: row_start holds n + 1 offsets; the three outputs n ints each.
+    unsafe {
+        gpu.launch(
+            &stream,
+            "hypre_rows",
+            n,
+            &mut [
+                (&mut a as *mut u64).cast(),
+                (&mut f as *mut i32).cast(),
+                (&mut c as *mut u64).cast(),
+                (&mut r as *mut u64).cast(),
+                (&mut x as *mut u64).cast(),
+                (&mut m as *mut i64).cast(),
+            ],
+        )
+        .map_err(cuda)?
+    };
+    device::take_busy_seconds().map_err(cuda)?;
+    let d = crate::solver::DeviceRows {
+        first: e.first as usize,
+        n,
+        ncols: ncols.ptr() as *mut i32,
+        rows: rows.ptr() as *const i32,
+        row_index: index.ptr() as *const i32,
+        // u32 global columns below 2³¹ are the same bits as HYPRE_BigInt (i32).
+        cols: col.dptr() as *const i32,
+        values: val.dptr() as *const f64,
+        keep: Box::new((ncols, rows, index, stream)),
+    };
+    Ok((d, Box::new((rs, col, val))))
+}
+
 /// The right-hand side and pressure of a partition, for every step's solve.
 pub enum StepIo {
     Host {
@@ -96,10 +205,27 @@ pub enum StepIo {
         rhs_h: Vec<f64>,
         p_h: Vec<f64>,
     },
+    /// A CUDA hypre reads the RHS and writes the pressure in device memory.
+    Device {
+        rhs: CudaMapping<f64>,
+        p: CudaMapping<f64>,
+        rhs_ready: ipc::cuda::CudaEventMapping,
+    },
 }
 
 impl StepIo {
-    pub fn open(e: &Exports) -> Result<Self, RunError> {
+    /// Open the RHS and pressure; `on_device`: for a CUDA hypre (no host copies).
+    pub fn open(e: &Exports, on_device: bool) -> Result<Self, RunError> {
+        if on_device {
+            // SAFETY: the caller holds the exporter's GPU context current (gpu_for).
+            return unsafe {
+                Ok(StepIo::Device {
+                    rhs: CudaMapping::open(&e.rhs, e.rows).map_err(ipc_err)?,
+                    p: CudaMapping::open(&e.pressure, e.local).map_err(ipc_err)?,
+                    rhs_ready: ipc::cuda::CudaEventMapping::open(&e.rhs_ready).map_err(ipc_err)?,
+                })
+            };
+        }
         match e.rhs.transport {
             TransportKind::HostShm => Ok(StepIo::Host {
                 rhs: Mapping::open(&e.rhs, e.rows).map_err(ipc_err)?,
@@ -150,6 +276,17 @@ impl StepIo {
                 rhs.read(rhs_h).map_err(ipc_err)?;
                 let info = solver.solve(rhs_h, p_h, step)?;
                 p.write(p_h).map_err(ipc_err)?;
+                Ok(info)
+            }
+            StepIo::Device { rhs, p, rhs_ready } => {
+                rhs_ready.synchronize().map_err(ipc_err)?;
+                // SAFETY: rhs holds the owned rows and p every local particle, on the GPU
+                // hypre runs on; the worker waits (PressureReady) while hypre writes.
+                let info = unsafe {
+                    solver.solve_device(rhs.dptr() as *const f64, p.dptr() as *mut f64, step)?
+                };
+                // The pressure is complete before the barrier that lets the worker read it.
+                device::synchronize().map_err(|e| RunError::Usage(e.to_string()))?;
                 Ok(info)
             }
         }

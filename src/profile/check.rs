@@ -207,6 +207,43 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             format!("must lie in (0, 1), got {}", a.strong_threshold),
         );
     }
+    if a.relax_order.is_some_and(|o| o > 1) {
+        return err(
+            "solver.amg.relax_order",
+            "must be 0 (lexicographic) or 1 (C/F)",
+        );
+    }
+    if s.location == crate::profile::SolverLocation::Device {
+        // What hypre's BoomerAMG runs on a GPU (hypre 2.32 manual, "GPU-supported options").
+        use crate::profile::{Coarsening, Interpolation, Smoother};
+        if a.coarsening != Coarsening::Pmis {
+            return err(
+                "solver.amg.coarsening",
+                format!(
+                    "{:?} does not run on the GPU: use pmis with solver.location = device",
+                    a.coarsening
+                ),
+            );
+        }
+        if !matches!(
+            a.interpolation,
+            Interpolation::ExtendedI | Interpolation::Extended
+        ) {
+            return err(
+                "solver.amg.interpolation",
+                "classical does not run on the GPU: use extended_i or extended with solver.location = device",
+            );
+        }
+        if a.smoother != Smoother::L1Jacobi {
+            return err(
+                "solver.amg.smoother",
+                format!(
+                    "{:?} does not run on the GPU here: use l1_jacobi with solver.location = device",
+                    a.smoother
+                ),
+            );
+        }
+    }
     // Whether the lattice splits into that many partitions is the decomposition's check
     // (crate::partition), made before any work.
     if p.output.vtk_interval_steps == Some(0) {

@@ -269,6 +269,22 @@ pub struct SolverOptions {
     /// The BoomerAMG preconditioner.
     #[serde(default)]
     pub amg: AmgOptions,
+    /// Where hypre solves: `host` (the solver rank's CPU core; with `--backend cuda` the
+    /// RHS goes down and the pressure up every step) or `device` (a CUDA build of hypre,
+    /// named by `EISPH_HYPRE`, given the device buffers opened through CUDA IPC: the
+    /// matrix once, RHS and pressure every step, no host round trip; needs `--backend
+    /// cuda` and the AMG options hypre runs on a GPU, see the cross-field check).
+    #[serde(default)]
+    pub location: SolverLocation,
+}
+
+/// Where the PPE solve runs.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverLocation {
+    #[default]
+    Host,
+    Device,
 }
 
 fn restart_default() -> u32 {
@@ -289,6 +305,7 @@ impl Default for SolverOptions {
             max_iterations: maxit_default(),
             fixed_iterations: None,
             amg: AmgOptions::default(),
+            location: SolverLocation::default(),
         }
     }
 }
@@ -317,6 +334,13 @@ pub struct AmgOptions {
     /// Cycle shape.
     #[serde(default)]
     pub cycle: Cycle,
+    /// Relaxation order: 0 lexicographic, 1 C points then F points; absent: hypre's
+    /// default. 0 is the one for GPUs.
+    #[serde(default)]
+    pub relax_order: Option<u32>,
+    /// Keep the transposes of the interpolation operators (faster GPU solves, more memory).
+    #[serde(default)]
+    pub keep_transpose: bool,
 }
 
 fn one_u32() -> u32 {
@@ -340,6 +364,8 @@ impl Default for AmgOptions {
             strong_threshold: theta_default(),
             max_interp_elements: 0,
             cycle: Cycle::default(),
+            relax_order: None,
+            keep_transpose: false,
         }
     }
 }

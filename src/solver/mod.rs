@@ -67,14 +67,37 @@ pub struct HypreLibrary(());
 impl HypreLibrary {
     /// Load hypre (`sys::load`: `$EISPH_HYPRE` or the system's libHYPRE) and initialise it.
     pub fn init() -> Result<Arc<Self>, HypreError> {
-        let api = sys::load().map_err(|message| HypreError {
-            call: "loading libHYPRE",
+        Self::init_on(None)
+    }
+
+    /// As [`HypreLibrary::init`]; with `Some(gpu)`, for solves in device memory on that GPU:
+    /// hypre must be a CUDA build (else a clear error), its runtime is pointed at the GPU
+    /// before `HYPRE_Init`, and its memory location and execution policy are the device.
+    pub fn init_on(gpu: Option<usize>) -> Result<Arc<Self>, HypreError> {
+        let fail = |call, message| HypreError {
+            call,
             code: -1,
             message,
-        })?;
+        };
+        let api = sys::load().map_err(|m| fail("loading libHYPRE", m))?;
         tracing::debug!("hypre from {}", api.path);
+        if let Some(g) = gpu {
+            api.cuda_set_device(g as i32)
+                .map_err(|m| fail("cudaSetDevice", m))?;
+        }
         // SAFETY: called once MPI is initialised; no arguments.
         unsafe { result::HYPRE_Init() }?;
+        // Said either way: a CUDA hypre defaults to the device, and the host path passes
+        // host arrays.
+        let (mem, exec) = match gpu {
+            Some(_) => (sys::HYPRE_MEMORY_DEVICE, sys::HYPRE_EXEC_DEVICE),
+            None => (sys::HYPRE_MEMORY_HOST, sys::HYPRE_EXEC_HOST),
+        };
+        // SAFETY: scalar settings, after HYPRE_Init.
+        unsafe {
+            result::HYPRE_SetMemoryLocation(mem)?;
+            result::HYPRE_SetExecutionPolicy(exec)?;
+        }
         Ok(Arc::new(HypreLibrary(())))
     }
 }
@@ -105,6 +128,28 @@ impl LocalRows<'_> {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+}
+
+/// The local rows of the PPE in device memory, in the arrays hypre's device assembly
+/// reads (`HYPRE_IJMatrixSetValues2`, all on the GPU): per row its entry count, global
+/// index and first entry's offset; the columns (global, as `HYPRE_BigInt`) and values.
+/// `keep` owns whatever holds these allocations; the solver keeps it (the row indices
+/// serve every step's vectors).
+pub struct DeviceRows {
+    pub first: usize,
+    pub n: usize,
+    pub ncols: *mut i32,
+    pub rows: *const i32,
+    pub row_index: *const i32,
+    pub cols: *const i32,
+    pub values: *const f64,
+    pub keep: Box<dyn std::any::Any>,
+}
+
+/// The rows a solver is built from: on the host, or (a CUDA hypre) on the device.
+pub enum Rows<'a> {
+    Host(LocalRows<'a>),
+    Device(DeviceRows),
 }
 
 struct IjMatrix(sys::HYPRE_IJMatrix);
@@ -191,6 +236,8 @@ pub struct PpeSolver {
     rank: i32,
     first: i32,
     indices: Vec<i32>,
+    /// The device rows (a CUDA hypre): their row indices serve the vectors.
+    device: Option<DeviceRows>,
     params: SolverParams,
     /// The solver's own copy of the communicator (the right-hand side check).
     comm: mpi::topology::SimpleCommunicator,
@@ -204,17 +251,67 @@ impl PpeSolver {
         rows: LocalRows<'_>,
         params: &SolverParams,
     ) -> Result<Self, SolverError> {
+        Self::build(lib, comm, Rows::Host(rows), params)
+    }
+
+    /// Build from rows on the host or on the device (a CUDA hypre, `HYPRE_MEMORY_DEVICE`).
+    pub fn build<C: Communicator + AsRaw<Raw = sys::MPI_Comm>>(
+        lib: Arc<HypreLibrary>,
+        comm: &C,
+        rows: Rows<'_>,
+        params: &SolverParams,
+    ) -> Result<Self, SolverError> {
         let rank = comm.rank();
         let h = |source| SolverError::Hypre { rank, source };
         let raw = comm.as_raw();
-        let n = rows.len();
-        let first = rows.first as i32;
+        let (n, first) = match &rows {
+            Rows::Host(r) => (r.len(), r.first as i32),
+            Rows::Device(d) => (d.n, d.first as i32),
+        };
         let last = first + n as i32 - 1;
         let mut a: sys::HYPRE_IJMatrix = ptr::null_mut();
         // SAFETY: `a` receives a new matrix handle; the range is this rank's rows.
         unsafe { result::HYPRE_IJMatrixCreate(raw, first, last, first, last, &mut a) }
             .map_err(h)?;
         let a = IjMatrix(a);
+        let device = match rows {
+            Rows::Host(rows) => {
+                Self::host_matrix(&a, rows, first, last).map_err(h)?;
+                None
+            }
+            Rows::Device(d) => {
+                // SAFETY: the arrays are device allocations of n rows and their entries,
+                // alive (d.keep) through the call; hypre copies them.
+                unsafe {
+                    result::HYPRE_IJMatrixSetObjectType(a.0, sys::HYPRE_PARCSR).map_err(h)?;
+                    result::HYPRE_IJMatrixInitialize_v2(a.0, sys::HYPRE_MEMORY_DEVICE)
+                        .map_err(h)?;
+                    result::HYPRE_IJMatrixSetValues2(
+                        a.0,
+                        n as i32,
+                        d.ncols,
+                        d.rows,
+                        d.row_index,
+                        d.cols,
+                        d.values,
+                    )
+                    .map_err(h)?;
+                    result::HYPRE_IJMatrixAssemble(a.0).map_err(h)?;
+                }
+                Some(d)
+            }
+        };
+        Self::finish(lib, comm, a, first, last, device, params)
+    }
+
+    /// Fill `a` from host rows (diagonal and off-diagonal sizes first).
+    fn host_matrix(
+        a: &IjMatrix,
+        rows: LocalRows<'_>,
+        first: i32,
+        last: i32,
+    ) -> Result<(), HypreError> {
+        let n = rows.len();
         let (mut diag, mut offd) = (vec![0i32; n], vec![0i32; n]);
         for r in 0..n {
             for &c in &rows.col[rows.row_start[r]..rows.row_start[r + 1]] {
@@ -234,9 +331,9 @@ impl PpeSolver {
         // SAFETY: `a.0` is live; diag/offd/ncols/row_ids have n entries, cols and values
         // have Σ ncols entries, as hypre reads them.
         unsafe {
-            result::HYPRE_IJMatrixSetObjectType(a.0, sys::HYPRE_PARCSR).map_err(h)?;
-            result::HYPRE_IJMatrixSetDiagOffdSizes(a.0, diag.as_ptr(), offd.as_ptr()).map_err(h)?;
-            result::HYPRE_IJMatrixInitialize(a.0).map_err(h)?;
+            result::HYPRE_IJMatrixSetObjectType(a.0, sys::HYPRE_PARCSR)?;
+            result::HYPRE_IJMatrixSetDiagOffdSizes(a.0, diag.as_ptr(), offd.as_ptr())?;
+            result::HYPRE_IJMatrixInitialize(a.0)?;
             result::HYPRE_IJMatrixSetValues(
                 a.0,
                 n as i32,
@@ -244,11 +341,25 @@ impl PpeSolver {
                 row_ids.as_ptr(),
                 cols.as_ptr(),
                 rows.val.as_ptr(),
-            )
-            .map_err(h)?;
-            result::HYPRE_IJMatrixAssemble(a.0).map_err(h)?;
+            )?;
+            result::HYPRE_IJMatrixAssemble(a.0)
         }
-        drop((cols, diag, offd, ncols));
+    }
+
+    /// Vectors, AMG and GMRES over the assembled matrix; AMG set up once.
+    fn finish<C: Communicator + AsRaw<Raw = sys::MPI_Comm>>(
+        lib: Arc<HypreLibrary>,
+        comm: &C,
+        a: IjMatrix,
+        first: i32,
+        last: i32,
+        device: Option<DeviceRows>,
+        params: &SolverParams,
+    ) -> Result<Self, SolverError> {
+        let rank = comm.rank();
+        let h = |source| SolverError::Hypre { rank, source };
+        let raw = comm.as_raw();
+        let on_device = device.is_some();
         let new_vector = || -> Result<IjVector, HypreError> {
             let mut v: sys::HYPRE_IJVector = ptr::null_mut();
             // SAFETY: `v` receives a new vector handle over this rank's rows.
@@ -256,7 +367,11 @@ impl PpeSolver {
                 result::HYPRE_IJVectorCreate(raw, first, last, &mut v)?;
                 let v = IjVector(v);
                 result::HYPRE_IJVectorSetObjectType(v.0, sys::HYPRE_PARCSR)?;
-                result::HYPRE_IJVectorInitialize(v.0)?;
+                if on_device {
+                    result::HYPRE_IJVectorInitialize_v2(v.0, sys::HYPRE_MEMORY_DEVICE)?;
+                } else {
+                    result::HYPRE_IJVectorInitialize(v.0)?;
+                }
                 result::HYPRE_IJVectorAssemble(v.0)?;
                 Ok(v)
             }
@@ -284,6 +399,12 @@ impl PpeSolver {
             result::HYPRE_BoomerAMGSetMaxIter(amg.0, 1).map_err(h)?;
             result::HYPRE_BoomerAMGSetTol(amg.0, 0.0).map_err(h)?;
             result::HYPRE_BoomerAMGSetPrintLevel(amg.0, 0).map_err(h)?;
+            if let Some(o) = am.relax_order {
+                result::HYPRE_BoomerAMGSetRelaxOrder(amg.0, o as i32).map_err(h)?;
+            }
+            if am.keep_transpose {
+                result::HYPRE_BoomerAMGSetKeepTranspose(amg.0, 1).map_err(h)?;
+            }
             result::HYPRE_ParCSRGMRESCreate(raw, &mut gmres).map_err(h)?;
             let gmres = Gmres(gmres);
             result::HYPRE_ParCSRGMRESSetKDim(gmres.0, params.restart as i32).map_err(h)?;
@@ -308,7 +429,12 @@ impl PpeSolver {
             _lib: lib,
             rank,
             first,
-            indices: row_ids,
+            indices: if on_device {
+                Vec::new()
+            } else {
+                (first..=last).collect()
+            },
+            device,
             params: params.clone(),
             comm: comm.duplicate(),
         };
@@ -364,6 +490,119 @@ impl PpeSolver {
         self.first as usize
     }
 
+    /// Solve with the right-hand side and the guess/solution in device memory (a CUDA
+    /// hypre, built from [`DeviceRows`]): `b` and `x` hold this rank's n rows. Collective.
+    ///
+    /// # Safety
+    /// `b` and `x` are device allocations of at least n doubles, in the context hypre
+    /// runs in, not written by anyone else during the call.
+    pub unsafe fn solve_device(
+        &mut self,
+        b: *const f64,
+        x: *mut f64,
+        step: u64,
+    ) -> Result<SolveInfo, SolverError> {
+        let rank = self.rank;
+        let h = |source| SolverError::Hypre { rank, source };
+        let d = self
+            .device
+            .as_ref()
+            .expect("solve_device on a solver built from device rows");
+        let (n, idx) = (d.n as i32, d.rows);
+        // SAFETY: idx, b and x are device arrays of n entries (caller, DeviceRows).
+        unsafe {
+            result::HYPRE_IJVectorInitialize_v2(self.b.0, sys::HYPRE_MEMORY_DEVICE).map_err(h)?;
+            result::HYPRE_IJVectorSetValues(self.b.0, n, idx, b).map_err(h)?;
+            result::HYPRE_IJVectorAssemble(self.b.0).map_err(h)?;
+            result::HYPRE_IJVectorInitialize_v2(self.x.0, sys::HYPRE_MEMORY_DEVICE).map_err(h)?;
+            result::HYPRE_IJVectorSetValues(self.x.0, n, idx, x).map_err(h)?;
+            result::HYPRE_IJVectorAssemble(self.x.0).map_err(h)?;
+        }
+        let (pa, pb, px) = self.objects().map_err(h)?;
+        // The blow-up check of the host path, from global inner products (every rank gets
+        // the same answer).
+        let (mut bb, mut xx) = (0.0, 0.0);
+        // SAFETY: live vectors; each call writes one scalar.
+        unsafe {
+            result::HYPRE_ParVectorInnerProd(pb, pb, &mut bb).map_err(h)?;
+            result::HYPRE_ParVectorInnerProd(px, px, &mut xx).map_err(h)?;
+        }
+        if !(bb.is_finite() && xx.is_finite()) {
+            return Err(SolverError::NonFiniteRhs { rank, step });
+        }
+        // SAFETY: the objects belong to this solver's live IJ matrix and vectors.
+        let solved = unsafe { result::HYPRE_ParCSRGMRESSolve(self.gmres.0, pa, pb, px) };
+        let info = self.outcome(solved, step)?;
+        // SAFETY: idx and x hold n entries on the device.
+        unsafe { result::HYPRE_IJVectorGetValues(self.x.0, n, idx, x) }.map_err(h)?;
+        let mut xx = 0.0;
+        // SAFETY: a live vector; writes one scalar.
+        unsafe { result::HYPRE_ParVectorInnerProd(px, px, &mut xx) }.map_err(h)?;
+        self.check_solution(info, xx.is_finite(), step)
+    }
+
+    /// The iterations and residual of the last GMRES solve, or the error it ended with.
+    fn outcome(&self, solved: Result<(), HypreError>, step: u64) -> Result<SolveInfo, SolverError> {
+        let rank = self.rank;
+        let h = |source| SolverError::Hypre { rank, source };
+        let (mut its, mut res) = (0i32, 0f64);
+        // SAFETY: each call writes one scalar.
+        unsafe {
+            result::HYPRE_ParCSRGMRESGetNumIterations(self.gmres.0, &mut its).map_err(h)?;
+            result::HYPRE_ParCSRGMRESGetFinalRelativeResidualNorm(self.gmres.0, &mut res)
+                .map_err(h)?;
+        }
+        let info = SolveInfo {
+            iterations: its as u32,
+            residual: res,
+        };
+        match solved {
+            Ok(()) => Ok(info),
+            Err(e) if e.is_convergence_only() => {
+                if self.params.fixed_iterations.is_some() {
+                    Ok(info)
+                } else {
+                    Err(SolverError::NotConverged {
+                        rank,
+                        step,
+                        iterations: info.iterations,
+                        residual: res,
+                        tolerance: self.params.tolerance,
+                    })
+                }
+            }
+            Err(e) => Err(h(e)),
+        }
+    }
+
+    /// A finite solution within the tolerance (unless the iterations are fixed).
+    fn check_solution(
+        &self,
+        info: SolveInfo,
+        finite: bool,
+        step: u64,
+    ) -> Result<SolveInfo, SolverError> {
+        let rank = self.rank;
+        let res = info.residual;
+        if !res.is_finite() || !finite {
+            return Err(SolverError::NonFinite {
+                rank,
+                step,
+                residual: res,
+            });
+        }
+        if self.params.fixed_iterations.is_none() && res > self.params.tolerance {
+            return Err(SolverError::NotConverged {
+                rank,
+                step,
+                iterations: info.iterations,
+                residual: res,
+                tolerance: self.params.tolerance,
+            });
+        }
+        Ok(info)
+    }
+
     /// Solve A x = b for this rank's rows; `x` holds the initial guess and receives the
     /// solution. Collective over the communicator.
     pub fn solve(&mut self, b: &[f64], x: &mut [f64], step: u64) -> Result<SolveInfo, SolverError> {
@@ -399,33 +638,7 @@ impl PpeSolver {
         let (pa, pb, px) = self.objects().map_err(h)?;
         // SAFETY: the objects belong to this solver's live IJ matrix and vectors.
         let solved = unsafe { result::HYPRE_ParCSRGMRESSolve(self.gmres.0, pa, pb, px) };
-        let (mut its, mut res) = (0i32, 0f64);
-        // SAFETY: each call writes one scalar.
-        unsafe {
-            result::HYPRE_ParCSRGMRESGetNumIterations(self.gmres.0, &mut its).map_err(h)?;
-            result::HYPRE_ParCSRGMRESGetFinalRelativeResidualNorm(self.gmres.0, &mut res)
-                .map_err(h)?;
-        }
-        let info = SolveInfo {
-            iterations: its as u32,
-            residual: res,
-        };
-        let fixed = self.params.fixed_iterations.is_some();
-        match solved {
-            Ok(()) => {}
-            Err(e) if e.is_convergence_only() => {
-                if !fixed {
-                    return Err(SolverError::NotConverged {
-                        rank,
-                        step,
-                        iterations: info.iterations,
-                        residual: res,
-                        tolerance: self.params.tolerance,
-                    });
-                }
-            }
-            Err(e) => return Err(h(e)),
-        }
+        let info = self.outcome(solved, step)?;
         // SAFETY: indices and x hold n entries.
         unsafe {
             result::HYPRE_IJVectorGetValues(
@@ -436,22 +649,6 @@ impl PpeSolver {
             )
             .map_err(h)?;
         }
-        if !res.is_finite() || x.iter().any(|v| !v.is_finite()) {
-            return Err(SolverError::NonFinite {
-                rank,
-                step,
-                residual: res,
-            });
-        }
-        if !fixed && res > self.params.tolerance {
-            return Err(SolverError::NotConverged {
-                rank,
-                step,
-                iterations: info.iterations,
-                residual: res,
-                tolerance: self.params.tolerance,
-            });
-        }
-        Ok(info)
+        self.check_solution(info, x.iter().all(|v| v.is_finite()), step)
     }
 }

@@ -78,6 +78,14 @@ checked! {
     HYPRE_IJMatrixSetObjectType(m: IjM, t: Int);
     HYPRE_IJMatrixSetDiagOffdSizes(m: IjM, diag: *const Int, offd: *const Int);
     HYPRE_IJMatrixInitialize(m: IjM);
+    HYPRE_SetMemoryLocation(location: Int);
+    HYPRE_SetExecutionPolicy(policy: Int);
+    HYPRE_IJMatrixInitialize_v2(m: IjM, location: Int);
+    HYPRE_IJMatrixSetValues2(m: IjM, nrows: Int, ncols: *mut Int, rows: *const Big, row_indexes: *const Int, cols: *const Big, values: *const Real);
+    HYPRE_IJVectorInitialize_v2(v: IjV, location: Int);
+    HYPRE_ParVectorInnerProd(x: ParV, y: ParV, prod: *mut Real);
+    HYPRE_BoomerAMGSetRelaxOrder(s: Solver, v: Int);
+    HYPRE_BoomerAMGSetKeepTranspose(s: Solver, v: Int);
     HYPRE_IJMatrixSetValues(m: IjM, nrows: Int, ncols: *mut Int, rows: *const Big, cols: *const Big, values: *const Real);
     HYPRE_IJMatrixAssemble(m: IjM);
     HYPRE_IJMatrixGetObject(m: IjM, object: *mut *mut c_void);

@@ -22,6 +22,12 @@ pub type HYPRE_Solver = *mut c_void;
 
 /// `HYPRE_PARCSR` object type.
 pub const HYPRE_PARCSR: HYPRE_Int = 5555;
+/// `HYPRE_MEMORY_DEVICE` (`HYPRE_MemoryLocation`) and `HYPRE_EXEC_DEVICE`
+/// (`HYPRE_ExecutionPolicy`): both 1 in hypre 2.26 and 2.32.
+pub const HYPRE_MEMORY_DEVICE: HYPRE_Int = 1;
+pub const HYPRE_EXEC_DEVICE: HYPRE_Int = 1;
+pub const HYPRE_MEMORY_HOST: HYPRE_Int = 0;
+pub const HYPRE_EXEC_HOST: HYPRE_Int = 0;
 /// The convergence error bit (`HYPRE_ERROR_CONV`).
 pub const HYPRE_ERROR_CONV: HYPRE_Int = 256;
 
@@ -81,6 +87,33 @@ macro_rules! hypre_api {
     };
 }
 
+impl Api {
+    /// `cudaSetDevice(device)` through the CUDA runtime this hypre links (found among the
+    /// library's dependencies); an error naming the library when it links none: a CPU
+    /// build, which cannot take device buffers.
+    pub fn cuda_set_device(&self, device: i32) -> Result<(), String> {
+        // SAFETY: cudaSetDevice has this signature in every CUDA runtime.
+        let f = unsafe {
+            self._lib
+                .get::<unsafe extern "C" fn(i32) -> i32>(b"cudaSetDevice\0")
+        }
+        .map_err(|_| {
+            format!(
+                "{} is a CPU build of hypre (it links no CUDA runtime); solver.location = \
+                 device needs a CUDA build, named by EISPH_HYPRE",
+                self.path
+            )
+        })?;
+        // SAFETY: a plain runtime call with an ordinal.
+        match unsafe { f(device) } {
+            0 => Ok(()),
+            e => Err(format!(
+                "cudaSetDevice({device}) failed with CUDA error {e}"
+            )),
+        }
+    }
+}
+
 static API: std::sync::OnceLock<Api> = std::sync::OnceLock::new();
 
 /// Load hypre once: from `$EISPH_HYPRE` (a path to a libHYPRE shared library: Debian's CPU
@@ -126,6 +159,8 @@ hypre_api! {
     pub fn HYPRE_GetError() -> HYPRE_Int;
     pub fn HYPRE_ClearAllErrors() -> HYPRE_Int;
     pub fn HYPRE_DescribeError(code: HYPRE_Int, descr: *mut c_char);
+    pub fn HYPRE_SetMemoryLocation(location: HYPRE_Int) -> HYPRE_Int;
+    pub fn HYPRE_SetExecutionPolicy(policy: HYPRE_Int) -> HYPRE_Int;
 
     pub fn HYPRE_IJMatrixCreate(
         comm: MPI_Comm,
@@ -143,6 +178,16 @@ hypre_api! {
         offdiag_sizes: *const HYPRE_Int,
     ) -> HYPRE_Int;
     pub fn HYPRE_IJMatrixInitialize(matrix: HYPRE_IJMatrix) -> HYPRE_Int;
+    pub fn HYPRE_IJMatrixInitialize_v2(matrix: HYPRE_IJMatrix, location: HYPRE_Int) -> HYPRE_Int;
+    pub fn HYPRE_IJMatrixSetValues2(
+        matrix: HYPRE_IJMatrix,
+        nrows: HYPRE_Int,
+        ncols: *mut HYPRE_Int,
+        rows: *const HYPRE_BigInt,
+        row_indexes: *const HYPRE_Int,
+        cols: *const HYPRE_BigInt,
+        values: *const HYPRE_Real,
+    ) -> HYPRE_Int;
     pub fn HYPRE_IJMatrixSetValues(
         matrix: HYPRE_IJMatrix,
         nrows: HYPRE_Int,
@@ -163,6 +208,12 @@ hypre_api! {
     pub fn HYPRE_IJVectorDestroy(vector: HYPRE_IJVector) -> HYPRE_Int;
     pub fn HYPRE_IJVectorSetObjectType(vector: HYPRE_IJVector, t: HYPRE_Int) -> HYPRE_Int;
     pub fn HYPRE_IJVectorInitialize(vector: HYPRE_IJVector) -> HYPRE_Int;
+    pub fn HYPRE_IJVectorInitialize_v2(vector: HYPRE_IJVector, location: HYPRE_Int) -> HYPRE_Int;
+    pub fn HYPRE_ParVectorInnerProd(
+        x: HYPRE_ParVector,
+        y: HYPRE_ParVector,
+        prod: *mut HYPRE_Real,
+    ) -> HYPRE_Int;
     pub fn HYPRE_IJVectorSetValues(
         vector: HYPRE_IJVector,
         nvalues: HYPRE_Int,
@@ -203,6 +254,8 @@ hypre_api! {
     pub fn HYPRE_BoomerAMGSetMaxIter(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetTol(solver: HYPRE_Solver, v: HYPRE_Real) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetPrintLevel(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
+    pub fn HYPRE_BoomerAMGSetRelaxOrder(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
+    pub fn HYPRE_BoomerAMGSetKeepTranspose(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
 
     pub fn HYPRE_ParCSRGMRESCreate(comm: MPI_Comm, solver: *mut HYPRE_Solver) -> HYPRE_Int;
     pub fn HYPRE_ParCSRGMRESDestroy(solver: HYPRE_Solver) -> HYPRE_Int;

@@ -81,7 +81,12 @@ const ENTRIES: &[(&str, &[&str])] = &[
     ("reduce", &["max_speed"]),
     (
         "ppe",
-        &["ppe_laplace_2d", "ppe_laplace_3d", "scatter_entries"],
+        &[
+            "ppe_laplace_2d",
+            "ppe_laplace_3d",
+            "scatter_entries",
+            "hypre_rows",
+        ],
     ),
     ("errors", &["error_sums_2d", "error_sums_3d"]),
 ];
@@ -265,6 +270,11 @@ thread_local! {
 /// call, in seconds, once they have finished; a kernel's failure is the error.
 pub fn take_busy_seconds() -> Result<f64, CudaError> {
     PENDING.with(|p| p.borrow_mut().drain()).map(|ms| ms * 1e-3)
+}
+
+/// Wait for all work of the current context (the solver rank's, after a CUDA hypre solve).
+pub fn synchronize() -> Result<(), CudaError> {
+    ck("cuCtxSynchronize", result::ctx::synchronize())
 }
 
 /// A CUDA stream of the current context (blocking: it orders with the legacy null stream,
