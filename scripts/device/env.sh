@@ -13,3 +13,12 @@ export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 missing=$(ldd .dist/bin/eisph | grep "not found" || true)
 if [ -n "$missing" ]; then echo "env: missing libraries: $missing" >&2; fi
+# The CUDA hypre, when carried: its CUDA libraries (cudart 13, cuSPARSE 12) are the
+# machine's toolkit's.
+if [ -f .dist/libHYPRE-cuda.so.xz ]; then
+  [ -f /tmp/eisph-lib/libHYPRE-cuda.so ] || xz -dc .dist/libHYPRE-cuda.so.xz > /tmp/eisph-lib/libHYPRE-cuda.so
+  export EISPH_HYPRE_CUDA=/tmp/eisph-lib/libHYPRE-cuda.so
+  for d in /usr/local/cuda/lib64 /usr/local/cuda/targets/x86_64-linux/lib; do
+    [ -d "$d" ] && export LD_LIBRARY_PATH=$LD_LIBRARY_PATH:$d
+  done
+fi

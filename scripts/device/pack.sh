@@ -29,3 +29,10 @@ for l in sys.stdin:
 done
 cp -r scripts/device/*.sh scripts/mps-run.sh .dist/
 du -sh .dist .dist/lib/* | sed 's/^/pack: /'
+# A CUDA build of hypre (scripts/hypre-cuda/build.sh), if one was made here: carried
+# compressed (it is 80 MB stripped); env.sh unpacks it and names it in EISPH_HYPRE_CUDA.
+cuda_hypre=${EISPH_HYPRE_CUDA_SO:-/work/hypre-cuda/libHYPRE-cuda.so}
+if [ -f "$cuda_hypre" ]; then
+  xz -T0 -6 -c "$cuda_hypre" > .dist/libHYPRE-cuda.so.xz
+  du -sh .dist/libHYPRE-cuda.so.xz | sed 's/^/pack: /'
+fi

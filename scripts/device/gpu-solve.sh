@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# The PPE solve in device memory (a CUDA hypre, solver.location = device) against CPU
+# hypre on the machine's cores, 2D Taylor–Green and the 3D Taylor–Green, with fixed 8
+# iterations and with tolerance 1e-12. Particle-steps per second of the main loop, the
+# solve's share, set-up time and device memory. Repository root, after pack.sh with a
+# CUDA hypre (EISPH_HYPRE_CUDA from env.sh).
+#   scripts/device/gpu-solve.sh [DP2D] [DP3D] [STEPS] [CPU_RANKS]
+set -uo pipefail
+source "$(dirname "$0")/env.sh"
+dp2=${1:-0.00025} dp3=${2:-0.00641025641025641} steps=${3:-5} ranks=${4:-16}
+out=${OUT:-/tmp}/gpu-solve
+mkdir -p "$out"
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+mk() { # name base dp location mode
+  python3 - "$@" "$steps" <<'PY'
+import json, sys
+name, base, dp, loc, mode, steps = sys.argv[1:7]
+v = json.load(open(base))
+v["name"] = name
+v["particles"]["dp"] = float(dp)
+s = {"location": loc, "amg": {"coarsening": "pmis", "interpolation": "extended_i",
+     "smoother": "l1_jacobi", "max_interp_elements": 4, "relax_order": 0,
+     "keep_transpose": loc == "device"}}
+if v["dimensions"] == 3:
+    s["amg"]["strong_threshold"] = 0.5
+if mode == "fixed8":
+    s["fixed_iterations"] = 8
+else:
+    s["tolerance"] = 1e-12
+v["solver"] = s
+v["output"] = {"lines": False, "progress": "never", "keep_last_good": False}
+# About `steps` steps: Δt = dp / (C u_max) with u_max ≈ u_ref = 1 (a few more where
+# u_max exceeds it).
+v["time"]["end_time"] = int(steps) * float(dp) / v["time"].get("dt_factor", 20.0)
+json.dump(v, open(f"/tmp/{name}.json", "w"))
+PY
+}
+run() { # name np
+  local name=$1 np=$2
+  /usr/bin/time -f "%e s wall, %M KiB max RSS" scripts/mps-run.sh mpirun --bind-to none \
+    --oversubscribe -np "$np" eisph run "/tmp/$name.json" --backend cuda --out "/tmp/$name" \
+    --force --quiet > "$out/$name.log" 2>&1
+  echo "$name (N = $np): rc $? $(tail -2 "$out/$name.log" | tr '\n' ' ')"
+  cp "/tmp/$name/metrics.json" "$out/$name-metrics.json" 2>/dev/null
+  cp "/tmp/$name/timing.md" "$out/$name-timing.md" 2>/dev/null
+  cp "/tmp/$name/memory.md" "$out/$name-memory.md" 2>/dev/null
+}
+for mode in fixed8 tol12; do
+  mk "tgv2d-dev-$mode" profiles/tgv2d.json "$dp2" device "$mode"
+  EISPH_HYPRE=$EISPH_HYPRE_CUDA run "tgv2d-dev-$mode" 1
+  mk "tgv3d-dev-$mode" profiles/tgv3d.json "$dp3" device "$mode"
+  EISPH_HYPRE=$EISPH_HYPRE_CUDA run "tgv3d-dev-$mode" 1
+done
+if [ "$ranks" -gt 0 ]; then
+  mk tgv2d-cpu-fixed8 profiles/tgv2d.json "$dp2" host fixed8
+  run tgv2d-cpu-fixed8 "$ranks"
+  mk tgv3d-cpu-fixed8 profiles/tgv3d.json "$dp3" host fixed8
+  run tgv3d-cpu-fixed8 "$ranks"
+fi
+python3 - "$out" <<'PY' | tee "$out/gpu-solve.md"
+import json, glob, os, sys
+out = sys.argv[1]
+print("| run | particles | steps | its/step | s/step | particle-steps/s | solve % | set-up s |")
+print("|---|---|---|---|---|---|---|---|")
+for f in sorted(glob.glob(f"{out}/*-metrics.json")):
+    m = json.load(open(f)); name = os.path.basename(f)[:-13]
+    n, k = m["particles"]["total"], m["steps"]
+    if not k: continue
+    t = m["main_loop_seconds"] / k
+    its = sum(m["solver_iterations"]) / k
+    tm = open(f"{out}/{name}-timing.md").read() if os.path.exists(f"{out}/{name}-timing.md") else ""
+    solve = ""
+    for line in tm.splitlines():
+        if line.startswith("| Solve PPE"):
+            solve = line.split("|")[2].strip()
+    print(f"| {name} | {n} | {k} | {its:.1f} | {t:.4f} | {n/t:.3e} | {solve} | {m['setup_seconds']:.1f} |")
+PY
