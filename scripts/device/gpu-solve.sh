@@ -4,10 +4,11 @@
 # iterations and with tolerance 1e-12. Particle-steps per second of the main loop, the
 # solve's share, set-up time and device memory. Repository root, after pack.sh with a
 # CUDA hypre (EISPH_HYPRE_CUDA from env.sh).
-#   scripts/device/gpu-solve.sh [DP2D] [DP3D] [STEPS] [CPU_RANKS]
+#   scripts/device/gpu-solve.sh [DP2D] [DP3D] [STEPS] [CPU_RANKS (0: none)] [MODES]
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp2=${1:-0.00025} dp3=${2:-0.00641025641025641} steps=${3:-5} ranks=${4:-16}
+modes=${5:-"fixed8 tol12"}
 out=${OUT:-/tmp}/gpu-solve
 mkdir -p "$out"
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
@@ -45,7 +46,7 @@ run() { # name np
   cp "/tmp/$name/timing.md" "$out/$name-timing.md" 2>/dev/null
   cp "/tmp/$name/memory.md" "$out/$name-memory.md" 2>/dev/null
 }
-for mode in fixed8 tol12; do
+for mode in $modes; do
   mk "tgv2d-dev-$mode" profiles/tgv2d.json "$dp2" device "$mode"
   EISPH_HYPRE=$EISPH_HYPRE_CUDA run "tgv2d-dev-$mode" 1
   mk "tgv3d-dev-$mode" profiles/tgv3d.json "$dp3" device "$mode"
