@@ -65,6 +65,8 @@ print("| run | particles | steps | its/step | s/step | particle-steps/s | solve 
 print("|---|---|---|---|---|---|---|---|")
 for f in sorted(glob.glob(f"{out}/*-metrics.json")):
     m = json.load(open(f)); name = os.path.basename(f)[:-13]
+    if "particles" not in m:
+        print(f"| {name} | failed: {m.get('error')} | | | | | | |"); continue
     n, k = m["particles"]["total"], m["steps"]
     if not k: continue
     t = m["main_loop_seconds"] / k

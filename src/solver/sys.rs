@@ -62,13 +62,22 @@ macro_rules! hypre_api {
             /// `lib` is a hypre library of the ABI above (32-bit ints, double reals).
             unsafe fn resolve(lib: libloading::Library, path: String) -> Result<Self, String> {
                 $(
-                    // SAFETY: the symbol has this signature in hypre 2.26's headers.
-                    let $name = *unsafe {
-                        lib.get::<unsafe extern "C" fn($($ty),*) $(-> $ret)?>(
-                            concat!(stringify!($name), "\0").as_bytes(),
-                        )
-                    }
-                    .map_err(|e| format!("{path}: no {}: {e}", stringify!($name)))?;
+                    let $name = {
+                        let mut found = None;
+                        for cand in aliases(stringify!($name)) {
+                            // SAFETY: the symbol has this signature in hypre 2.26's and
+                            // 2.32's headers.
+                            if let Ok(f) = unsafe {
+                                lib.get::<unsafe extern "C" fn($($ty),*) $(-> $ret)?>(
+                                    format!("{cand}\0").as_bytes(),
+                                )
+                            } {
+                                found = Some(*f);
+                                break;
+                            }
+                        }
+                        found.ok_or_else(|| format!("{path}: no {}", stringify!($name)))?
+                    };
                 )*
                 Ok(Api { path, _lib: lib, $($name,)* })
             }
@@ -111,6 +120,15 @@ impl Api {
                 "cudaSetDevice({device}) failed with CUDA error {e}"
             )),
         }
+    }
+}
+
+/// The names an entry point goes by: hypre 2.29 and later export `HYPRE_Init` only as a
+/// macro for `HYPRE_Initialize`.
+fn aliases(name: &'static str) -> Vec<&'static str> {
+    match name {
+        "HYPRE_Init" => vec!["HYPRE_Init", "HYPRE_Initialize"],
+        _ => vec![name],
     }
 }
 

@@ -207,15 +207,32 @@ impl Gpu {
     }
 }
 
-/// Event pairs of this thread's launches not yet read, and spare ones for reuse.
+/// Event pairs of this thread's launches not yet read, and spare ones for reuse, all of
+/// one context (`ctx`): when the thread's current context changes (a new [`Gpu`] after the
+/// last one was released), the old events are forgotten, not used or destroyed — they
+/// died with their context.
 #[derive(Default)]
 struct Pending {
+    ctx: usize,
     pending: Vec<(sys::CUevent, sys::CUevent)>,
     spare: Vec<(sys::CUevent, sys::CUevent)>,
 }
 
+fn current_ctx() -> usize {
+    let mut c: sys::CUcontext = std::ptr::null_mut();
+    // SAFETY: writes the current context (null if none) into c.
+    let _ = unsafe { sys::cuCtxGetCurrent(&mut c) };
+    c as usize
+}
+
 impl Pending {
     fn pair(&mut self) -> Result<(sys::CUevent, sys::CUevent), CudaError> {
+        let ctx = current_ctx();
+        if ctx != self.ctx {
+            self.pending.clear();
+            self.spare.clear();
+            self.ctx = ctx;
+        }
         if let Some(p) = self.spare.pop() {
             return Ok(p);
         }
@@ -228,10 +245,19 @@ impl Pending {
 
     /// Wait for the pending launches; their summed GPU time (ms).
     fn drain(&mut self) -> Result<f64, CudaError> {
+        if self.pending.is_empty() {
+            return Ok(0.0);
+        }
+        if current_ctx() != self.ctx {
+            // Launched in a context that is gone: nothing to wait for.
+            self.pending.clear();
+            self.spare.clear();
+            return Ok(0.0);
+        }
         let mut ms = 0.0;
         let mut first_err = None;
         for (a, b) in self.pending.drain(..) {
-            // SAFETY: a and b were recorded by `launch`.
+            // SAFETY: a and b were recorded by `launch` in the current context.
             match unsafe { result::event::synchronize(b) }
                 .and_then(|_| unsafe { result::event::elapsed(a, b) })
             {
@@ -249,17 +275,9 @@ impl Pending {
     }
 }
 
-impl Drop for Pending {
-    fn drop(&mut self) {
-        for (a, b) in self.pending.drain(..).chain(self.spare.drain(..)) {
-            // SAFETY: created by `pair`, destroyed once.
-            unsafe {
-                let _ = result::event::destroy(a);
-                let _ = result::event::destroy(b);
-            }
-        }
-    }
-}
+// No Drop: at thread exit the context may already be released (its events with it), and
+// destroying a dead context's event can crash the driver; a live context frees its own
+// events when it goes.
 
 thread_local! {
     /// This thread's launches whose GPU time is not read yet.

@@ -84,7 +84,6 @@ fn p<T>(x: &mut T) -> *mut c_void {
 
 /// One partition's particles and fields on a GPU.
 pub struct CudaBackend<'a, const D: usize> {
-    gpu: Arc<Gpu>,
     lat: &'a Lattice<D>,
     bnd: &'a Boundaries,
     flow: Flow,
@@ -134,6 +133,9 @@ pub struct CudaBackend<'a, const D: usize> {
     p_host: Vec<f64>,
     /// The last good state on the device ([`Backend::keep_good`]), allocated at first use.
     good: Option<([DevBuf<f64>; D], DevBuf<f64>)>,
+    /// Last: fields drop in order, and the buffers, streams and events above must go
+    /// while the context this may be the last holder of is alive.
+    gpu: Arc<Gpu>,
 }
 
 impl<'a, const D: usize> CudaBackend<'a, D> {
