@@ -295,121 +295,100 @@ fn rows<const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::profile::{CoefficientStorage, GradientCorrection};
-    use crate::test_support::{cavity_flow, grid2, tg_flow};
+    use crate::test_support::{cavity_flow, tg_flow, with_grid_sph};
 
     #[test]
     fn unit_diagonal_and_boundary_rows() {
-        let (dp, hr) = (0.1, 2f64.sqrt());
-        let (lat, nb) = grid2(dp, hr);
-        let sph = Sph::new(
-            &lat,
-            &nb,
-            hr * dp,
-            CoefficientStorage::Stored,
-            GradientCorrection::None,
-        );
-        for flow in [cavity_flow(), tg_flow()] {
-            let bnd = Boundaries::new(&flow, &lat);
-            let g = [0.0, -9.81];
-            let ppe = Ppe::assemble(&sph, &bnd, &flow, Some(&g), None);
-            assert_eq!(ppe.rows(), lat.len());
-            for i in 0..ppe.rows() {
-                assert!((ppe.diagonal(i) - 1.0).abs() < 1e-14, "row {i}");
-            }
-            for (d, b) in lat.dummies.iter().zip(&bnd.dummies) {
-                let i = d.dummy as usize;
-                let r = ppe.row_start[i]..ppe.row_start[i + 1];
-                let entries: Vec<(u32, f64)> = r.map(|k| (ppe.col[k], ppe.val[k])).collect();
-                match bc::rule(*b).pressure {
-                    PressureBc::Dirichlet => {
-                        assert_eq!(ppe.kind[i], RowKind::DummyDirichlet);
-                        assert!(
-                            entries.contains(&(d.wall, -2.0)) && entries.contains(&(d.interp, 1.0))
-                        );
-                        assert_eq!(entries.len(), 3);
-                    }
-                    PressureBc::Neumann => {
-                        assert_eq!(ppe.kind[i], RowKind::DummyNeumann);
-                        assert_eq!(entries.len(), 2);
-                        // Hydrostatic check: p = ρ g·x satisfies p_D − p_I = 2Δξ ρ g·n.
-                        let p = |j: usize| 1.0 * (g[0] * lat.pos[0][j] + g[1] * lat.pos[1][j]);
-                        let lhs = p(i) - p(d.interp as usize);
-                        assert!(
-                            (lhs - ppe.value[i]).abs() < 1e-12,
-                            "{lhs} vs {}",
-                            ppe.value[i]
-                        );
+        with_grid_sph(0.1, 2f64.sqrt(), |lat, sph| {
+            for flow in [cavity_flow(), tg_flow()] {
+                let bnd = Boundaries::new(&flow, lat);
+                let g = [0.0, -9.81];
+                let ppe = Ppe::assemble(sph, &bnd, &flow, Some(&g), None);
+                assert_eq!(ppe.rows(), lat.len());
+                for i in 0..ppe.rows() {
+                    assert!((ppe.diagonal(i) - 1.0).abs() < 1e-14, "row {i}");
+                }
+                for (d, b) in lat.dummies.iter().zip(&bnd.dummies) {
+                    let i = d.dummy as usize;
+                    let r = ppe.row_start[i]..ppe.row_start[i + 1];
+                    let entries: Vec<(u32, f64)> = r.map(|k| (ppe.col[k], ppe.val[k])).collect();
+                    match bc::rule(*b).pressure {
+                        PressureBc::Dirichlet => {
+                            assert_eq!(ppe.kind[i], RowKind::DummyDirichlet);
+                            assert!(
+                                entries.contains(&(d.wall, -2.0))
+                                    && entries.contains(&(d.interp, 1.0))
+                            );
+                            assert_eq!(entries.len(), 3);
+                        }
+                        PressureBc::Neumann => {
+                            assert_eq!(ppe.kind[i], RowKind::DummyNeumann);
+                            assert_eq!(entries.len(), 2);
+                            // Hydrostatic check: p = ρ g·x satisfies p_D − p_I = 2Δξ ρ g·n.
+                            let p = |j: usize| 1.0 * (g[0] * lat.pos[0][j] + g[1] * lat.pos[1][j]);
+                            let lhs = p(i) - p(d.interp as usize);
+                            assert!(
+                                (lhs - ppe.value[i]).abs() < 1e-12,
+                                "{lhs} vs {}",
+                                ppe.value[i]
+                            );
+                        }
                     }
                 }
             }
-        }
+        });
     }
 
     /// The device assembly's layout is the host matrix's: the same row pointers, kinds and
     /// boundary values, and its fixed entries are the host's boundary rows, in place.
     #[test]
     fn layout_matches_the_assembled_matrix() {
-        let (dp, hr) = (0.1, 2f64.sqrt());
-        let (lat, nb) = grid2(dp, hr);
-        let sph = Sph::new(
-            &lat,
-            &nb,
-            hr * dp,
-            CoefficientStorage::Stored,
-            GradientCorrection::None,
-        );
-        for flow in [cavity_flow(), tg_flow()] {
-            let bnd = Boundaries::new(&flow, &lat);
-            let g = [0.0, -9.81];
-            let pin = Some((lat.nearest_inside(&[0.0, 0.5]), 0.25));
-            let full = Ppe::assemble(&sph, &bnd, &flow, Some(&g), pin);
-            let (lay, fixed) = Ppe::layout(&sph, &bnd, &flow, Some(&g), pin);
-            assert_eq!(lay.row_start, full.row_start);
-            assert_eq!(lay.kind, full.kind);
-            assert!(lay.col.is_empty() && lay.val.is_empty());
-            let mut covered = vec![false; full.nnz()];
-            for k in 0..fixed.at.len() {
-                let at = fixed.at[k] as usize;
-                assert_eq!((fixed.col[k], fixed.val[k]), (full.col[at], full.val[at]));
-                covered[at] = true;
-            }
-            for i in 0..full.rows() {
-                let r = full.row_start[i]..full.row_start[i + 1];
-                let laplace = full.kind[i] == RowKind::Laplace;
-                assert!(r.clone().all(|k| covered[k] != laplace), "row {i}");
-                if laplace {
-                    assert_eq!(lay.value[i], 0.0);
-                } else {
-                    assert_eq!(lay.value[i], full.value[i]);
+        with_grid_sph(0.1, 2f64.sqrt(), |lat, sph| {
+            for flow in [cavity_flow(), tg_flow()] {
+                let bnd = Boundaries::new(&flow, lat);
+                let g = [0.0, -9.81];
+                let pin = Some((lat.nearest_inside(&[0.0, 0.5]), 0.25));
+                let full = Ppe::assemble(sph, &bnd, &flow, Some(&g), pin);
+                let (lay, fixed) = Ppe::layout(sph, &bnd, &flow, Some(&g), pin);
+                assert_eq!(lay.row_start, full.row_start);
+                assert_eq!(lay.kind, full.kind);
+                assert!(lay.col.is_empty() && lay.val.is_empty());
+                let mut covered = vec![false; full.nnz()];
+                for k in 0..fixed.at.len() {
+                    let at = fixed.at[k] as usize;
+                    assert_eq!((fixed.col[k], fixed.val[k]), (full.col[at], full.val[at]));
+                    covered[at] = true;
+                }
+                for i in 0..full.rows() {
+                    let r = full.row_start[i]..full.row_start[i + 1];
+                    let laplace = full.kind[i] == RowKind::Laplace;
+                    assert!(r.clone().all(|k| covered[k] != laplace), "row {i}");
+                    if laplace {
+                        assert_eq!(lay.value[i], 0.0);
+                    } else {
+                        assert_eq!(lay.value[i], full.value[i]);
+                    }
                 }
             }
-        }
+        });
     }
 
     /// Without a pin the all-Neumann matrix annihilates constants (singular); the pin
     /// replaces one row by the identity, which removes the null space.
     #[test]
     fn all_neumann_is_singular_until_pinned() {
-        let (dp, hr) = (0.1, 2f64.sqrt());
-        let (lat, nb) = grid2(dp, hr);
-        let sph = Sph::new(
-            &lat,
-            &nb,
-            hr * dp,
-            CoefficientStorage::Stored,
-            GradientCorrection::None,
-        );
-        let flow = cavity_flow();
-        let bnd = Boundaries::new(&flow, &lat);
-        let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);
-        let ones = vec![1.0; lat.len()];
-        let r = ppe.matvec(&ones);
-        assert!(r.iter().all(|v| v.abs() < 1e-12));
-        let pin = lat.nearest_inside(&[0.0, 0.5]);
-        let ppe = Ppe::assemble(&sph, &bnd, &flow, None, Some((pin, 0.0)));
-        let r = ppe.matvec(&ones);
-        assert_eq!(r[pin], 1.0);
-        assert_eq!(ppe.kind[pin], RowKind::Pin);
+        with_grid_sph(0.1, 2f64.sqrt(), |lat, sph| {
+            let flow = cavity_flow();
+            let bnd = Boundaries::new(&flow, lat);
+            let ppe = Ppe::assemble(sph, &bnd, &flow, None, None);
+            let ones = vec![1.0; lat.len()];
+            let r = ppe.matvec(&ones);
+            assert!(r.iter().all(|v| v.abs() < 1e-12));
+            let pin = lat.nearest_inside(&[0.0, 0.5]);
+            let ppe = Ppe::assemble(sph, &bnd, &flow, None, Some((pin, 0.0)));
+            let r = ppe.matvec(&ones);
+            assert_eq!(r[pin], 1.0);
+            assert_eq!(ppe.kind[pin], RowKind::Pin);
+        });
     }
 }

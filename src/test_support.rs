@@ -40,3 +40,21 @@ pub fn tg_flow() -> Flow {
         dummy_velocity: DummyVelocityMode::Extrapolated,
     }
 }
+
+/// The 2D test grid with its operators (stored coefficients, no gradient correction),
+/// handed to `f`: the set-up the PPE and error tests share.
+pub fn with_grid_sph<R>(
+    dp: f64,
+    h_over_dp: f64,
+    f: impl FnOnce(&Lattice<2>, &crate::operators::Sph<'_, 2>) -> R,
+) -> R {
+    let (lat, nb) = grid2(dp, h_over_dp);
+    let sph = crate::operators::Sph::new(
+        &lat,
+        &nb,
+        h_over_dp * dp,
+        crate::profile::CoefficientStorage::Stored,
+        crate::profile::GradientCorrection::None,
+    );
+    f(&lat, &sph)
+}

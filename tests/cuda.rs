@@ -152,27 +152,18 @@ fn cuda_hypre_solves_like_cpu_hypre() {
         });
     });
     let run = |w: &serde_json::Value, n: usize, hypre: Option<&str>| {
-        let name = w["name"].as_str().unwrap().to_string();
-        let path = tmp.path().join(format!("{name}-np{n}.json"));
-        std::fs::write(&path, serde_json::to_string_pretty(w).unwrap()).unwrap();
-        let out = tmp.path().join("runs").join(format!("{name}-np{n}"));
-        let args = [
-            "run",
-            path.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--force",
-            "--backend",
-            "cuda",
-        ];
-        let mut c = common::command(n, &args);
-        match hypre {
-            Some(h) => c.env("EISPH_HYPRE", h),
-            None => c.env_remove("EISPH_HYPRE"),
-        };
-        let o = c.current_dir(tmp.path()).output().unwrap();
-        assert!(o.status.success(), "{name} N = {n}: {}", common::text(&o));
+        let (o, out) = common::run_profile_with(tmp.path(), w, n, &["--backend", "cuda"], |c| {
+            match hypre {
+                Some(h) => c.env("EISPH_HYPRE", h),
+                None => c.env_remove("EISPH_HYPRE"),
+            };
+        });
+        assert!(
+            o.status.success(),
+            "{} N = {n}: {}",
+            w["name"],
+            common::text(&o)
+        );
         out
     };
     let host = run(&v, 1, None);

@@ -840,34 +840,26 @@ mod tests {
         use crate::backend::Backend;
         use crate::backend::cpu::CpuBackend;
         use crate::bc::Boundaries;
-        use crate::operators::Sph;
-        use crate::profile::{CoefficientStorage, GradientCorrection};
-        let (dp, hr) = (0.05, 2f64.sqrt());
-        let (lat, nb) = crate::test_support::grid2(dp, hr);
         let flow = crate::test_support::tg_flow();
-        let sph = Sph::new(
-            &lat,
-            &nb,
-            hr * dp,
-            CoefficientStorage::Stored,
-            GradientCorrection::None,
-        );
-        let bnd = Boundaries::new(&flow, &lat);
-        let ppe = crate::ppe::Ppe::assemble(&sph, &bnd, &flow, None, None);
-        let (mut u, mut p) = initial_fields(&lat, &flow);
-        // A perturbed state, so that the errors are not zero.
-        for i in 0..lat.len() {
-            u[0][i] *= 1.0 + 0.01 * (i % 7) as f64;
-            p[i] += 1e-3 * (i % 5) as f64;
-        }
-        let t = 0.05;
-        let host = errors(&lat, &flow, &u, &p, t).unwrap();
-        let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, [0.0; 2], u, p, vec![0.0; lat.len()]);
-        let s = be.error_sums(t);
-        let e = errors_from_sums(&s, flow.pressure_is_absolute());
-        assert!(host.velocity_l2 > 1e-4 && host.pressure_l2 > 1e-4);
-        assert!((e.velocity_l2 - host.velocity_l2).abs() < 1e-12 * host.velocity_l2);
-        assert!((e.pressure_l2 - host.pressure_l2).abs() < 1e-12 * host.pressure_l2);
+        crate::test_support::with_grid_sph(0.05, 2f64.sqrt(), |lat, sph| {
+            let bnd = Boundaries::new(&flow, lat);
+            let ppe = crate::ppe::Ppe::assemble(sph, &bnd, &flow, None, None);
+            let (mut u, mut p) = initial_fields(lat, &flow);
+            // A perturbed state, so that the errors are not zero.
+            for i in 0..lat.len() {
+                u[0][i] *= 1.0 + 0.01 * (i % 7) as f64;
+                p[i] += 1e-3 * (i % 5) as f64;
+            }
+            let t = 0.05;
+            let host = errors(lat, &flow, &u, &p, t).unwrap();
+            let mut be =
+                CpuBackend::new(sph, &bnd, flow, &ppe, [0.0; 2], u, p, vec![0.0; lat.len()]);
+            let s = be.error_sums(t);
+            let e = errors_from_sums(&s, flow.pressure_is_absolute());
+            assert!(host.velocity_l2 > 1e-4 && host.pressure_l2 > 1e-4);
+            assert!((e.velocity_l2 - host.velocity_l2).abs() < 1e-12 * host.velocity_l2);
+            assert!((e.pressure_l2 - host.pressure_l2).abs() < 1e-12 * host.pressure_l2);
+        });
     }
 
     /// The steps left to the end time are equal and never longer than the stability limit.

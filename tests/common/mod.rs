@@ -117,6 +117,18 @@ pub fn run_profile_n(
     n: usize,
     extra: &[&str],
 ) -> (Output, PathBuf) {
+    run_profile_with(dir, v, n, extra, |_| {})
+}
+
+/// As [`run_profile_n`], with `adjust` given the command before it starts (its
+/// environment, say).
+pub fn run_profile_with(
+    dir: &Path,
+    v: &serde_json::Value,
+    n: usize,
+    extra: &[&str],
+    adjust: impl FnOnce(&mut Command),
+) -> (Output, PathBuf) {
     let name = v["name"].as_str().unwrap().to_string();
     let path = dir.join(format!("{name}-np{n}.json"));
     std::fs::write(&path, serde_json::to_string_pretty(v).unwrap()).unwrap();
@@ -130,11 +142,9 @@ pub fn run_profile_n(
         "--force",
     ];
     args.extend_from_slice(extra);
-    let o = if n == 1 {
-        run(&args, dir)
-    } else {
-        mpirun(n, &args, dir)
-    };
+    let mut c = command(n, &args);
+    adjust(&mut c);
+    let o = c.current_dir(dir).output().expect("eisph starts");
     (o, out)
 }
 

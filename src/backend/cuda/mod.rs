@@ -78,6 +78,11 @@ struct CopyTimer {
     peer: bool,
 }
 
+/// A kernel's name for dimension D (its 2D and 3D entry points).
+fn by_dim<const D: usize>(two: &'static str, three: &'static str) -> &'static str {
+    if D == 2 { two } else { three }
+}
+
 fn p<T>(x: &mut T) -> *mut c_void {
     (x as *mut T).cast()
 }
@@ -353,11 +358,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     }
 
     fn try_intermediate(&mut self, dt: f64, rows: Range<usize>) -> Result<(), CudaError> {
-        let name = if D == 2 {
-            "intermediate_velocity_2d"
-        } else {
-            "intermediate_velocity_3d"
-        };
+        let name = by_dim::<D>("intermediate_velocity_2d", "intermediate_velocity_3d");
         let (mut s, mut k, mut u, mut us) =
             (self.sph, self.kind.ptr(), vec3(&self.u), vec3(&self.ustar));
         let (mut nu, mut dtt, mut b, mut e) =
@@ -383,7 +384,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     }
 
     fn try_set_rhs(&mut self, dt: f64, t_next: f64, rows: Range<usize>) -> Result<(), CudaError> {
-        let name = if D == 2 { "set_rhs_2d" } else { "set_rhs_3d" };
+        let name = by_dim::<D>("set_rhs_2d", "set_rhs_3d");
         let (mut s, mut rk, mut v, mut us, mut out) = (
             self.sph,
             self.row_kind.ptr(),
@@ -464,11 +465,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     }
 
     fn try_project(&mut self, dt: f64, rows: Range<usize>) -> Result<(), CudaError> {
-        let name = if D == 2 {
-            "project_velocity_2d"
-        } else {
-            "project_velocity_3d"
-        };
+        let name = by_dim::<D>("project_velocity_2d", "project_velocity_3d");
         let g = |a: usize| if a < D { self.g[a] } else { 0.0 };
         let (mut s, mut k, mut pp, mut us, mut u) = (
             self.sph,
@@ -573,11 +570,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         } else {
             Some(DevBuf::from_slice(&self.lat.global[..self.lat.len()])?)
         };
-        let name = if D == 2 {
-            "ppe_laplace_2d"
-        } else {
-            "ppe_laplace_3d"
-        };
+        let name = by_dim::<D>("ppe_laplace_2d", "ppe_laplace_3d");
         let (mut sp, mut rk, mut gl, mut rs, mut c, mut v, mut val) = (
             self.sph,
             self.row_kind.ptr(),
@@ -669,11 +662,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             FlowKind::Cavity { .. } => return Ok([0.0; 7]),
         };
         self.sums.write(0, &[0.0; 7])?;
-        let name = if D == 2 {
-            "error_sums_2d"
-        } else {
-            "error_sums_3d"
-        };
+        let name = by_dim::<D>("error_sums_2d", "error_sums_3d");
         let (mut sp, mut k, mut u, mut pp, mut tt, mut n, mut o) = (
             self.sph,
             self.kind.ptr(),
