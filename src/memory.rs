@@ -3,7 +3,8 @@
 //! Rank 0 gathers every rank's checkpoints into `memory.json`.
 
 use serde::{Deserialize, Serialize};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// The Fig. 13 checkpoints, in order.
 pub const CHECKPOINTS: [&str; 7] = [
@@ -26,6 +27,57 @@ pub struct Reading {
     pub hwm_bytes: u64,
     /// Device memory in use on this thread's GPU (total − free), if one is bound.
     pub device_used_bytes: Option<u64>,
+    /// The most device memory in use that this process's sampler saw since its previous
+    /// reading (every few ms, [`Sampler`]): a set-up spike between two checkpoints shows
+    /// here and not in `device_used_bytes`. None where no sampler runs.
+    #[serde(default)]
+    pub device_peak_since_previous_bytes: Option<u64>,
+}
+
+/// The largest sample since the last reading (0: none), while a [`Sampler`] runs.
+static WINDOW: AtomicU64 = AtomicU64::new(0);
+static SAMPLING: AtomicBool = AtomicBool::new(false);
+
+/// A thread that reads a quantity (device memory in use) every `interval` and keeps the
+/// largest value since the last checkpoint; stops and joins when dropped. One a process.
+pub struct Sampler {
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Sampler {
+    /// Start sampling `probe` (None: no value this time).
+    pub fn start(
+        interval: std::time::Duration,
+        mut probe: impl FnMut() -> Option<u64> + Send + 'static,
+    ) -> Self {
+        WINDOW.store(0, Ordering::Relaxed);
+        SAMPLING.store(true, Ordering::Relaxed);
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        let handle = std::thread::Builder::new()
+            .name("memory-sampler".into())
+            .spawn(move || {
+                while !flag.load(Ordering::Relaxed) {
+                    if let Some(v) = probe() {
+                        WINDOW.fetch_max(v, Ordering::Relaxed);
+                    }
+                    std::thread::sleep(interval);
+                }
+            })
+            .ok();
+        Sampler { stop, handle }
+    }
+}
+
+impl Drop for Sampler {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+        SAMPLING.store(false, Ordering::Relaxed);
+    }
 }
 
 static READINGS: Mutex<Vec<Reading>> = Mutex::new(Vec::new());
@@ -41,6 +93,15 @@ fn status_kb(key: &str) -> u64 {
         .unwrap_or(0)
 }
 
+/// The sampled peak since the last call (at least `now`), and a new window; None while no
+/// sampler runs.
+fn window_peak(now: Option<u64>) -> Option<u64> {
+    SAMPLING.load(Ordering::Relaxed).then(|| {
+        let w = WINDOW.swap(0, Ordering::Relaxed);
+        w.max(now.unwrap_or(0))
+    })
+}
+
 /// Record a checkpoint now, on the calling thread; `device_used` from the caller's GPU.
 pub fn checkpoint(name: &str, device_used: Option<u64>) {
     let thread = crate::trace::thread_label();
@@ -50,6 +111,7 @@ pub fn checkpoint(name: &str, device_used: Option<u64>) {
         rss_bytes: status_kb("VmRSS:") * 1024,
         hwm_bytes: status_kb("VmHWM:") * 1024,
         device_used_bytes: device_used,
+        device_peak_since_previous_bytes: window_peak(device_used),
     };
     READINGS.lock().unwrap_or_else(|e| e.into_inner()).push(r);
 }
@@ -77,7 +139,11 @@ pub struct RankMemory {
 
 impl RankMemory {
     pub fn now(rank: usize, readings: Vec<Reading>) -> Self {
-        let peak_device_bytes = readings.iter().filter_map(|r| r.device_used_bytes).max();
+        let peak_device_bytes = readings
+            .iter()
+            .flat_map(|r| [r.device_used_bytes, r.device_peak_since_previous_bytes])
+            .flatten()
+            .max();
         RankMemory {
             rank,
             readings,
@@ -91,26 +157,28 @@ impl RankMemory {
 pub fn markdown(m: &MemoryReport) -> String {
     use std::fmt::Write;
     let mut s = String::from(
-        "| rank | thread | checkpoint | RSS (MiB) | high-water (MiB) | device used (MiB) |\n|---|---|---|---|---|---|\n",
+        "| rank | thread | checkpoint | RSS (MiB) | high-water (MiB) | device used (MiB) | device sampled peak since previous (MiB) |\n|---|---|---|---|---|---|---|\n",
     );
     let mib = |b: u64| b as f64 / 1048576.0;
     for r in &m.ranks {
         for x in &r.readings {
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {:.1} | {:.1} | {} |",
+                "| {} | {} | {} | {:.1} | {:.1} | {} | {} |",
                 r.rank,
                 x.thread,
                 x.checkpoint,
                 mib(x.rss_bytes),
                 mib(x.hwm_bytes),
                 x.device_used_bytes
+                    .map_or("–".into(), |d| format!("{:.1}", mib(d))),
+                x.device_peak_since_previous_bytes
                     .map_or("–".into(), |d| format!("{:.1}", mib(d)))
             );
         }
         let _ = writeln!(
             s,
-            "| {} | | peak | | {:.1} | {} |",
+            "| {} | | peak | | {:.1} | {} | |",
             r.rank,
             mib(r.peak_rss_bytes),
             r.peak_device_bytes
@@ -228,5 +296,34 @@ mod tests {
         assert!(r[1].rss_bytes >= r[0].rss_bytes + (60 << 20), "{r:?}");
         assert!(r[1].hwm_bytes >= r[1].rss_bytes);
         assert_eq!(r[1].device_used_bytes, Some(7));
+    }
+}
+
+#[cfg(test)]
+mod sampler_tests {
+    use super::*;
+
+    /// A spike between two checkpoints is in the next reading's sampled peak, and the
+    /// window starts again after it.
+    #[test]
+    fn the_sampler_keeps_the_peak_between_checkpoints() {
+        let calls = Arc::new(AtomicU64::new(0));
+        let c = Arc::clone(&calls);
+        let s = Sampler::start(std::time::Duration::from_millis(1), move || {
+            let k = c.fetch_add(1, Ordering::Relaxed);
+            // One spike of 1000 on the fifth sample, 10 otherwise.
+            Some(if k == 4 { 1000 } else { 10 })
+        });
+        while calls.load(Ordering::Relaxed) < 10 {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        assert_eq!(window_peak(Some(50)), Some(1000));
+        let n = calls.load(Ordering::Relaxed);
+        while calls.load(Ordering::Relaxed) < n + 3 {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        assert_eq!(window_peak(Some(5)), Some(10));
+        drop(s);
+        assert_eq!(window_peak(Some(5)), None);
     }
 }

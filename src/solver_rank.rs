@@ -42,6 +42,10 @@ pub fn run(
     let e = &msg.exports;
     let ctl = Mapping::<u32>::open(&msg.control, control::LEN as u64).map_err(ipc_err)?;
     let _gpu = crate::driver::remote::gpu_for(e)?;
+    // This rank's GPU sampled between the checkpoints: hypre's set-up spike shows there.
+    let _sampler = _gpu
+        .clone()
+        .map(crate::backend::cuda::device::memory_sampler);
     let (_lib, mut solver, mut io) =
         crate::driver::remote::open_solver(world, e, _gpu.as_deref(), &p.solver)?;
     let owned = e.rows as usize;

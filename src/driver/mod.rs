@@ -320,6 +320,13 @@ fn run_dim<const D: usize>(
     let (rep_tx, rep_rx) = unbounded::<(usize, Report<D>)>();
     let links = halo::links(&dec, opts.poison_halo);
     let backend = opts.backend.resolve()?;
+    // Device memory sampled between the checkpoints (GPU 0, every process on it).
+    let _sampler = match backend {
+        BackendKind::Cuda => crate::backend::cuda::device::Gpu::open(0)
+            .ok()
+            .map(crate::backend::cuda::device::memory_sampler),
+        BackendKind::Cpu => None,
+    };
     if p.solver.location == crate::profile::SolverLocation::Device && backend != BackendKind::Cuda {
         return Err(RunError::Usage(
             "solver.location = device needs the PPE on a GPU: run with --backend cuda".into(),

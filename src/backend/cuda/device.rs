@@ -290,6 +290,17 @@ pub fn take_busy_seconds() -> Result<f64, CudaError> {
     PENDING.with(|p| p.borrow_mut().drain()).map(|ms| ms * 1e-3)
 }
 
+/// Sample the device memory in use on `gpu` every 5 ms for the memory report
+/// ([`crate::memory::Sampler`]): the peaks between the Fig. 13 checkpoints.
+pub fn memory_sampler(gpu: Arc<Gpu>) -> crate::memory::Sampler {
+    crate::memory::Sampler::start(std::time::Duration::from_millis(5), move || {
+        gpu.bind().ok()?;
+        gpu.mem_info()
+            .ok()
+            .map(|(free, total)| (total - free) as u64)
+    })
+}
+
 /// Wait for all work of the current context (the solver rank's, after a CUDA hypre solve).
 pub fn synchronize() -> Result<(), CudaError> {
     ck("cuCtxSynchronize", result::ctx::synchronize())
