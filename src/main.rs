@@ -135,7 +135,8 @@ enum Command {
         /// GMRES relative tolerances (default: the profile's).
         #[arg(long, value_delimiter = ',')]
         tolerance: Vec<f64>,
-        /// Backends, e.g. cpu or cpu,cuda.
+        /// Backends, e.g. cpu or cpu,cuda; `cuda-hypre`: CUDA with the solve in GPU memory
+        /// by the CUDA hypre that EISPH_HYPRE_CUDA names (its AMG options made GPU-capable).
         #[arg(long, value_delimiter = ',', default_value = "cpu")]
         backend: Vec<String>,
         /// Partitions (MPI ranks) of every run.
@@ -494,7 +495,12 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             redraw: None,
         } => {
             let p = profile::load(&profile)?;
-            check_backends(&backend, "--backend")?;
+            let plain: Vec<String> = backend
+                .iter()
+                .filter(|b| b.as_str() != eisph::cli::sweep::CUDA_HYPRE)
+                .cloned()
+                .collect();
+            check_backends(&plain, "--backend")?;
             if partitions == 0 {
                 return Err(RunError::Usage("--partitions: must be ≥ 1".into()));
             }

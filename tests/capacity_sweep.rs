@@ -171,4 +171,19 @@ fn bad_sweep_and_capacity_arguments_are_clear_errors() {
         "{}",
         common::text(&o)
     );
+    // The device-solve points need the CUDA hypre named.
+    let o = common::command(
+        1,
+        &["sweep", tgv.to_str().unwrap(), "--backend", "cuda-hypre"],
+    )
+    .env_remove("EISPH_HYPRE_CUDA")
+    .current_dir(tmp.path())
+    .output()
+    .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        common::text(&o).contains("EISPH_HYPRE_CUDA"),
+        "{}",
+        common::text(&o)
+    );
 }

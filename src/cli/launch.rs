@@ -21,6 +21,8 @@ pub struct Launch {
     /// Always go through mpirun, even for one partition (scaling series: every point
     /// started the same way).
     pub always_mpirun: bool,
+    /// Environment for the run (e.g. `EISPH_HYPRE`).
+    pub env: Vec<(String, String)>,
 }
 
 impl Launch {
@@ -30,6 +32,7 @@ impl Launch {
             backend: backend.to_string(),
             oversubscribe: false,
             always_mpirun: false,
+            env: Vec::new(),
         }
     }
 }
@@ -154,6 +157,7 @@ pub fn run(
         "--backend",
         &l.backend,
     ]);
+    c.envs(l.env.iter().map(|(k, v)| (k, v)));
     let o = c.output().map_err(|e| {
         RunError::Usage(format!(
             "cannot start {}: {e}",

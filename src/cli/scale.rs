@@ -84,6 +84,7 @@ pub fn run(
             backend: backend.to_string(),
             oversubscribe,
             always_mpirun: true,
+            env: Vec::new(),
         };
         let f = launch::run(&q, out, Some(&format!("np{n}")), &l)?;
         if !f.success {
