@@ -2,10 +2,20 @@
 //! `cuda/*.cu`, on the same structure-of-arrays layout (positions, neighbour CSR, stored
 //! coefficients, fields) in device memory.
 //!
+//! Ordering: every kernel of a worker runs on its compute stream, without a wait after the
+//! launch (each launch's event pair is read at the stage's end, where a fault surfaces).
+//! A halo stays where it is: the sender records a per-field "ready" event and posts where
+//! its rows lie ([`DeviceSource`]); the receiver's copy stream waits on that event, copies
+//! device to device (peer to peer between GPUs) while the core kernel runs, and the compute
+//! stream waits on the copy before the rows beside the halo (Fig. 5). After Set RHS an
+//! inter-process event tells the solver rank the RHS is complete. The synchronous
+//! [`DevBuf`] copies run on the legacy null stream, which the (blocking) streams order with.
+//!
 //! Boundary values that come from the BC table and the analytic solution (wall velocities,
-//! exact dummy velocities, Dirichlet wall pressures) are evaluated on the host with the
-//! CPU's own functions and scattered by a kernel: they touch only the boundary, and one
-//! formula then serves both backends. Everything per particle runs on the GPU.
+//! exact dummy velocities, Dirichlet wall pressures, the PPE's boundary rows) are evaluated
+//! on the host with the CPU's own functions and scattered by a kernel: they touch only the
+//! boundary, and one formula then serves both backends. Everything per particle — the PPE's
+//! Laplace rows and the error norms included — runs on the GPU.
 
 pub mod device;
 
