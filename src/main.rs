@@ -156,7 +156,8 @@ enum Command {
         /// Search N = 1 … this many partitions.
         #[arg(long, default_value_t = 1)]
         partitions: usize,
-        /// Backend of the runs.
+        /// Backend of the runs: cpu, cuda, or cuda-hypre (CUDA with the solve in GPU memory
+        /// by the CUDA hypre that EISPH_HYPRE_CUDA names).
         #[arg(long, default_value = "cpu")]
         backend: String,
         /// Which memory the budget is for (default: host on the CPU backend, else device).
@@ -532,8 +533,10 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             out,
         } => {
             use eisph::cli::capacity::Memory;
-            let p = profile::load(&profile)?;
-            check_backends(std::slice::from_ref(&backend), "--backend")?;
+            let mut p = profile::load(&profile)?;
+            if backend != eisph::cli::launch::CUDA_HYPRE {
+                check_backends(std::slice::from_ref(&backend), "--backend")?;
+            }
             if partitions == 0 {
                 return Err(RunError::Usage("--partitions: must be ≥ 1".into()));
             }
@@ -542,7 +545,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             } else {
                 Memory::Device
             });
-            let mut launch = eisph::cli::launch::Launch::new(1, &backend);
+            let mut launch = eisph::cli::launch::Launch::for_backend(1, &backend, &mut p)?;
             launch.oversubscribe = oversubscribe;
             let ns: Vec<usize> = (1..=partitions).collect();
             let out =

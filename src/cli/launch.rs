@@ -37,6 +37,56 @@ impl Launch {
     }
 }
 
+/// The name (sweep, capacity) of the CUDA backend with the PPE solved in GPU memory by the CUDA
+/// build of hypre that `EISPH_HYPRE_CUDA` names (`solver.location = device`).
+pub const CUDA_HYPRE: &str = "cuda-hypre";
+
+/// The CUDA hypre's path, or why there is none.
+fn cuda_hypre() -> Result<String, RunError> {
+    match std::env::var("EISPH_HYPRE_CUDA") {
+        Ok(p) if !p.is_empty() => Ok(p),
+        _ => Err(RunError::Usage(format!(
+            "--backend {CUDA_HYPRE}: EISPH_HYPRE_CUDA must name a CUDA build of hypre \
+             (scripts/hypre-cuda/build.sh)"
+        ))),
+    }
+}
+
+/// A profile's solve moved to the device: the location, and those AMG options that hypre
+/// does not run on a GPU replaced by the nearest that it does (PMIS, extended+i, ℓ1-Jacobi,
+/// relaxation order 0); the rest as the profile has them.
+pub fn device_solve(q: &mut Profile) {
+    use crate::profile::{Coarsening, Interpolation, Smoother, SolverLocation};
+    let a = &mut q.solver.amg;
+    q.solver.location = SolverLocation::Device;
+    if a.coarsening != Coarsening::Pmis {
+        a.coarsening = Coarsening::Pmis;
+    }
+    if a.interpolation == Interpolation::Classical {
+        a.interpolation = Interpolation::ExtendedI;
+    }
+    a.smoother = Smoother::L1Jacobi;
+    a.relax_order = Some(0);
+}
+
+impl Launch {
+    /// The launch of `backend` for profile `q`; [`CUDA_HYPRE`] is `--backend cuda` with
+    /// `EISPH_HYPRE` set to the CUDA hypre and `q`'s solve moved to the device.
+    pub fn for_backend(
+        partitions: usize,
+        backend: &str,
+        q: &mut Profile,
+    ) -> Result<Self, RunError> {
+        let mut l = Launch::new(partitions, backend);
+        if backend == CUDA_HYPRE {
+            device_solve(q);
+            l.backend = "cuda".into();
+            l.env.push(("EISPH_HYPRE".into(), cuda_hypre()?));
+        }
+        Ok(l)
+    }
+}
+
 /// What a finished run left.
 #[derive(Debug, Clone)]
 pub struct Finished {

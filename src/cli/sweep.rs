@@ -88,37 +88,7 @@ fn error_kind(p: &Profile) -> &'static str {
     }
 }
 
-/// The sweep's name for the CUDA backend with the PPE solved in GPU memory by the CUDA
-/// build of hypre that `EISPH_HYPRE_CUDA` names (`solver.location = device`).
-pub const CUDA_HYPRE: &str = "cuda-hypre";
-
-/// The CUDA hypre's path, or why there is none.
-fn cuda_hypre() -> Result<String, RunError> {
-    match std::env::var("EISPH_HYPRE_CUDA") {
-        Ok(p) if !p.is_empty() => Ok(p),
-        _ => Err(RunError::Usage(format!(
-            "--backend {CUDA_HYPRE}: EISPH_HYPRE_CUDA must name a CUDA build of hypre \
-             (scripts/hypre-cuda/build.sh)"
-        ))),
-    }
-}
-
-/// A profile's solve moved to the device: the location, and those AMG options that hypre
-/// does not run on a GPU replaced by the nearest that it does (PMIS, extended+i, ℓ1-Jacobi,
-/// relaxation order 0); the rest as the profile has them.
-pub fn device_solve(q: &mut Profile) {
-    use crate::profile::{Coarsening, Interpolation, Smoother, SolverLocation};
-    let a = &mut q.solver.amg;
-    q.solver.location = SolverLocation::Device;
-    if a.coarsening != Coarsening::Pmis {
-        a.coarsening = Coarsening::Pmis;
-    }
-    if a.interpolation == Interpolation::Classical {
-        a.interpolation = Interpolation::ExtendedI;
-    }
-    a.smoother = Smoother::L1Jacobi;
-    a.relax_order = Some(0);
-}
+pub use super::launch::{CUDA_HYPRE, device_solve};
 
 /// Run the grid; writes the files into `out`.
 pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
@@ -147,12 +117,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         q.partitions = None;
         q.output.progress = crate::profile::ProgressMode::Never;
         bar.set_message(q.name.clone());
-        let mut l = Launch::new(g.partitions, &backend);
-        if backend == CUDA_HYPRE {
-            device_solve(&mut q);
-            l.backend = "cuda".into();
-            l.env.push(("EISPH_HYPRE".into(), cuda_hypre()?));
-        }
+        let l = Launch::for_backend(g.partitions, &backend, &mut q)?;
         let f = launch::run(&q, out, None, &l)?;
         bar.inc(1);
         let velocity_error = f.metric("/errors/velocity_l2").or_else(|| {
