@@ -34,25 +34,64 @@ pub struct Reading {
     pub device_peak_since_previous_bytes: Option<u64>,
 }
 
-/// The largest sample since the last reading (0: none), while a [`Sampler`] runs.
-static WINDOW: AtomicU64 = AtomicU64::new(0);
-static SAMPLING: AtomicBool = AtomicBool::new(false);
+/// The largest sample since the last reading (0: none), and whether a [`Sampler`] feeds it.
+pub struct Window {
+    max: AtomicU64,
+    on: AtomicBool,
+}
+
+impl Window {
+    pub const fn new() -> Self {
+        Window {
+            max: AtomicU64::new(0),
+            on: AtomicBool::new(false),
+        }
+    }
+
+    /// The sampled peak since the last call (at least `now`), and a new window; None while
+    /// no sampler runs.
+    fn peak(&self, now: Option<u64>) -> Option<u64> {
+        self.on.load(Ordering::Relaxed).then(|| {
+            let w = self.max.swap(0, Ordering::Relaxed);
+            w.max(now.unwrap_or(0))
+        })
+    }
+}
+
+impl Default for Window {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The process's window, read by [`checkpoint`].
+static WINDOW: Window = Window::new();
 
 /// A thread that reads a quantity (device memory in use) every `interval` and keeps the
 /// largest value since the last checkpoint; stops and joins when dropped. One a process.
 pub struct Sampler {
     stop: Arc<AtomicBool>,
     handle: Option<std::thread::JoinHandle<()>>,
+    window: &'static Window,
 }
 
 impl Sampler {
     /// Start sampling `probe` (None: no value this time).
     pub fn start(
         interval: std::time::Duration,
+        probe: impl FnMut() -> Option<u64> + Send + 'static,
+    ) -> Self {
+        Self::start_on(&WINDOW, interval, probe)
+    }
+
+    /// As [`Sampler::start`], into `window`.
+    pub fn start_on(
+        window: &'static Window,
+        interval: std::time::Duration,
         mut probe: impl FnMut() -> Option<u64> + Send + 'static,
     ) -> Self {
-        WINDOW.store(0, Ordering::Relaxed);
-        SAMPLING.store(true, Ordering::Relaxed);
+        window.max.store(0, Ordering::Relaxed);
+        window.on.store(true, Ordering::Relaxed);
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::Builder::new()
@@ -60,13 +99,17 @@ impl Sampler {
             .spawn(move || {
                 while !flag.load(Ordering::Relaxed) {
                     if let Some(v) = probe() {
-                        WINDOW.fetch_max(v, Ordering::Relaxed);
+                        window.max.fetch_max(v, Ordering::Relaxed);
                     }
                     std::thread::sleep(interval);
                 }
             })
             .ok();
-        Sampler { stop, handle }
+        Sampler {
+            stop,
+            handle,
+            window,
+        }
     }
 }
 
@@ -76,7 +119,7 @@ impl Drop for Sampler {
         if let Some(h) = self.handle.take() {
             let _ = h.join();
         }
-        SAMPLING.store(false, Ordering::Relaxed);
+        self.window.on.store(false, Ordering::Relaxed);
     }
 }
 
@@ -93,15 +136,6 @@ fn status_kb(key: &str) -> u64 {
         .unwrap_or(0)
 }
 
-/// The sampled peak since the last call (at least `now`), and a new window; None while no
-/// sampler runs.
-fn window_peak(now: Option<u64>) -> Option<u64> {
-    SAMPLING.load(Ordering::Relaxed).then(|| {
-        let w = WINDOW.swap(0, Ordering::Relaxed);
-        w.max(now.unwrap_or(0))
-    })
-}
-
 /// Record a checkpoint now, on the calling thread; `device_used` from the caller's GPU.
 pub fn checkpoint(name: &str, device_used: Option<u64>) {
     let thread = crate::trace::thread_label();
@@ -111,7 +145,7 @@ pub fn checkpoint(name: &str, device_used: Option<u64>) {
         rss_bytes: status_kb("VmRSS:") * 1024,
         hwm_bytes: status_kb("VmHWM:") * 1024,
         device_used_bytes: device_used,
-        device_peak_since_previous_bytes: window_peak(device_used),
+        device_peak_since_previous_bytes: WINDOW.peak(device_used),
     };
     READINGS.lock().unwrap_or_else(|e| e.into_inner()).push(r);
 }
@@ -307,9 +341,11 @@ mod sampler_tests {
     /// window starts again after it.
     #[test]
     fn the_sampler_keeps_the_peak_between_checkpoints() {
+        // A window of its own: the process's is read by any test's checkpoint.
+        static W: Window = Window::new();
         let calls = Arc::new(AtomicU64::new(0));
         let c = Arc::clone(&calls);
-        let s = Sampler::start(std::time::Duration::from_millis(1), move || {
+        let s = Sampler::start_on(&W, std::time::Duration::from_millis(1), move || {
             let k = c.fetch_add(1, Ordering::Relaxed);
             // One spike of 1000 on the fifth sample, 10 otherwise.
             Some(if k == 4 { 1000 } else { 10 })
@@ -317,13 +353,13 @@ mod sampler_tests {
         while calls.load(Ordering::Relaxed) < 10 {
             std::thread::sleep(std::time::Duration::from_millis(1));
         }
-        assert_eq!(window_peak(Some(50)), Some(1000));
+        assert_eq!(W.peak(Some(50)), Some(1000));
         let n = calls.load(Ordering::Relaxed);
         while calls.load(Ordering::Relaxed) < n + 3 {
             std::thread::sleep(std::time::Duration::from_millis(1));
         }
-        assert_eq!(window_peak(Some(5)), Some(10));
+        assert_eq!(W.peak(Some(5)), Some(10));
         drop(s);
-        assert_eq!(window_peak(Some(5)), None);
+        assert_eq!(W.peak(Some(5)), None);
     }
 }
