@@ -23,6 +23,29 @@ fn cu(what: &str, r: sys::CUresult) -> Result<(), IpcError> {
     }
 }
 
+/// The head every CUDA IPC token starts with: the exporter's pid, the pointer in its
+/// process (memory or event), the 64-byte IPC handle.
+const TOKEN_HEAD: usize = 4 + 8 + 64;
+
+fn token_head(ptr: u64, reserved: &[std::ffi::c_char; 64]) -> Vec<u8> {
+    let mut token = Vec::with_capacity(TOKEN_HEAD + 64);
+    token.extend_from_slice(&std::process::id().to_le_bytes());
+    token.extend_from_slice(&ptr.to_le_bytes());
+    token.extend(reserved.iter().map(|&c| c as u8));
+    token
+}
+
+/// (pid, pointer, handle bytes) of a token's head; the caller checked its length.
+fn parse_head(t: &[u8]) -> (u32, u64, [std::ffi::c_char; 64]) {
+    let pid = u32::from_le_bytes(t[0..4].try_into().expect("4"));
+    let ptr = u64::from_le_bytes(t[4..12].try_into().expect("8"));
+    let mut reserved = [0 as std::ffi::c_char; 64];
+    for (d, s) in reserved.iter_mut().zip(&t[12..TOKEN_HEAD]) {
+        *d = *s as _;
+    }
+    (pid, ptr, reserved)
+}
+
 /// An exported device allocation (the allocation stays the caller's).
 pub struct CudaExport {
     dptr: sys::CUdeviceptr,
@@ -56,10 +79,7 @@ impl CudaExport {
 
     /// The handle an importer opens.
     pub fn export(&self) -> Handle {
-        let mut token = Vec::with_capacity(4 + 8 + 64 + 64);
-        token.extend_from_slice(&std::process::id().to_le_bytes());
-        token.extend_from_slice(&self.dptr.to_le_bytes());
-        token.extend(self.handle.reserved.iter().map(|&c| c as u8));
+        let mut token = token_head(self.dptr, &self.handle.reserved);
         token.extend_from_slice(&self.counter.export().to_bytes());
         Handle {
             transport: TransportKind::CudaIpc,
@@ -98,16 +118,12 @@ impl<T: Element> CudaMapping<T> {
             )));
         }
         let t = &h.token;
-        if t.len() < 4 + 8 + 64 {
+        if t.len() < TOKEN_HEAD {
             return Err(IpcError::Malformed("CUDA IPC token too short"));
         }
-        let pid = u32::from_le_bytes(t[0..4].try_into().expect("4"));
-        let dptr = u64::from_le_bytes(t[4..12].try_into().expect("8"));
-        let mut handle = sys::CUipcMemHandle { reserved: [0; 64] };
-        for (d, s) in handle.reserved.iter_mut().zip(&t[12..76]) {
-            *d = *s as _;
-        }
-        let count = Handle::from_bytes(&t[76..])?;
+        let (pid, dptr, reserved) = parse_head(t);
+        let handle = sys::CUipcMemHandle { reserved };
+        let count = Handle::from_bytes(&t[TOKEN_HEAD..])?;
         let count = Mapping::<u32>::open(&count, 1)?;
         if pid == std::process::id() {
             return Ok(CudaMapping {
@@ -239,10 +255,7 @@ impl CudaEvent {
 
     /// The handle an importer opens.
     pub fn export(&self) -> Handle {
-        let mut token = Vec::with_capacity(4 + 8 + 64);
-        token.extend_from_slice(&std::process::id().to_le_bytes());
-        token.extend_from_slice(&(self.event as usize as u64).to_le_bytes());
-        token.extend(self.handle.reserved.iter().map(|&c| c as u8));
+        let token = token_head(self.event as usize as u64, &self.handle.reserved);
         Handle {
             transport: TransportKind::CudaIpc,
             elem: ElemType::U64,
@@ -284,21 +297,17 @@ impl CudaEventMapping {
             )));
         }
         let t = &h.token;
-        if t.len() != 4 + 8 + 64 {
+        if t.len() != TOKEN_HEAD {
             return Err(IpcError::Malformed("CUDA event token has the wrong length"));
         }
-        let pid = u32::from_le_bytes(t[0..4].try_into().expect("4"));
+        let (pid, ev, reserved) = parse_head(t);
         if pid == std::process::id() {
-            let ev = u64::from_le_bytes(t[4..12].try_into().expect("8")) as usize;
             return Ok(CudaEventMapping {
-                event: ev as sys::CUevent,
+                event: ev as usize as sys::CUevent,
                 ipc: false,
             });
         }
-        let mut handle = sys::CUipcEventHandle { reserved: [0; 64] };
-        for (d, s) in handle.reserved.iter_mut().zip(&t[12..76]) {
-            *d = *s as _;
-        }
+        let handle = sys::CUipcEventHandle { reserved };
         let mut event = std::ptr::null_mut();
         // SAFETY: event receives the opened event; the handle came from cuIpcGetEventHandle.
         cu("cuIpcOpenEventHandle", unsafe {

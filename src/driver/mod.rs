@@ -322,9 +322,9 @@ fn run_dim<const D: usize>(
     let backend = opts.backend.resolve()?;
     // Device memory sampled between the checkpoints (GPU 0, every process on it).
     let _sampler = match backend {
-        BackendKind::Cuda => crate::backend::cuda::device::Gpu::open(0)
+        BackendKind::Cuda => crate::backend::cuda::device::Gpu::context(0)
             .ok()
-            .map(crate::backend::cuda::device::memory_sampler),
+            .map(|g| crate::backend::cuda::device::memory_sampler(Arc::new(g))),
         BackendKind::Cpu => None,
     };
     if p.solver.location == crate::profile::SolverLocation::Device && backend != BackendKind::Cuda {
@@ -843,7 +843,7 @@ mod tests {
     /// lattice's fluid at once (the host formula, kept here as the oracle). Partitions'
     /// sums add: tests/partitions.rs compares the errors of N = 1, 2, 4.
     #[test]
-    fn error_sums_over_partitions_give_the_norms() {
+    fn error_sums_give_the_host_norms() {
         use crate::backend::Backend;
         use crate::backend::cpu::CpuBackend;
         use crate::bc::Boundaries;

@@ -215,17 +215,8 @@ pub enum StepIo {
 
 impl StepIo {
     /// Open the RHS and pressure; `on_device`: for a CUDA hypre (no host copies).
+    /// (`on_device` comes only with CUDA IPC handles: the PPE is on a GPU.)
     pub fn open(e: &Exports, on_device: bool) -> Result<Self, RunError> {
-        if on_device {
-            // SAFETY: the caller holds the exporter's GPU context current (gpu_for).
-            return unsafe {
-                Ok(StepIo::Device {
-                    rhs: CudaMapping::open(&e.rhs, e.rows).map_err(ipc_err)?,
-                    p: CudaMapping::open(&e.pressure, e.local).map_err(ipc_err)?,
-                    rhs_ready: ipc::cuda::CudaEventMapping::open(&e.rhs_ready).map_err(ipc_err)?,
-                })
-            };
-        }
         match e.rhs.transport {
             TransportKind::HostShm => Ok(StepIo::Host {
                 rhs: Mapping::open(&e.rhs, e.rows).map_err(ipc_err)?,
@@ -240,6 +231,9 @@ impl StepIo {
                         ipc::cuda::CudaEventMapping::open(&e.rhs_ready).map_err(ipc_err)?,
                     )
                 };
+                if on_device {
+                    return Ok(StepIo::Device { rhs, p, rhs_ready });
+                }
                 // The owned pressure is written only by this solve (the worker writes its
                 // halo rows alone), so the host copy read once here stays the next guess.
                 let mut p_h = vec![0.0; e.rows as usize];

@@ -224,19 +224,18 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
             let used = |g: &device::Gpu| g.mem_info().ok().map(|(f, t)| (t - f) as u64);
             // The host keeps the rows' layout and the boundary rows; the Laplace rows are
             // assembled on the GPU (cuda/ppe.cu), so the matrix never exists on the host.
-            let (be, dppe, ppe) = {
+            let (be, dppe) = {
                 let _s = info_span!("Build PPE").entered();
                 let (ppe, fixed) = Ppe::layout(&sph, &bnd, &w.flow, body_force, pin);
                 let mut be = CudaBackend::new(gpu.clone(), &sph, &bnd, w.flow, &ppe, w.g, u0, p0)
                     .map_err(cuda_err)?;
                 let dppe = be.assemble_ppe(&ppe, &fixed).map_err(cuda_err)?;
                 device_time(&mut be);
-                (be, dppe, ppe)
+                (be, dppe)
             };
             memory::checkpoint("Build PPE", used(&gpu));
             let nnz = dppe.col.len();
             let (row_start, col, val) = (dppe.row_start, dppe.col, dppe.val);
-            drop(ppe);
             let pass = info_span!("Pass PPE to Solver").entered();
             // SAFETY: each pointer is the start of a live allocation of that many elements
             // (the DevBufs above and the backend's), kept alive past every importer.

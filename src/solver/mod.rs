@@ -172,6 +172,21 @@ impl Drop for IjVector {
     }
 }
 
+/// Initialise a vector in host memory, or in device memory for a CUDA hypre.
+///
+/// # Safety
+/// `v` is a live vector whose object type is set.
+unsafe fn initialize(v: &IjVector, on_device: bool) -> Result<(), HypreError> {
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        if on_device {
+            result::HYPRE_IJVectorInitialize_v2(v.0, sys::HYPRE_MEMORY_DEVICE)
+        } else {
+            result::HYPRE_IJVectorInitialize(v.0)
+        }
+    }
+}
+
 struct Amg(sys::HYPRE_Solver);
 impl Drop for Amg {
     fn drop(&mut self) {
@@ -367,11 +382,7 @@ impl PpeSolver {
                 result::HYPRE_IJVectorCreate(raw, first, last, &mut v)?;
                 let v = IjVector(v);
                 result::HYPRE_IJVectorSetObjectType(v.0, sys::HYPRE_PARCSR)?;
-                if on_device {
-                    result::HYPRE_IJVectorInitialize_v2(v.0, sys::HYPRE_MEMORY_DEVICE)?;
-                } else {
-                    result::HYPRE_IJVectorInitialize(v.0)?;
-                }
+                initialize(&v, on_device)?;
                 result::HYPRE_IJVectorAssemble(v.0)?;
                 Ok(v)
             }
@@ -510,14 +521,7 @@ impl PpeSolver {
             .expect("solve_device on a solver built from device rows");
         let (n, idx) = (d.n as i32, d.rows);
         // SAFETY: idx, b and x are device arrays of n entries (caller, DeviceRows).
-        unsafe {
-            result::HYPRE_IJVectorInitialize_v2(self.b.0, sys::HYPRE_MEMORY_DEVICE).map_err(h)?;
-            result::HYPRE_IJVectorSetValues(self.b.0, n, idx, b).map_err(h)?;
-            result::HYPRE_IJVectorAssemble(self.b.0).map_err(h)?;
-            result::HYPRE_IJVectorInitialize_v2(self.x.0, sys::HYPRE_MEMORY_DEVICE).map_err(h)?;
-            result::HYPRE_IJVectorSetValues(self.x.0, n, idx, x).map_err(h)?;
-            result::HYPRE_IJVectorAssemble(self.x.0).map_err(h)?;
-        }
+        unsafe { self.set_vectors(n, idx, b, x) }.map_err(h)?;
         let (pa, pb, px) = self.objects().map_err(h)?;
         // The blow-up check of the host path, from global inner products (every rank gets
         // the same answer).
@@ -539,6 +543,30 @@ impl PpeSolver {
         // SAFETY: a live vector; writes one scalar.
         unsafe { result::HYPRE_ParVectorInnerProd(px, px, &mut xx) }.map_err(h)?;
         self.check_solution(info, xx.is_finite(), step)
+    }
+
+    /// Load the right-hand side and the guess into hypre's vectors, in the memory the
+    /// solver was built for.
+    ///
+    /// # Safety
+    /// `idx`, `b` and `x` hold n entries each, in that memory.
+    unsafe fn set_vectors(
+        &self,
+        n: i32,
+        idx: *const i32,
+        b: *const f64,
+        x: *const f64,
+    ) -> Result<(), HypreError> {
+        let on_device = self.device.is_some();
+        for (v, values) in [(&self.b, b), (&self.x, x)] {
+            // SAFETY: forwarded from the caller; the vectors span this rank's n rows.
+            unsafe {
+                initialize(v, on_device)?;
+                result::HYPRE_IJVectorSetValues(v.0, n, idx, values)?;
+                result::HYPRE_IJVectorAssemble(v.0)?;
+            }
+        }
+        Ok(())
     }
 
     /// The iterations and residual of the last GMRES solve, or the error it ended with.
@@ -625,16 +653,8 @@ impl PpeSolver {
             }
         }
         // SAFETY: indices, b and x hold n entries each; the vectors span these rows.
-        unsafe {
-            result::HYPRE_IJVectorInitialize(self.b.0).map_err(h)?;
-            result::HYPRE_IJVectorSetValues(self.b.0, n as i32, self.indices.as_ptr(), b.as_ptr())
-                .map_err(h)?;
-            result::HYPRE_IJVectorAssemble(self.b.0).map_err(h)?;
-            result::HYPRE_IJVectorInitialize(self.x.0).map_err(h)?;
-            result::HYPRE_IJVectorSetValues(self.x.0, n as i32, self.indices.as_ptr(), x.as_ptr())
-                .map_err(h)?;
-            result::HYPRE_IJVectorAssemble(self.x.0).map_err(h)?;
-        }
+        unsafe { self.set_vectors(n as i32, self.indices.as_ptr(), b.as_ptr(), x.as_ptr()) }
+            .map_err(h)?;
         let (pa, pb, px) = self.objects().map_err(h)?;
         // SAFETY: the objects belong to this solver's live IJ matrix and vectors.
         let solved = unsafe { result::HYPRE_ParCSRGMRESSolve(self.gmres.0, pa, pb, px) };

@@ -17,7 +17,8 @@ mod kernels {
 #[error("CUDA: {0}")]
 pub struct CudaError(pub String);
 
-fn ck<T>(what: &str, r: Result<T, result::DriverError>) -> Result<T, CudaError> {
+/// A driver call's result with what was being done.
+pub(crate) fn ck<T>(what: &str, r: Result<T, result::DriverError>) -> Result<T, CudaError> {
     r.map_err(|e| CudaError(format!("{what}: {e:?}")))
 }
 
@@ -98,29 +99,11 @@ impl Gpu {
     /// Open GPU `ordinal`, make its primary context current on this thread, load the PTX
     /// for its compute capability.
     pub fn open(ordinal: usize) -> Result<Arc<Gpu>, CudaError> {
-        let n = device_count()?;
-        if ordinal >= n {
-            return Err(CudaError(format!("GPU {ordinal} asked for, {n} present")));
-        }
-        let dev = ck("cuDeviceGet", result::device::get(ordinal as i32))?;
-        let name = ck("cuDeviceGetName", result::device::get_name(dev))?;
-        // SAFETY: dev is a valid device; the context is released in Drop.
-        let ctx = ck("cuDevicePrimaryCtxRetain", unsafe {
-            result::primary_ctx::retain(dev)
-        })?;
-        let mut gpu = Gpu {
-            ordinal,
-            name,
-            dev,
-            ctx,
-            modules: Vec::new(),
-            funcs: HashMap::new(),
-        };
-        gpu.bind()?;
+        let mut gpu = Self::context(ordinal)?;
         // SAFETY: dev is valid; the attribute is an int.
         let major = ck("cuDeviceGetAttribute", unsafe {
             result::device::get_attribute(
-                dev,
+                gpu.dev,
                 sys::CUdevice_attribute::CU_DEVICE_ATTRIBUTE_COMPUTE_CAPABILITY_MAJOR,
             )
         })?;
@@ -147,6 +130,31 @@ impl Gpu {
             }
         }
         Ok(Arc::new(gpu))
+    }
+
+    /// GPU `ordinal`'s primary context, current on this thread, without kernels (for
+    /// what needs only the context: memory readings).
+    pub fn context(ordinal: usize) -> Result<Gpu, CudaError> {
+        let n = device_count()?;
+        if ordinal >= n {
+            return Err(CudaError(format!("GPU {ordinal} asked for, {n} present")));
+        }
+        let dev = ck("cuDeviceGet", result::device::get(ordinal as i32))?;
+        let name = ck("cuDeviceGetName", result::device::get_name(dev))?;
+        // SAFETY: dev is a valid device; the context is released in Drop.
+        let ctx = ck("cuDevicePrimaryCtxRetain", unsafe {
+            result::primary_ctx::retain(dev)
+        })?;
+        let gpu = Gpu {
+            ordinal,
+            name,
+            dev,
+            ctx,
+            modules: Vec::new(),
+            funcs: HashMap::new(),
+        };
+        gpu.bind()?;
+        Ok(gpu)
     }
 
     /// The context's raw handle (for peer copies between GPUs).
@@ -196,10 +204,8 @@ impl Gpu {
         // SAFETY: a and b are live events; stream is live (caller); params are forwarded.
         unsafe {
             ck("cuEventRecord", result::event::record(a, stream.raw()))?;
-            ck(
-                &format!("launch {name}"),
-                result::launch_kernel(f, (grid, 1, 1), (BLOCK, 1, 1), 0, stream.raw(), params),
-            )?;
+            result::launch_kernel(f, (grid, 1, 1), (BLOCK, 1, 1), 0, stream.raw(), params)
+                .map_err(|e| CudaError(format!("launch {name}: {e:?}")))?;
             ck("cuEventRecord", result::event::record(b, stream.raw()))?;
         }
         PENDING.with(|p| p.borrow_mut().pending.push((a, b)));

@@ -26,7 +26,7 @@ use crate::lattice::Lattice;
 use crate::operators::Sph;
 use crate::ppe::{FixedEntries, Ppe, RowKind};
 use cudarc::driver::{result, sys};
-use device::{CudaError, DevBuf, Event, Gpu, Stream};
+use device::{CudaError, DevBuf, Event, Gpu, Stream, ck};
 use std::ffi::c_void;
 use std::ops::Range;
 use std::sync::Arc;
@@ -640,7 +640,9 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
                 ],
             )?
         };
-        device::take_busy_seconds()?;
+        // The temporaries above go when this returns: the kernels must be done. Their GPU
+        // time stays pending for the caller's Build PPE stage.
+        self.s.synchronize()?;
         Ok(out)
     }
 
@@ -650,26 +652,20 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     }
 
     fn try_error_sums(&mut self, t: f64) -> Result<ErrorSums, CudaError> {
-        let mut f = match self.flow.case {
-            FlowKind::TaylorGreen { k } => ExactArg {
-                kind: 0,
-                k,
-                theta: 0.0,
-                phi: 0.0,
-                psi: 0.0,
-                nu: self.flow.nu,
-                rho: self.flow.rho,
-            },
-            FlowKind::Antuono { k, theta, phi, psi } => ExactArg {
-                kind: 1,
-                k,
-                theta,
-                phi,
-                psi,
-                nu: self.flow.nu,
-                rho: self.flow.rho,
-            },
+        let (kind, k, theta, phi, psi) = match self.flow.case {
+            FlowKind::TaylorGreen { k } => (0, k, 0.0, 0.0, 0.0),
+            FlowKind::Antuono { k, theta, phi, psi } => (1, k, theta, phi, psi),
             FlowKind::Cavity { .. } => return Ok([0.0; 7]),
+        };
+        let (nu, rho) = (self.flow.nu, self.flow.rho);
+        let mut f = ExactArg {
+            kind,
+            k,
+            theta,
+            phi,
+            psi,
+            nu,
+            rho,
         };
         self.sums.write(0, &[0.0; 7])?;
         let name = by_dim::<D>("error_sums_2d", "error_sums_3d");
@@ -758,19 +754,14 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         // SAFETY: the sender's ready event lives as long as its backend, past the loop.
         unsafe { self.copy.wait_raw(src.event as sys::CUevent)? };
         start.record(&self.copy)?;
-        let n = rows.len();
-        let bytes = 8 * n;
-        let dsts: Vec<u64> = self
-            .bufs(f)
-            .into_iter()
-            .map(|b| b.ptr() + 8 * rows.start as u64)
-            .collect();
-        for (a, dst) in dsts.into_iter().enumerate() {
+        let bytes = 8 * rows.len();
+        for (a, b) in self.bufs(f).into_iter().enumerate() {
+            let dst = b.ptr() + 8 * rows.start as u64;
             // SAFETY: the destination rows lie in my buffer; the source rows in the sender's,
             // which it keeps alive and unwritten until the step's synchronisation.
             unsafe {
                 if peer {
-                    ck_r(
+                    ck(
                         "cuMemcpyPeerAsync",
                         result::memcpy_peer_async(
                             mine as sys::CUcontext,
@@ -782,7 +773,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
                         ),
                     )?
                 } else {
-                    ck_r(
+                    ck(
                         "cuMemcpyDtoDAsync",
                         result::memcpy_dtod_async(dst, src.ptr[a], bytes, self.copy.raw()),
                     )?
@@ -828,10 +819,6 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
 /// the panic into its failure report (the whole job then ends).
 fn or_die<T>(r: Result<T, CudaError>) -> T {
     r.unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn ck_r(what: &str, r: Result<(), result::DriverError>) -> Result<(), CudaError> {
-    r.map_err(|e| CudaError(format!("{what}: {e:?}")))
 }
 
 impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
