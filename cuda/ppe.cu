@@ -79,3 +79,113 @@ extern "C" __global__ void hypre_rows(const long* row_start, int first, int* nco
     rows[i] = first + (int)i;
     row_index[i] = (int)row_start[i];
 }
+
+// ---- Direct ParCSR assembly (solver.assembly = direct): the exported CSR (global columns)
+// split into hypre's diag block (local columns, the diagonal first, then ascending) and
+// offd block (columns numbered by the sorted col_map_offd), as hypre's own device IJ
+// assembly leaves them, written straight into the arrays hypre allocated.
+
+// Per row: entries in the diag block (columns first..last) and outside it; a row without
+// its diagonal entry counts into *missing.
+extern "C" __global__ void split_count(const long* row_start, const unsigned* col, long first,
+                                       long last, int* diag_n, int* offd_n, int* missing,
+                                       long n) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    int d = 0, o = 0, has = 0;
+    for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
+        long c = col[k];
+        if (c >= first && c <= last) {
+            ++d;
+            has |= (c == first + i);
+        } else {
+            ++o;
+        }
+    }
+    diag_n[i] = d;
+    offd_n[i] = o;
+    if (!has) atomicAdd(missing, 1);
+}
+
+// Exclusive scan of a[0..n) in chunks of blockDim.x * per elements, a block a chunk; each
+// chunk's total goes to sums[block] (sums may be null for a single chunk).
+extern "C" __global__ void scan_chunks(int* a, long n, int* sums, long per) {
+    __shared__ int s[256];
+    const int t = threadIdx.x;
+    const long base = (blockIdx.x * (long)blockDim.x + t) * per;
+    int own = 0;
+    for (long k = 0; k < per && base + k < n; ++k) own += a[base + k];
+    s[t] = own;
+    __syncthreads();
+    // Inclusive Hillis–Steele scan of the threads' totals.
+    for (int w = 1; w < blockDim.x; w <<= 1) {
+        int v = t >= w ? s[t - w] : 0;
+        __syncthreads();
+        s[t] += v;
+        __syncthreads();
+    }
+    int run = s[t] - own;
+    for (long k = 0; k < per && base + k < n; ++k) {
+        int v = a[base + k];
+        a[base + k] = run;
+        run += v;
+    }
+    if (sums && t == blockDim.x - 1) sums[blockIdx.x] = s[t];
+}
+
+// Add each chunk's offset (the scanned chunk totals) to its elements.
+extern "C" __global__ void scan_add(int* a, long n, const int* sums, long chunk) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    a[i] += sums[i / chunk];
+}
+
+// The offd entries' global columns, each row's at its offd offset.
+extern "C" __global__ void offd_cols(const long* row_start, const unsigned* col, long first,
+                                     long last, const int* offd_at, int* out, long n) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    int o = offd_at[i];
+    for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
+        long c = col[k];
+        if (c < first || c > last) out[o++] = (int)c;
+    }
+}
+
+// hypre's diag and offd arrays from the row offsets scanned above (n + 1 each) and the
+// sorted col_map_offd (m global columns).
+extern "C" __global__ void split_fill(const long* row_start, const unsigned* col,
+                                      const double* val, long first, long last,
+                                      const int* diag_at, const int* offd_at,
+                                      const int* col_map, int m, int* di, int* dj, double* da,
+                                      int* oi, int* oj, double* oa, long n) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i > n) return;
+    di[i] = diag_at[i];
+    oi[i] = offd_at[i];
+    if (i == n) return;
+    int d = diag_at[i], o = offd_at[i];
+    // The diagonal first (hypre's smoothers read it there), then the row's order.
+    for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
+        if ((long)col[k] == first + i) {
+            dj[d] = (int)i;
+            da[d++] = val[k];
+        }
+    }
+    for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
+        long c = col[k];
+        if (c == first + i) continue;
+        if (c >= first && c <= last) {
+            dj[d] = (int)(c - first);
+            da[d++] = val[k];
+        } else {
+            int lo = 0, hi = m - 1;
+            while (lo < hi) {
+                int mid = (lo + hi) / 2;
+                if (col_map[mid] < c) lo = mid + 1; else hi = mid;
+            }
+            oj[o] = lo;
+            oa[o++] = val[k];
+        }
+    }
+}

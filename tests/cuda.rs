@@ -169,21 +169,36 @@ fn cuda_hypre_solves_like_cpu_hypre() {
     let host = run(&v, 1, None);
     let host_fields = common::read_fields(&host);
     let host_its = metrics(&host)["solver_iterations"].clone();
-    for n in [1, 2] {
-        let mut w = v.clone();
-        w["name"] = "tgv2d-devsolve-gpu".into();
-        w["solver"]["location"] = "device".into();
-        let dev = run(&w, n, Some(&lib));
-        let (du, dp) = common::field_diff(&common::read_fields(&dev), &host_fields);
-        let m = metrics(&dev);
-        eprintln!(
-            "CUDA hypre N = {n} against CPU hypre N = 1: velocity {du:.2e}, pressure {dp:.2e}; \
-             iterations {} (CPU {host_its})",
-            m["solver_iterations"]
-        );
+    // hypre's IJ assembly and eisph's direct ParCSR blocks: the same answers as the CPU
+    // hypre, and the same matrix as each other (fields agree to rounding).
+    for n in [1, 2, 4] {
+        let mut by = Vec::new();
+        for assembly in ["ij", "direct"] {
+            let mut w = v.clone();
+            w["name"] = format!("tgv2d-devsolve-{assembly}").into();
+            w["solver"]["location"] = "device".into();
+            w["solver"]["assembly"] = assembly.into();
+            let dev = run(&w, n, Some(&lib));
+            let fields = common::read_fields(&dev);
+            let (du, dp) = common::field_diff(&fields, &host_fields);
+            let m = metrics(&dev);
+            eprintln!(
+                "CUDA hypre ({assembly}) N = {n} against CPU hypre N = 1: velocity {du:.2e}, \
+                 pressure {dp:.2e}; iterations {} (CPU {host_its})",
+                m["solver_iterations"]
+            );
+            assert!(
+                du <= 1e-8 && dp <= 1e-7,
+                "{assembly} N = {n}: velocity {du:e}, pressure {dp:e}"
+            );
+            by.push((fields, m["solver_iterations"].clone()));
+        }
+        let (du, dp) = common::field_diff(&by[1].0, &by[0].0);
+        eprintln!("CUDA hypre direct against ij N = {n}: velocity {du:.2e}, pressure {dp:.2e}");
         assert!(
-            du <= 1e-8 && dp <= 1e-7,
-            "N = {n}: velocity {du:e}, pressure {dp:e}"
+            du <= 1e-10 && dp <= 1e-10,
+            "direct against ij N = {n}: velocity {du:e}, pressure {dp:e}"
         );
+        eprintln!("  iterations direct {} ij {}", by[1].1, by[0].1);
     }
 }

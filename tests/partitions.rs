@@ -140,3 +140,45 @@ fn a_partition_count_other_than_the_ranks_is_refused() {
     assert_ne!(o.status.code(), Some(0));
     assert!(common::text(&o).contains("the profile asks for 2 partitions but 3 MPI ranks"));
 }
+
+/// The exported PPE freed before the AMG set-up (the paper's Fig. 13 order, the default)
+/// or after it: the same fields to the bit, N = 1 and 3; in the default order every rank's
+/// "Set Up Solver" reading comes after the workers' "Free Original PPE".
+#[test]
+fn free_order_changes_memory_not_answers() {
+    let tmp = tempfile::tempdir().unwrap();
+    for n in [1, 3] {
+        let mut fields = Vec::new();
+        for order in ["before_setup", "after_setup"] {
+            let v = common::profile_with("tgv2d", |v| {
+                v["name"] = format!("tgv2d-free-{order}").into();
+                v["time"]["end_time"] = 0.004.into();
+                v["solver"]["free_exported"] = order.into();
+                v["output"] = serde_json::json!({ "fields": true, "lines": false });
+            });
+            let (o, dir) = common::run_profile_n(tmp.path(), &v, n, &[]);
+            assert!(o.status.success(), "{order} N = {n}: {}", common::text(&o));
+            fields.push(common::read_fields(&dir));
+            let mem: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(dir.join("memory.json")).unwrap())
+                    .unwrap();
+            if order == "before_setup" {
+                // Rank 0's readings in the order taken: the last worker's free before MT's
+                // set-up.
+                let r0: Vec<String> = mem["ranks"][0]["readings"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x["checkpoint"].as_str().unwrap().to_string())
+                    .collect();
+                let last_free = r0.iter().rposition(|c| c == "Free Original PPE").unwrap();
+                let set_up = r0.iter().position(|c| c == "Set Up Solver").unwrap();
+                assert!(last_free < set_up, "N = {n}: readings {r0:?}");
+            }
+        }
+        assert_eq!(
+            fields[0], fields[1],
+            "N = {n}: the free order changed the fields"
+        );
+    }
+}

@@ -5,13 +5,14 @@
 # directory's reports and lines to $OUT/<name>/. RESUME=DIR continues the run directory DIR
 # (carried; it holds checkpoint.bin and profile.json) instead of starting one. SOLVE=device:
 # the PPE solved in GPU memory by the carried CUDA hypre (l1-Jacobi smoothing, relax order
-# 0, kept transposes: what hypre runs on a GPU), one rank a partition as before.
+# 0, kept transposes: what hypre runs on a GPU), one rank a partition as before;
+# ASSEMBLY=ij|direct (default direct) says how hypre gets the matrix.
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp=${1:-0.03125}; n=${2:-8}; end=${3:-30}
 name=ldc3d-re1000-dp$dp-np$n${SOLVE:+-$SOLVE}
 if [ "${SOLVE:-host}" = device ]; then export EISPH_HYPRE=$EISPH_HYPRE_CUDA; fi
-python3 - "$dp" "$end" "$name" "${SOLVE:-host}" <<'PY'
+python3 - "$dp" "$end" "$name" "${SOLVE:-host}" "${ASSEMBLY:-direct}" <<'PY'
 import json, sys
 v = json.load(open("profiles/validation/ldc3d-re1000.json"))
 v["particles"]["dp"] = float(sys.argv[1])
@@ -20,6 +21,7 @@ v["name"] = sys.argv[3]
 if sys.argv[4] == "device":
     v["solver"]["location"] = "device"
     v["solver"]["amg"].update(smoother="l1_jacobi", relax_order=0, keep_transpose=True)
+    v["solver"]["assembly"] = sys.argv[5]
 json.dump(v, open(f"/tmp/{sys.argv[3]}.json", "w"))
 PY
 eisph check /tmp/$name.json | head -4

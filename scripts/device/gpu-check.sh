@@ -6,7 +6,7 @@ set -uo pipefail
 source "$(dirname "$0")/env.sh"
 export EISPH_BIN=$PWD/.dist/bin/eisph EISPH_REPO=$PWD
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
-bash scripts/mps-run.sh .dist/bin/test-cuda --nocapture --test-threads 1 2>&1 | grep -E "CUDA N =|hypre N =|halo copies|skipped|test result|panicked|error" | head -40
+bash scripts/mps-run.sh .dist/bin/test-cuda --nocapture --test-threads 1 2>&1 | grep -E "N = |iterations direct|halo copies|skipped|test result|panicked|error" | head -40
 # Kernel performance: 2D 16.06 M and 3D 4.33 M particles (stored coefficients).
 if [ "${1:-}" != "no-bench" ]; then
   eisph bench --backend cuda --storage stored --dp2d 0.00025 --dp3d 0.00641025641025641 \

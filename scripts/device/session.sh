@@ -1,19 +1,35 @@
 #!/usr/bin/env bash
 # One device call's worth of checks and timings, most important first, each bounded in
 # time; everything it prints also lands in $OUT/session.log (kept if the call is cut off).
-#   bash scripts/device/session.sh
+#   bash .dist/session.sh A    the GPU check (tests), the memory-peak steps, capacity
+#   bash .dist/session.sh B    the kernel bench, the solve speeds (GPU and 16 CPU ranks)
+#   bash .dist/session.sh C    the 3D cavity at Re 1000 to t = 30 (issue 6)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 [ -d .dist ] || cd ..
-log=${OUT:-/tmp}/session.log
+part=${1:-A}
+log=${OUT:-/tmp}/session-$part.log
 {
   date -u
-  timeout 70 bash .dist/gpu-check.sh no-bench
-  echo "--- device solve"
-  timeout 90 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 5 0 fixed8
-  echo "--- kernel bench"
-  source .dist/env.sh
-  timeout 50 eisph bench --backend cuda --storage stored --dp2d 0.00025 \
-    --dp3d 0.00641025641025641 --repeats 5 --json "${OUT:-/tmp}/bench-cuda.json" 2>&1 | tail -40
+  case $part in
+    A)
+      timeout 150 bash .dist/gpu-check.sh no-bench
+      echo "--- memory steps"
+      timeout 200 bash .dist/memory-steps.sh 0.0005 3 0.01
+      echo "--- capacity"
+      timeout 240 bash .dist/capacity.sh 4 "2 3"
+      ;;
+    B)
+      echo "--- kernel bench"
+      source .dist/env.sh
+      timeout 260 eisph bench --backend cuda --storage stored --dp2d 0.00025 \
+        --dp3d 0.00641025641025641 --repeats 5 --json "${OUT:-/tmp}/bench-cuda.json" 2>&1 | tail -45
+      echo "--- solve speed"
+      timeout 320 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 5 16 "fixed8 tol12"
+      ;;
+    C)
+      SOLVE=device LIMIT_S=560 timeout 580 bash .dist/cavity3d.sh 0.015625 1 30
+      ;;
+  esac
   date -u
 } 2>&1 | tee "$log"

@@ -406,7 +406,20 @@ fn main_thread<const D: usize>(
     // Partition 0's GPU context, current on MT while it opens and copies CUDA buffers.
     let _gpu0 = remote::gpu_for(e0)?;
     let (_lib, mut solver, mut io0) = remote::open_solver(world, e0, _gpu0.as_deref(), &p.solver)?;
-    crate::memory::checkpoint("Set Up Solver", None);
+    // The AMG set-up comes after the workers free their exported rows (the paper's Fig. 13
+    // order), or before (`solver.free_exported = after_setup`).
+    let early_free = p.solver.free_exported == crate::profile::FreeExported::BeforeSetup;
+    let set_up = |solver: &mut crate::solver::PpeSolver| -> Result<(), RunError> {
+        {
+            let _s = info_span!("Set Up Solver").entered();
+            solver.set_up()?;
+        }
+        crate::memory::checkpoint("Set Up Solver", None);
+        Ok(())
+    };
+    if !early_free {
+        set_up(&mut solver)?;
+    }
     let owned0 = e0.rows as usize;
     let ppe_rows: usize = exported.iter().map(|(e, _)| e.rows as usize).sum();
     let ppe_nnz: usize = exported.iter().map(|(e, _)| e.nnz as usize).sum();
@@ -424,6 +437,11 @@ fn main_thread<const D: usize>(
             _ => None,
         },
     )?;
+    // Every worker has freed its exported rows: the solver ranks may set up.
+    world.barrier();
+    if early_free {
+        set_up(&mut solver)?;
+    }
     let setup_seconds = t0.elapsed().as_secs_f64();
     crate::memory::checkpoint("Start Main Loop", None);
 

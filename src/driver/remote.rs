@@ -84,8 +84,11 @@ impl Rows {
 
 /// hypre, the solver and the per-step buffers of partition `e`, as the profile's
 /// `solver.location` says: on the host (the rows copied or mapped to the host), or on the
-/// device (a CUDA hypre on the partition's GPU, `gpu`). Rows not kept by hypre are closed
-/// when this returns.
+/// device (a CUDA hypre on the partition's GPU, `gpu`; `solver.assembly` says how hypre
+/// gets the rows). Rows not kept by hypre are closed when this returns. The solver holds
+/// its copy of the matrix; its AMG set-up is the caller's next step
+/// ([`PpeSolver::set_up`]), after the exported rows are freed or not
+/// (`solver.free_exported`).
 pub fn open_solver<C>(
     world: &C,
     e: &Exports,
@@ -95,28 +98,37 @@ pub fn open_solver<C>(
 where
     C: mpi::topology::Communicator + mpi::raw::AsRaw<Raw = crate::solver::sys::MPI_Comm>,
 {
-    use crate::profile::SolverLocation;
+    use crate::profile::{Assembly, SolverLocation};
     match (params.location, gpu) {
         (SolverLocation::Host, _) => {
             let lib = crate::solver::HypreLibrary::init()?;
             let solver = {
-                let _s = tracing::info_span!("Set Up Solver").entered();
+                let _s = tracing::info_span!("Copy PPE to Solver").entered();
                 let rows = Rows::open(e)?;
-                PpeSolver::new(Arc::clone(&lib), world, rows.local_rows(), params)?
+                PpeSolver::build(
+                    Arc::clone(&lib),
+                    world,
+                    crate::solver::Rows::Host(rows.local_rows()),
+                    params,
+                )?
             };
             Ok((lib, solver, StepIo::open(e, false)?))
         }
         (SolverLocation::Device, Some(g)) => {
             let lib = crate::solver::HypreLibrary::init_on(Some(g.ordinal))?;
             let solver = {
-                let _s = tracing::info_span!("Set Up Solver").entered();
-                let (rows, csr) = device_rows(e, g)?;
-                let s = PpeSolver::build(
-                    Arc::clone(&lib),
-                    world,
-                    crate::solver::Rows::Device(rows),
-                    params,
-                )?;
+                let _s = tracing::info_span!("Copy PPE to Solver").entered();
+                let (rows, csr) = match params.assembly {
+                    Assembly::Ij => {
+                        let (r, csr) = device_rows(e, g)?;
+                        (crate::solver::Rows::Device(r), csr)
+                    }
+                    Assembly::Direct => {
+                        let (r, csr) = split_rows(e, g)?;
+                        (crate::solver::Rows::Split(r), csr)
+                    }
+                };
+                let s = PpeSolver::build(Arc::clone(&lib), world, rows, params)?;
                 drop(csr);
                 s
             };
@@ -187,6 +199,247 @@ pub fn device_rows(
         cols: col.dptr() as *const i32,
         values: val.dptr() as *const f64,
         keep: Box::new((ncols, rows, index, stream)),
+    };
+    Ok((d, Box::new((rs, col, val))))
+}
+
+/// Exclusive scan of `len` device ints at `a` (in place), on `stream`: chunks of
+/// `BLOCK × 64` elements a block, the chunk totals scanned the same way, then added.
+fn exclusive_scan(
+    gpu: &Gpu,
+    stream: &device::Stream,
+    a: u64,
+    len: usize,
+) -> Result<(), device::CudaError> {
+    const PER: usize = 64;
+    let chunk = device::BLOCK as usize * PER;
+    let blocks = len.div_ceil(chunk);
+    let sums = device::DevBuf::<i32>::zeros(blocks.max(1))?;
+    let (mut a, mut n, mut s, mut per, mut c) = (
+        a,
+        len as i64,
+        if blocks > 1 { sums.ptr() } else { 0u64 },
+        PER as i64,
+        chunk as i64,
+    );
+    // SAFETY: `a` holds len ints, `sums` one per chunk (or is null for one chunk).
+    unsafe {
+        gpu.launch(
+            stream,
+            "scan_chunks",
+            blocks.max(1) * device::BLOCK as usize,
+            &mut [
+                (&mut a as *mut u64).cast(),
+                (&mut n as *mut i64).cast(),
+                (&mut s as *mut u64).cast(),
+                (&mut per as *mut i64).cast(),
+            ],
+        )?;
+    }
+    if blocks > 1 {
+        exclusive_scan(gpu, stream, sums.ptr(), blocks)?;
+        let mut s = sums.ptr();
+        // SAFETY: as above; sums holds the scanned chunk offsets.
+        unsafe {
+            gpu.launch(
+                stream,
+                "scan_add",
+                len,
+                &mut [
+                    (&mut a as *mut u64).cast(),
+                    (&mut n as *mut i64).cast(),
+                    (&mut s as *mut u64).cast(),
+                    (&mut c as *mut i64).cast(),
+                ],
+            )?;
+        }
+    }
+    // `sums` is freed on return: wait for the kernels that read it.
+    stream.synchronize()
+}
+
+/// A partition's PPE rows split for a direct ParCSR (`solver.assembly = direct`): the
+/// worker's CSR arrays opened through CUDA IPC, each row's diag-block and offd-block
+/// entries counted and scanned on the GPU (cuda/ppe.cu `split_count`, `scan_chunks`), the
+/// offd block's global columns gathered (`offd_cols`; only rows beside other partitions
+/// have any), sorted on the host into hypre's col_map_offd, and hypre's arrays filled by
+/// `split_fill` once hypre has allocated them. The matrix's values never leave the GPU.
+/// The second value holds the CSR mappings, as for [`device_rows`].
+pub fn split_rows<'g>(
+    e: &Exports,
+    gpu: &'g Gpu,
+) -> Result<(crate::solver::SplitRows<'g>, Box<dyn std::any::Any>), RunError> {
+    let cuda = |err: device::CudaError| RunError::Usage(err.to_string());
+    // SAFETY: the caller holds the exporter's GPU context current (gpu_for).
+    let (rs, col, val) = unsafe {
+        (
+            CudaMapping::<usize>::open(&e.row_start, e.rows + 1).map_err(ipc_err)?,
+            CudaMapping::<u32>::open(&e.col, e.nnz).map_err(ipc_err)?,
+            CudaMapping::<f64>::open(&e.val, e.nnz).map_err(ipc_err)?,
+        )
+    };
+    let n = e.rows as usize;
+    let stream = device::Stream::new().map_err(cuda)?;
+    let diag_at = device::DevBuf::<i32>::zeros(n + 1).map_err(cuda)?;
+    let offd_at = device::DevBuf::<i32>::zeros(n + 1).map_err(cuda)?;
+    let missing = device::DevBuf::<i32>::zeros(1).map_err(cuda)?;
+    let rows = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
+    let (first, last) = (e.first as i64, e.first as i64 + n as i64 - 1);
+    let (mut p_rs, mut p_col, p_val) = (rs.dptr(), col.dptr(), val.dptr());
+    let (mut f, mut l, mut nn) = (first, last, n as i64);
+    let (mut p_d, mut p_o, mut p_m) = (diag_at.ptr(), offd_at.ptr(), missing.ptr());
+    // SAFETY: row_start holds n + 1 offsets and col their entries; the outputs n ints
+    // each (and one for `missing`).
+    unsafe {
+        gpu.launch(
+            &stream,
+            "split_count",
+            n,
+            &mut [
+                (&mut p_rs as *mut u64).cast(),
+                (&mut p_col as *mut u64).cast(),
+                (&mut f as *mut i64).cast(),
+                (&mut l as *mut i64).cast(),
+                (&mut p_d as *mut u64).cast(),
+                (&mut p_o as *mut u64).cast(),
+                (&mut p_m as *mut u64).cast(),
+                (&mut nn as *mut i64).cast(),
+            ],
+        )
+        .map_err(cuda)?;
+    }
+    exclusive_scan(gpu, &stream, diag_at.ptr(), n + 1).map_err(cuda)?;
+    exclusive_scan(gpu, &stream, offd_at.ptr(), n + 1).map_err(cuda)?;
+    let mut one = [0i32];
+    missing.read(0, &mut one).map_err(cuda)?;
+    if one[0] > 0 {
+        return Err(RunError::Usage(format!(
+            "partition at row {}: {} PPE rows have no diagonal entry; hypre's smoothers              need one",
+            e.first, one[0]
+        )));
+    }
+    let (mut nnz_diag, mut nnz_offd) = ([0i32], [0i32]);
+    diag_at.read(n, &mut nnz_diag).map_err(cuda)?;
+    offd_at.read(n, &mut nnz_offd).map_err(cuda)?;
+    let (nnz_diag, nnz_offd) = (nnz_diag[0] as usize, nnz_offd[0] as usize);
+    if (nnz_diag + nnz_offd) as u64 != e.nnz {
+        return Err(RunError::Usage(format!(
+            "partition at row {}: split into {nnz_diag} + {nnz_offd} entries, exported {}",
+            e.first, e.nnz
+        )));
+    }
+    // The offd block's global columns, sorted and unique: hypre's col_map_offd.
+    let col_map_offd = {
+        let cols = device::DevBuf::<i32>::zeros(nnz_offd.max(1)).map_err(cuda)?;
+        let mut p_c = cols.ptr();
+        // SAFETY: offd_at holds each row's offd offset, cols nnz_offd ints.
+        unsafe {
+            gpu.launch(
+                &stream,
+                "offd_cols",
+                n,
+                &mut [
+                    (&mut p_rs as *mut u64).cast(),
+                    (&mut p_col as *mut u64).cast(),
+                    (&mut f as *mut i64).cast(),
+                    (&mut l as *mut i64).cast(),
+                    (&mut p_o as *mut u64).cast(),
+                    (&mut p_c as *mut u64).cast(),
+                    (&mut nn as *mut i64).cast(),
+                ],
+            )
+            .map_err(cuda)?;
+        }
+        let mut h = vec![0i32; nnz_offd];
+        stream.synchronize().map_err(cuda)?;
+        cols.read(0, &mut h).map_err(cuda)?;
+        h.sort_unstable();
+        h.dedup();
+        h
+    };
+    // The row indices the vectors use (hypre_rows writes them with two arrays not kept).
+    {
+        let scratch = device::DevBuf::<i32>::zeros(2 * n).map_err(cuda)?;
+        let (mut fi, mut c, mut r, mut x) = (
+            e.first as i32,
+            scratch.ptr(),
+            rows.ptr(),
+            scratch.ptr() + 4 * n as u64,
+        );
+        // SAFETY: row_start holds n + 1 offsets; the three outputs n ints each.
+        unsafe {
+            gpu.launch(
+                &stream,
+                "hypre_rows",
+                n,
+                &mut [
+                    (&mut p_rs as *mut u64).cast(),
+                    (&mut fi as *mut i32).cast(),
+                    (&mut c as *mut u64).cast(),
+                    (&mut r as *mut u64).cast(),
+                    (&mut x as *mut u64).cast(),
+                    (&mut nn as *mut i64).cast(),
+                ],
+            )
+            .map_err(cuda)?;
+        }
+        stream.synchronize().map_err(cuda)?;
+    }
+    device::take_busy_seconds().map_err(cuda)?;
+    let m = col_map_offd.len() as i32;
+    let fill = Box::new(
+        move |a: &crate::solver::ParCsrArrays| -> Result<(), String> {
+            let (mut d_at, mut o_at) = (diag_at.ptr(), offd_at.ptr());
+            let mut cm = a.col_map_offd as u64;
+            let mut m = m;
+            let (mut di, mut dj, mut da) = (a.diag_i as u64, a.diag_j as u64, a.diag_data as u64);
+            let (mut oi, mut oj, mut oa) = (a.offd_i as u64, a.offd_j as u64, a.offd_data as u64);
+            let (mut p_rs, mut p_col, mut p_val, mut f, mut l, mut nn) =
+                (p_rs, p_col, p_val, f, l, nn);
+            // SAFETY: the CSR mappings and the scanned offsets are live (moved in or held
+            // by the caller), hypre's blocks hold n + 1 offsets and the counted entries,
+            // col_map_offd m columns.
+            unsafe {
+                gpu.launch(
+                    &stream,
+                    "split_fill",
+                    n + 1,
+                    &mut [
+                        (&mut p_rs as *mut u64).cast(),
+                        (&mut p_col as *mut u64).cast(),
+                        (&mut p_val as *mut u64).cast(),
+                        (&mut f as *mut i64).cast(),
+                        (&mut l as *mut i64).cast(),
+                        (&mut d_at as *mut u64).cast(),
+                        (&mut o_at as *mut u64).cast(),
+                        (&mut cm as *mut u64).cast(),
+                        (&mut m as *mut i32).cast(),
+                        (&mut di as *mut u64).cast(),
+                        (&mut dj as *mut u64).cast(),
+                        (&mut da as *mut u64).cast(),
+                        (&mut oi as *mut u64).cast(),
+                        (&mut oj as *mut u64).cast(),
+                        (&mut oa as *mut u64).cast(),
+                        (&mut nn as *mut i64).cast(),
+                    ],
+                )
+                .map_err(|e| e.to_string())?;
+            }
+            stream.synchronize().map_err(|e| e.to_string())?;
+            device::take_busy_seconds().map_err(|e| e.to_string())?;
+            drop((diag_at, offd_at));
+            Ok(())
+        },
+    );
+    let d = crate::solver::SplitRows {
+        first: e.first as usize,
+        n,
+        nnz_diag,
+        nnz_offd,
+        col_map_offd,
+        rows: rows.ptr() as *const i32,
+        fill,
+        keep: Box::new(rows),
     };
     Ok((d, Box::new((rs, col, val))))
 }

@@ -276,6 +276,35 @@ pub struct SolverOptions {
     /// cuda` and the AMG options hypre runs on a GPU, see the cross-field check).
     #[serde(default)]
     pub location: SolverLocation,
+    /// How a CUDA hypre (`location = device`) gets its copy of the matrix: `ij` (hypre's
+    /// IJ interface, whose device assembly sorts a COO copy: a spike of several matrices)
+    /// or `direct` (eisph splits the exported rows into hypre's diag and offd blocks in the
+    /// arrays hypre allocates: one copy; needs hypre 2.32). Ignored on the host.
+    #[serde(default)]
+    pub assembly: Assembly,
+    /// When the workers free the PPE rows they exported: `before_setup` (once every
+    /// solver rank holds its copy, before the AMG set-up: the paper's Fig. 13 order, the
+    /// set-up's peak does not hold both) or `after_setup` (the whole set-up done first).
+    #[serde(default)]
+    pub free_exported: FreeExported,
+}
+
+/// How hypre receives the matrix on the device.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Assembly {
+    Ij,
+    #[default]
+    Direct,
+}
+
+/// When the exported PPE is freed.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FreeExported {
+    #[default]
+    BeforeSetup,
+    AfterSetup,
 }
 
 /// Where the PPE solve runs.
@@ -306,6 +335,8 @@ impl Default for SolverOptions {
             fixed_iterations: None,
             amg: AmgOptions::default(),
             location: SolverLocation::default(),
+            assembly: Assembly::default(),
+            free_exported: FreeExported::default(),
         }
     }
 }

@@ -146,10 +146,74 @@ pub struct DeviceRows {
     pub keep: Box<dyn std::any::Any>,
 }
 
-/// The rows a solver is built from: on the host, or (a CUDA hypre) on the device.
+/// The local rows on the device, already split the way hypre's ParCSR holds them
+/// (`solver.assembly = direct`, a CUDA hypre 2.32): the diag block's and offd block's
+/// entry counts and the sorted global columns of the offd block; `fill` writes hypre's
+/// device arrays once hypre has allocated them. No COO copy, no sort inside hypre.
+pub struct SplitRows<'a> {
+    pub first: usize,
+    pub n: usize,
+    pub nnz_diag: usize,
+    pub nnz_offd: usize,
+    pub col_map_offd: Vec<i32>,
+    /// Device array of the n global row indices (the vectors' values go by them).
+    pub rows: *const i32,
+    pub fill: FillBlocks<'a>,
+    /// Owns `rows` (and whatever else must live as long as the solver).
+    pub keep: Box<dyn std::any::Any>,
+}
+
+/// Writes hypre's blocks of a [`SplitRows`] (its error, a message).
+pub type FillBlocks<'a> = Box<dyn FnOnce(&ParCsrArrays) -> Result<(), String> + 'a>;
+
+/// hypre's device arrays of a ParCSR matrix, for [`SplitRows::fill`]: diag (local
+/// columns, n + 1 row offsets) and offd (columns into `col_map_offd`, n + 1 offsets).
+#[derive(Debug, Clone, Copy)]
+pub struct ParCsrArrays {
+    pub diag_i: *mut i32,
+    pub diag_j: *mut i32,
+    pub diag_data: *mut f64,
+    pub offd_i: *mut i32,
+    pub offd_j: *mut i32,
+    pub offd_data: *mut f64,
+    pub col_map_offd: *const i32,
+}
+
+/// The rows a solver is built from: on the host, or (a CUDA hypre) on the device through
+/// hypre's IJ interface or split for a direct ParCSR.
 pub enum Rows<'a> {
     Host(LocalRows<'a>),
     Device(DeviceRows),
+    Split(SplitRows<'a>),
+}
+
+/// A ParCSR matrix built directly ([`SplitRows`]), destroyed with hypre's own call.
+struct ParCsr(*mut sys::ParCsrHead);
+impl Drop for ParCsr {
+    fn drop(&mut self) {
+        // SAFETY: created by hypre_ParCSRMatrixCreate (the direct API was loaded then) and
+        // destroyed only here.
+        if let Ok(d) = sys::direct() {
+            if let Err(e) = result::check("hypre_ParCSRMatrixDestroy", unsafe {
+                (d.hypre_ParCSRMatrixDestroy)(self.0)
+            }) {
+                tracing::warn!("{e}");
+            }
+        }
+    }
+}
+
+/// The solver's matrix: an IJ matrix (hypre assembled it) or a ParCSR built directly.
+enum Matrix {
+    Ij(IjMatrix),
+    Par(ParCsr),
+}
+
+/// The device row indices a solver's vectors use, and what owns them.
+struct DeviceIndex {
+    n: usize,
+    rows: *const i32,
+    _keep: Box<dyn std::any::Any>,
 }
 
 struct IjMatrix(sys::HYPRE_IJMatrix);
@@ -244,15 +308,17 @@ fn cycle_code(c: Cycle) -> i32 {
 pub struct PpeSolver {
     gmres: Gmres,
     _amg: Amg,
-    a: IjMatrix,
+    a: Matrix,
     b: IjVector,
     x: IjVector,
     _lib: Arc<HypreLibrary>,
     rank: i32,
     first: i32,
     indices: Vec<i32>,
-    /// The device rows (a CUDA hypre): their row indices serve the vectors.
-    device: Option<DeviceRows>,
+    /// The device row indices (a CUDA hypre): they serve the vectors.
+    device: Option<DeviceIndex>,
+    /// Whether the AMG hierarchy is built ([`PpeSolver::set_up`]).
+    set_up: bool,
     params: SolverParams,
     /// The solver's own copy of the communicator (the right-hand side check).
     comm: mpi::topology::SimpleCommunicator,
@@ -266,10 +332,15 @@ impl PpeSolver {
         rows: LocalRows<'_>,
         params: &SolverParams,
     ) -> Result<Self, SolverError> {
-        Self::build(lib, comm, Rows::Host(rows), params)
+        let mut s = Self::build(lib, comm, Rows::Host(rows), params)?;
+        s.set_up()?;
+        Ok(s)
     }
 
-    /// Build from rows on the host or on the device (a CUDA hypre, `HYPRE_MEMORY_DEVICE`).
+    /// hypre's copy of the matrix from rows on the host or on the device (a CUDA hypre,
+    /// `HYPRE_MEMORY_DEVICE`), its vectors and the solver objects; the AMG hierarchy is
+    /// built by [`PpeSolver::set_up`] (or the first solve), so that the caller may free its
+    /// rows in between. Collective.
     pub fn build<C: Communicator + AsRaw<Raw = sys::MPI_Comm>>(
         lib: Arc<HypreLibrary>,
         comm: &C,
@@ -282,19 +353,24 @@ impl PpeSolver {
         let (n, first) = match &rows {
             Rows::Host(r) => (r.len(), r.first as i32),
             Rows::Device(d) => (d.n, d.first as i32),
+            Rows::Split(d) => (d.n, d.first as i32),
         };
         let last = first + n as i32 - 1;
-        let mut a: sys::HYPRE_IJMatrix = ptr::null_mut();
-        // SAFETY: `a` receives a new matrix handle; the range is this rank's rows.
-        unsafe { result::HYPRE_IJMatrixCreate(raw, first, last, first, last, &mut a) }
-            .map_err(h)?;
-        let a = IjMatrix(a);
-        let device = match rows {
+        let ij = || -> Result<IjMatrix, SolverError> {
+            let mut a: sys::HYPRE_IJMatrix = ptr::null_mut();
+            // SAFETY: `a` receives a new matrix handle; the range is this rank's rows.
+            unsafe { result::HYPRE_IJMatrixCreate(raw, first, last, first, last, &mut a) }
+                .map_err(h)?;
+            Ok(IjMatrix(a))
+        };
+        let (a, device) = match rows {
             Rows::Host(rows) => {
+                let a = ij()?;
                 Self::host_matrix(&a, rows, first, last).map_err(h)?;
-                None
+                (Matrix::Ij(a), None)
             }
             Rows::Device(d) => {
+                let a = ij()?;
                 // SAFETY: the arrays are device allocations of n rows and their entries,
                 // alive (d.keep) through the call; hypre copies them.
                 unsafe {
@@ -313,10 +389,135 @@ impl PpeSolver {
                     .map_err(h)?;
                     result::HYPRE_IJMatrixAssemble(a.0).map_err(h)?;
                 }
-                Some(d)
+                let index = DeviceIndex {
+                    n,
+                    rows: d.rows,
+                    _keep: d.keep,
+                };
+                (Matrix::Ij(a), Some(index))
+            }
+            Rows::Split(d) => {
+                let rows = d.rows;
+                let keep = Self::direct_matrix(comm, d, first, last).map_err(h)?;
+                let index = DeviceIndex {
+                    n,
+                    rows,
+                    _keep: keep.1,
+                };
+                (Matrix::Par(keep.0), Some(index))
             }
         };
         Self::finish(lib, comm, a, first, last, device, params)
+    }
+
+    /// A ParCSR matrix in device memory from rows split by the caller: hypre allocates
+    /// the blocks, `fill` writes them, hypre's communication package is built.
+    fn direct_matrix<C: Communicator + AsRaw<Raw = sys::MPI_Comm>>(
+        comm: &C,
+        d: SplitRows<'_>,
+        first: i32,
+        last: i32,
+    ) -> Result<(ParCsr, Box<dyn std::any::Any>), HypreError> {
+        use mpi::collective::{CommunicatorCollectives, SystemOperation};
+        let fail = |call, message: String| HypreError {
+            call,
+            code: -1,
+            message,
+        };
+        let api = sys::direct().map_err(|m| fail("loading the direct ParCSR calls", m))?;
+        let mut global = 0i64;
+        comm.all_reduce_into(&(d.n as i64), &mut global, SystemOperation::sum());
+        let global = global as i32;
+        let m = d.col_map_offd.len();
+        let mut starts = [first, last + 1];
+        let mut cstarts = starts;
+        // SAFETY: scalar sizes and two 2-element ranges (copied by hypre).
+        let a = unsafe {
+            (api.hypre_ParCSRMatrixCreate)(
+                comm.as_raw(),
+                global,
+                global,
+                starts.as_mut_ptr(),
+                cstarts.as_mut_ptr(),
+                m as i32,
+                d.nnz_diag as i32,
+                d.nnz_offd as i32,
+            )
+        };
+        if a.is_null() {
+            return Err(fail("hypre_ParCSRMatrixCreate", "returned null".into()));
+        }
+        let a = ParCsr(a);
+        // The mirrored struct heads must read back what was passed: else this hypre's
+        // layout is not 2.32's and nothing is written through them.
+        // SAFETY: `a.0` is a live hypre_ParCSRMatrix, whose diag and offd Create made.
+        let fits = unsafe {
+            let p = &*a.0;
+            p.global_num_rows == global
+                && p.first_row_index == first
+                && p.last_col_diag == last
+                && !p.diag.is_null()
+                && !p.offd.is_null()
+                && (*p.diag).num_rows == d.n as i32
+                && (*p.diag).num_cols == d.n as i32
+                && (*p.diag).num_nonzeros == d.nnz_diag as i32
+                && (*p.offd).num_cols == m as i32
+                && (*p.offd).num_nonzeros == d.nnz_offd as i32
+        };
+        if !fits {
+            return Err(fail(
+                "hypre_ParCSRMatrixCreate",
+                "the matrix's fields are not where hypre 2.32 keeps them: use solver.assembly = ij \
+                 with this hypre"
+                    .into(),
+            ));
+        }
+        // SAFETY: `a.0` is live; hypre allocates the blocks in device memory and the host
+        // col_map_offd of m entries, written here before it is copied to the device.
+        let arrays = unsafe {
+            result::check(
+                "hypre_ParCSRMatrixInitialize_v2",
+                (api.hypre_ParCSRMatrixInitialize_v2)(a.0, sys::HYPRE_MEMORY_DEVICE),
+            )?;
+            let p = &mut *a.0;
+            if m > 0 {
+                if p.col_map_offd.is_null() {
+                    return Err(fail(
+                        "hypre_ParCSRMatrixInitialize_v2",
+                        "no col_map_offd".into(),
+                    ));
+                }
+                std::slice::from_raw_parts_mut(p.col_map_offd, m).copy_from_slice(&d.col_map_offd);
+            }
+            (api.hypre_ParCSRMatrixCopyColMapOffdToDevice)(a.0);
+            let (dg, od) = (&*p.diag, &*p.offd);
+            ParCsrArrays {
+                diag_i: dg.i,
+                diag_j: dg.j,
+                diag_data: dg.data,
+                offd_i: od.i,
+                offd_j: od.j,
+                offd_data: od.data,
+                col_map_offd: p.device_col_map_offd,
+            }
+        };
+        (d.fill)(&arrays).map_err(|m| fail("filling the ParCSR blocks", m))?;
+        // SAFETY: the blocks are complete.
+        unsafe {
+            result::check(
+                "hypre_ParCSRMatrixSetNumNonzeros",
+                (api.hypre_ParCSRMatrixSetNumNonzeros)(a.0),
+            )?;
+            result::check(
+                "hypre_ParCSRMatrixSetDNumNonzeros",
+                (api.hypre_ParCSRMatrixSetDNumNonzeros)(a.0),
+            )?;
+            result::check(
+                "hypre_MatvecCommPkgCreate",
+                (api.hypre_MatvecCommPkgCreate)(a.0),
+            )?;
+        }
+        Ok((a, d.keep))
     }
 
     /// Fill `a` from host rows (diagonal and off-diagonal sizes first).
@@ -365,10 +566,10 @@ impl PpeSolver {
     fn finish<C: Communicator + AsRaw<Raw = sys::MPI_Comm>>(
         lib: Arc<HypreLibrary>,
         comm: &C,
-        a: IjMatrix,
+        a: Matrix,
         first: i32,
         last: i32,
-        device: Option<DeviceRows>,
+        device: Option<DeviceIndex>,
         params: &SolverParams,
     ) -> Result<Self, SolverError> {
         let rank = comm.rank();
@@ -446,15 +647,27 @@ impl PpeSolver {
                 (first..=last).collect()
             },
             device,
+            set_up: false,
             params: params.clone(),
             comm: comm.duplicate(),
         };
         s.set_iteration_mode().map_err(h)?;
-        let (pa, pb, px) = s.objects().map_err(h)?;
-        // SAFETY: the ParCSR objects belong to the live IJ objects of `s`. This builds
-        // the AMG hierarchy, once.
-        unsafe { result::HYPRE_ParCSRGMRESSetup(s.gmres.0, pa, pb, px) }.map_err(h)?;
         Ok(s)
+    }
+
+    /// Build the AMG hierarchy and GMRES's work space, once (later calls do nothing).
+    /// Collective.
+    pub fn set_up(&mut self) -> Result<(), SolverError> {
+        if self.set_up {
+            return Ok(());
+        }
+        let rank = self.rank;
+        let h = |source| SolverError::Hypre { rank, source };
+        let (pa, pb, px) = self.objects().map_err(h)?;
+        // SAFETY: the ParCSR objects belong to the live matrix and vectors of `self`.
+        unsafe { result::HYPRE_ParCSRGMRESSetup(self.gmres.0, pa, pb, px) }.map_err(h)?;
+        self.set_up = true;
+        Ok(())
     }
 
     fn set_iteration_mode(&mut self) -> Result<(), HypreError> {
@@ -484,7 +697,10 @@ impl PpeSolver {
             (ptr::null_mut(), ptr::null_mut(), ptr::null_mut());
         // SAFETY: the IJ objects are assembled; each call writes one pointer.
         unsafe {
-            result::HYPRE_IJMatrixGetObject(self.a.0, &mut pa)?;
+            match &self.a {
+                Matrix::Ij(a) => result::HYPRE_IJMatrixGetObject(a.0, &mut pa)?,
+                Matrix::Par(a) => pa = a.0.cast(),
+            }
             result::HYPRE_IJVectorGetObject(self.b.0, &mut pb)?;
             result::HYPRE_IJVectorGetObject(self.x.0, &mut px)?;
         }
@@ -520,6 +736,7 @@ impl PpeSolver {
             .as_ref()
             .expect("solve_device on a solver built from device rows");
         let (n, idx) = (d.n as i32, d.rows);
+        self.set_up()?;
         // SAFETY: idx, b and x are device arrays of n entries (caller, DeviceRows).
         unsafe { self.set_vectors(n, idx, b, x) }.map_err(h)?;
         let (pa, pb, px) = self.objects().map_err(h)?;
@@ -639,6 +856,7 @@ impl PpeSolver {
         let n = self.indices.len();
         assert_eq!(b.len(), n, "right-hand side length");
         assert_eq!(x.len(), n, "solution length");
+        self.set_up()?;
         // hypre would only say "INFs and/or NaNs detected": every rank learns whether any
         // rank's right-hand side is not finite, and all stop with the same error.
         {

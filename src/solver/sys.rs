@@ -307,3 +307,102 @@ hypre_api! {
         v: *mut HYPRE_Real,
     ) -> HYPRE_Int;
 }
+
+/// hypre's internal ParCSR calls that build a matrix from its diag and offd blocks
+/// directly (`solver.assembly = direct`), resolved on first use: only a hypre 2.32 build
+/// is asked for them, and [`ParCsrHead`] is checked against what they write.
+pub struct DirectApi {
+    pub hypre_ParCSRMatrixCreate: unsafe extern "C" fn(
+        MPI_Comm,
+        HYPRE_BigInt,
+        HYPRE_BigInt,
+        *mut HYPRE_BigInt,
+        *mut HYPRE_BigInt,
+        HYPRE_Int,
+        HYPRE_Int,
+        HYPRE_Int,
+    ) -> *mut ParCsrHead,
+    pub hypre_ParCSRMatrixInitialize_v2:
+        unsafe extern "C" fn(*mut ParCsrHead, HYPRE_Int) -> HYPRE_Int,
+    pub hypre_ParCSRMatrixDestroy: unsafe extern "C" fn(*mut ParCsrHead) -> HYPRE_Int,
+    pub hypre_ParCSRMatrixSetNumNonzeros: unsafe extern "C" fn(*mut ParCsrHead) -> HYPRE_Int,
+    pub hypre_ParCSRMatrixSetDNumNonzeros: unsafe extern "C" fn(*mut ParCsrHead) -> HYPRE_Int,
+    pub hypre_MatvecCommPkgCreate: unsafe extern "C" fn(*mut ParCsrHead) -> HYPRE_Int,
+    pub hypre_ParCSRMatrixCopyColMapOffdToDevice: unsafe extern "C" fn(*mut ParCsrHead),
+}
+
+/// The leading fields of hypre 2.32's `hypre_ParCSRMatrix` (parcsr_mv/par_csr_matrix.h),
+/// as far as eisph reads them; 32-bit `HYPRE_BigInt`.
+#[repr(C)]
+pub struct ParCsrHead {
+    pub comm: MPI_Comm,
+    pub global_num_rows: HYPRE_BigInt,
+    pub global_num_cols: HYPRE_BigInt,
+    pub global_num_rownnz: HYPRE_BigInt,
+    pub num_nonzeros: HYPRE_BigInt,
+    pub d_num_nonzeros: HYPRE_Real,
+    pub first_row_index: HYPRE_BigInt,
+    pub first_col_diag: HYPRE_BigInt,
+    pub last_row_index: HYPRE_BigInt,
+    pub last_col_diag: HYPRE_BigInt,
+    pub diag: *mut CsrHead,
+    pub offd: *mut CsrHead,
+    pub diag_t: *mut CsrHead,
+    pub offd_t: *mut CsrHead,
+    pub col_map_offd: *mut HYPRE_BigInt,
+    pub device_col_map_offd: *mut HYPRE_BigInt,
+}
+
+/// The leading fields of hypre 2.32's `hypre_CSRMatrix` (seq_mv/csr_matrix.h).
+#[repr(C)]
+pub struct CsrHead {
+    pub i: *mut HYPRE_Int,
+    pub j: *mut HYPRE_Int,
+    pub big_j: *mut HYPRE_BigInt,
+    pub num_rows: HYPRE_Int,
+    pub num_cols: HYPRE_Int,
+    pub num_nonzeros: HYPRE_Int,
+    pub i_short: *mut c_void,
+    pub j_short: *mut c_void,
+    pub owns_data: HYPRE_Int,
+    pub pattern_only: HYPRE_Int,
+    pub data: *mut HYPRE_Real,
+}
+
+static DIRECT: std::sync::OnceLock<Result<DirectApi, String>> = std::sync::OnceLock::new();
+
+/// The direct-assembly calls of the loaded hypre, or why it lacks them.
+pub fn direct() -> Result<&'static DirectApi, String> {
+    DIRECT
+        .get_or_init(|| {
+            let a = api();
+            macro_rules! get {
+                ($name:ident) => {{
+                    // SAFETY: the symbol has the field's signature in hypre 2.32's headers
+                    // (parcsr_mv/protos.h); the library stays loaded (the `API` static).
+                    let f = unsafe { a._lib.get(concat!(stringify!($name), "\0").as_bytes()) }
+                        .map_err(|_| {
+                            format!(
+                                "{}: no {} (solver.assembly = direct needs hypre 2.32's ParCSR calls)",
+                                a.path,
+                                stringify!($name)
+                            )
+                        })?;
+                    *f
+                }};
+            }
+            Ok(DirectApi {
+                hypre_ParCSRMatrixCreate: get!(hypre_ParCSRMatrixCreate),
+                hypre_ParCSRMatrixInitialize_v2: get!(hypre_ParCSRMatrixInitialize_v2),
+                hypre_ParCSRMatrixDestroy: get!(hypre_ParCSRMatrixDestroy),
+                hypre_ParCSRMatrixSetNumNonzeros: get!(hypre_ParCSRMatrixSetNumNonzeros),
+                hypre_ParCSRMatrixSetDNumNonzeros: get!(hypre_ParCSRMatrixSetDNumNonzeros),
+                hypre_MatvecCommPkgCreate: get!(hypre_MatvecCommPkgCreate),
+                hypre_ParCSRMatrixCopyColMapOffdToDevice: get!(
+                    hypre_ParCSRMatrixCopyColMapOffdToDevice
+                ),
+            })
+        })
+        .as_ref()
+        .map_err(Clone::clone)
+}

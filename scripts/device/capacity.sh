@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Table 1 with the GPU solve: `eisph capacity` on one GPU, 2D and 3D Taylor–Green with
+# h/dp = √2 and every memory cut of memory-steps.sh (direct ParCSR, the exported PPE freed
+# before the AMG set-up, GMRES restart 10, no kept transposes, recomputed coefficients),
+# device memory within BUDGET GiB at peak. Repository root on the GPU machine, after
+# pack.sh with a CUDA hypre.
+#   scripts/device/capacity.sh [BUDGET_GIB] [DIMS (2, 3 or "2 3")]
+set -uo pipefail
+source "$(dirname "$0")/env.sh"
+budget=${1:-4} dims=${2:-"2 3"}
+out=${OUT:-/tmp}/capacity
+mkdir -p "$out"
+for d in $dims; do
+  # The first probe near the answer (about 650 B a particle in 2D, 1,900 in 3D).
+  python3 - "$d" "$budget" <<'PY'
+import json, sys
+d, budget = int(sys.argv[1]), float(sys.argv[2])
+v = json.load(open(f"profiles/tgv{d}d.json"))
+v["name"] = f"cap{d}d"
+per = 650.0 if d == 2 else 1900.0
+v["particles"]["dp"] = 1.0 / int((0.85 * budget * 2**30 / per) ** (1.0 / d))
+amg = {"coarsening": "pmis", "interpolation": "extended_i", "smoother": "l1_jacobi",
+       "max_interp_elements": 4, "relax_order": 0, "keep_transpose": False}
+if d == 3:
+    amg["strong_threshold"] = 0.5
+v["solver"] = {"location": "device", "tolerance": 1e-12, "restart": 10, "amg": amg,
+               "assembly": "direct", "free_exported": "before_setup"}
+v["operators"] = {"storage": "recomputed"}
+json.dump(v, open(f"/tmp/cap{d}d.json", "w"))
+PY
+  timeout $((d == 2 ? 150 : 200)) eisph capacity "/tmp/cap${d}d.json" --budget-gib "$budget" \
+    --backend cuda-hypre --memory device --out "/tmp/cap${d}d" > "$out/cap${d}d.log" 2>&1
+  echo "capacity ${d}D: rc $?"
+  tail -12 "$out/cap${d}d.log"
+  cp /tmp/cap${d}d/capacity.{json,md,svg} "$out/" 2>/dev/null && \
+    for f in json md svg; do mv "$out/capacity.$f" "$out/cap${d}d-capacity.$f"; done
+  cat "$out/cap${d}d-capacity.md" 2>/dev/null
+done

@@ -1,0 +1,108 @@
+#!/usr/bin/env bash
+# The memory-peak investigation of issue 8 (paper Fig. 13 with the GPU solve): one run per
+# change, each adding one cut to the one before, and each run's device memory at every
+# checkpoint with the peak the 5 ms sampler saw between checkpoints. Prints a table of
+# the timelines (MiB) and, per run, the peak, the main-loop memory, peak / main loop,
+# bytes a particle and seconds a step. Repository root on the GPU machine, after
+# pack.sh with a CUDA hypre (EISPH_HYPRE_CUDA from env.sh).
+#   scripts/device/memory-steps.sh [DP2D] [STEPS] [DP3D]
+# The changes, in order (cumulative):
+#   before        hypre's IJ assembly, the exported PPE freed after the AMG set-up,
+#                 GMRES restart 30, AMG keeps transposes, stored kernel coefficients
+#   free-early    the exported PPE freed before the AMG set-up (the paper's order)
+#   direct        the ParCSR blocks written directly (no IJ COO copy and sort)
+#   restart10     GMRES restart 10 (its Krylov vectors)
+#   no-transpose  AMG keeps no transposes of P
+#   recomputed    kernel coefficients recomputed each step, not stored
+set -uo pipefail
+source "$(dirname "$0")/env.sh"
+dp2=${1:-0.0005} steps=${2:-3} dp3=${3:-0.01}
+out=${OUT:-/tmp}/memory-steps
+mkdir -p "$out"
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+mk() { # name base dp step
+  python3 - "$@" "$steps" <<'PY'
+import json, sys
+name, base, dp, step, steps = sys.argv[1:6]
+order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed"]
+k = order.index(step)
+v = json.load(open(base))
+v["name"] = name
+v["particles"]["dp"] = float(dp)
+amg = {"coarsening": "pmis", "interpolation": "extended_i", "smoother": "l1_jacobi",
+       "max_interp_elements": 4, "relax_order": 0, "keep_transpose": k < 4}
+if v["dimensions"] == 3:
+    amg["strong_threshold"] = 0.5
+v["solver"] = {"location": "device", "tolerance": 1e-12, "amg": amg,
+               "free_exported": "before_setup" if k >= 1 else "after_setup",
+               "assembly": "direct" if k >= 2 else "ij",
+               "restart": 10 if k >= 3 else 30}
+v["operators"] = {"storage": "recomputed" if k >= 5 else "stored"}
+v["output"] = {"lines": False, "progress": "never", "keep_last_good": False}
+v["time"]["end_time"] = int(steps) * float(dp) / v["time"].get("dt_factor", 20.0)
+json.dump(v, open(f"/tmp/{name}.json", "w"))
+PY
+}
+run() { # name
+  local name=$1
+  EISPH_HYPRE=$EISPH_HYPRE_CUDA timeout 120 eisph run "/tmp/$name.json" --backend cuda \
+    --out "/tmp/$name" --force --quiet > "$out/$name.log" 2>&1
+  echo "$name: rc $? $(tail -1 "$out/$name.log")"
+  for f in memory.json memory.md metrics.json timing.md memory.svg; do
+    cp "/tmp/$name/$f" "$out/$name-$f" 2>/dev/null
+  done
+}
+for step in before free-early direct restart10 no-transpose recomputed; do
+  mk "mem2d-$step" profiles/tgv2d.json "$dp2" "$step"
+  run "mem2d-$step"
+done
+for step in before recomputed; do
+  mk "mem3d-$step" profiles/tgv3d.json "$dp3" "$step"
+  run "mem3d-$step"
+done
+python3 - "$out" <<'PY' | tee "$out/memory-steps.md"
+import json, os, sys
+out = sys.argv[1]
+cps = ["Create Particles", "Create Neighbour List", "Build PPE", "Pass PPE to Solver",
+       "Free Original PPE", "Set Up Solver", "Start Main Loop"]
+mib = lambda b: b / 1048576.0
+rows = []
+for d in ("mem2d", "mem3d"):
+    for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed"]:
+        name = f"{d}-{step}"
+        f = f"{out}/{name}-memory.json"
+        if not os.path.exists(f):
+            continue
+        mem = json.load(open(f)); met = json.load(open(f"{out}/{name}-metrics.json"))
+        # Per checkpoint: the largest reading, and the sampled peak since the one before.
+        used, peak = {}, {}
+        for r in mem["ranks"]:
+            for x in r["readings"]:
+                c = x["checkpoint"]
+                if x.get("device_used_bytes") is not None:
+                    used[c] = max(used.get(c, 0), x["device_used_bytes"])
+                if x.get("device_peak_since_previous_bytes") is not None:
+                    peak[c] = max(peak.get(c, 0), x["device_peak_since_previous_bytes"])
+        top = max(r.get("peak_device_bytes") or 0 for r in mem["ranks"])
+        main = used.get("Start Main Loop")
+        n = met["particles"]["total"]; k = max(met["steps"], 1)
+        its = sum(met["solver_iterations"]) / k
+        rows.append((name, n, used, peak, top, main, met["main_loop_seconds"] / k, its))
+print("Device memory in use at each checkpoint, MiB (in brackets: the sampled peak since the previous checkpoint)\n")
+print("| run | " + " | ".join(cps) + " |")
+print("|---|" + "---|" * len(cps))
+for name, n, used, peak, *_ in rows:
+    cells = []
+    for c in cps:
+        u = f"{mib(used[c]):.0f}" if c in used else "–"
+        if c in peak:
+            u += f" ({mib(peak[c]):.0f})"
+        cells.append(u)
+    print(f"| {name} | " + " | ".join(cells) + " |")
+print("\n| run | particles | peak (MiB) | main loop (MiB) | peak / main loop | peak B/particle | main loop B/particle | s/step | GMRES its/step |")
+print("|---|---|---|---|---|---|---|---|---|")
+for name, n, used, peak, top, main, s, its in rows:
+    ratio = f"{top / main:.2f}" if main else "–"
+    mb = f"{main / n:.0f}" if main else "–"
+    print(f"| {name} | {n:,} | {mib(top):.0f} | {mib(main or 0):.0f} | {ratio} | {top / n:.0f} | {mb} | {s:.4f} | {its:.1f} |")
+PY
