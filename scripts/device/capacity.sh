@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Table 1 with the GPU solve: `eisph capacity` on one GPU, 2D and 3D Taylor–Green with
 # h/dp = √2 and every memory cut of memory-steps.sh (direct ParCSR, the exported PPE freed
-# before the AMG set-up, GMRES restart 10, no kept transposes, recomputed coefficients),
+# before the AMG set-up, GMRES restart 10, no kept transposes, recomputed coefficients, no
+# last good state kept),
 # device memory within BUDGET GiB at peak. Repository root on the GPU machine, after
 # pack.sh with a CUDA hypre.
 #   scripts/device/capacity.sh [BUDGET_GIB] [DIMS (2, 3 or "2 3")]
@@ -26,6 +27,8 @@ if d == 3:
 v["solver"] = {"location": "device", "tolerance": 1e-12, "restart": 10, "amg": amg,
                "assembly": "direct", "free_exported": "before_setup"}
 v["operators"] = {"storage": "recomputed"}
+# No last good state kept on the device (3 doubles a particle in 2D, 4 in 3D).
+v["output"] = {"keep_last_good": False}
 json.dump(v, open(f"/tmp/cap{d}d.json", "w"))
 PY
   timeout $((d == 2 ? 150 : 200)) eisph capacity "/tmp/cap${d}d.json" --budget-gib "$budget" \

@@ -14,6 +14,8 @@
 #   restart10     GMRES restart 10 (its Krylov vectors)
 #   no-transpose  AMG keeps no transposes of P
 #   recomputed    kernel coefficients recomputed each step, not stored
+#   mm-interp     extended+i interpolation in matrix-matrix form (hypre's 17)
+# STEPS_LIST overrides the runs (e.g. "recomputed mm-interp").
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp2=${1:-0.0005} steps=${2:-3} dp3=${3:-0.01}
@@ -24,13 +26,14 @@ mk() { # name base dp step
   python3 - "$@" "$steps" <<'PY'
 import json, sys
 name, base, dp, step, steps = sys.argv[1:6]
-order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed"]
+order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed", "mm-interp"]
 k = order.index(step)
 v = json.load(open(base))
 v["name"] = name
 v["particles"]["dp"] = float(dp)
-amg = {"coarsening": "pmis", "interpolation": "extended_i", "smoother": "l1_jacobi",
-       "max_interp_elements": 4, "relax_order": 0, "keep_transpose": k < 4}
+amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 6 else "extended_i",
+       "smoother": "l1_jacobi", "max_interp_elements": 4, "relax_order": 0,
+       "keep_transpose": k < 4}
 if v["dimensions"] == 3:
     amg["strong_threshold"] = 0.5
 v["solver"] = {"location": "device", "tolerance": 1e-12, "amg": amg,
@@ -52,11 +55,11 @@ run() { # name
     cp "/tmp/$name/$f" "$out/$name-$f" 2>/dev/null
   done
 }
-for step in before free-early direct restart10 no-transpose recomputed; do
+for step in ${STEPS_LIST:-before free-early direct restart10 no-transpose recomputed}; do
   mk "mem2d-$step" profiles/tgv2d.json "$dp2" "$step"
   run "mem2d-$step"
 done
-for step in before recomputed; do
+for step in ${STEPS_LIST:-before recomputed}; do
   mk "mem3d-$step" profiles/tgv3d.json "$dp3" "$step"
   run "mem3d-$step"
 done
@@ -68,7 +71,7 @@ cps = ["Create Particles", "Create Neighbour List", "Build PPE", "Pass PPE to So
 mib = lambda b: b / 1048576.0
 rows = []
 for d in ("mem2d", "mem3d"):
-    for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed"]:
+    for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed", "mm-interp"]:
         name = f"{d}-{step}"
         f = f"{out}/{name}-memory.json"
         if not os.path.exists(f):

@@ -2,7 +2,9 @@
 # One device call's worth of checks and timings, most important first, each bounded in
 # time; everything it prints also lands in $OUT/session.log (kept if the call is cut off).
 #   bash .dist/session.sh A    the GPU check (tests), the memory-peak steps, capacity
-#   bash .dist/session.sh B    the kernel bench, the solve speeds (GPU and 16 CPU ranks)
+#   bash .dist/session.sh B    the interpolation's part in the spike, the kernel bench, the
+#                              solve speeds (GPU with 8 iterations and to 1e-12, 16 CPU
+#                              ranks with 8)
 #   bash .dist/session.sh C    the 3D cavity at Re 1000 to t = 30 (issue 6)
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -20,12 +22,14 @@ log=${OUT:-/tmp}/session-$part.log
       timeout 240 bash .dist/capacity.sh 4 "2 3"
       ;;
     B)
+      echo "--- memory: the interpolation's part in the set-up spike"
+      STEPS_LIST="recomputed mm-interp" timeout 80 bash .dist/memory-steps.sh 0.0005 3 0.01
       echo "--- kernel bench"
       source .dist/env.sh
-      timeout 260 eisph bench --backend cuda --storage stored --dp2d 0.00025 \
+      timeout 220 eisph bench --backend cuda --storage stored --dp2d 0.00025 \
         --dp3d 0.00641025641025641 --repeats 5 --json "${OUT:-/tmp}/bench-cuda.json" 2>&1 | tail -45
       echo "--- solve speed"
-      timeout 320 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 5 16 "fixed8 tol12"
+      timeout 280 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 4 16 "fixed8 tol12"
       ;;
     C)
       SOLVE=device LIMIT_S=560 timeout 580 bash .dist/cavity3d.sh 0.015625 1 30

@@ -148,11 +148,16 @@ impl Finished {
             .sum::<Option<u64>>()
     }
 
-    /// Device memory in use at the start of the main loop (the largest reading).
+    /// Device memory in use at the start of the main loop: the largest reading there of
+    /// any thread of any rank (rank 0's main thread reads no device; its workers do).
     pub fn main_loop_device_bytes(&self) -> Option<u64> {
-        self.main_loop()?
+        let ranks = self.memory.as_ref()?["ranks"].as_array()?;
+        ranks
             .iter()
-            .filter_map(|r| r["device_used_bytes"].as_u64())
+            .filter_map(|r| r["readings"].as_array())
+            .flatten()
+            .filter(|x| x["checkpoint"] == "Start Main Loop")
+            .filter_map(|x| x["device_used_bytes"].as_u64())
             .max()
     }
 

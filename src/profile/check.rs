@@ -227,11 +227,11 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
         }
         if !matches!(
             a.interpolation,
-            Interpolation::ExtendedI | Interpolation::Extended
+            Interpolation::ExtendedI | Interpolation::Extended | Interpolation::MmExtendedI
         ) {
             return err(
                 "solver.amg.interpolation",
-                "classical does not run on the GPU: use extended_i or extended with solver.location = device",
+                "classical does not run on the GPU: use extended_i, extended or mm_extended_i with solver.location = device",
             );
         }
         if a.smoother != Smoother::L1Jacobi {

@@ -427,6 +427,8 @@ pub enum Interpolation {
     ExtendedI,
     /// Extended (14).
     Extended,
+    /// Extended+i in matrix-matrix form (17), built from sparse products on the GPU.
+    MmExtendedI,
 }
 
 /// BoomerAMG smoother (hypre's `RelaxType`).

@@ -285,6 +285,7 @@ fn interp_code(i: Interpolation) -> i32 {
         Interpolation::Classical => 0,
         Interpolation::ExtendedI => 6,
         Interpolation::Extended => 14,
+        Interpolation::MmExtendedI => 17,
     }
 }
 fn relax_code(s: Smoother) -> i32 {
