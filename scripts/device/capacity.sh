@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Table 1 with the GPU solve: `eisph capacity` on one GPU, 2D and 3D Taylor–Green with
 # h/dp = √2 and every memory cut of memory-steps.sh (direct ParCSR, the exported PPE freed
-# before the AMG set-up, GMRES restart 10, no kept transposes, recomputed coefficients, no
+# before the AMG set-up, GMRES restart 10, no kept transposes, recomputed coefficients,
+# hypre's own SpGEMM, no
 # last good state kept),
 # device memory within BUDGET GiB at peak. Repository root on the GPU machine, after
 # pack.sh with a CUDA hypre.
@@ -25,13 +26,13 @@ amg = {"coarsening": "pmis", "interpolation": "extended_i", "smoother": "l1_jaco
 if d == 3:
     amg["strong_threshold"] = 0.5
 v["solver"] = {"location": "device", "tolerance": 1e-12, "restart": 10, "amg": amg,
-               "assembly": "direct", "free_exported": "before_setup"}
+               "assembly": "direct", "free_exported": "before_setup", "spgemm": "hypre"}
 v["operators"] = {"storage": "recomputed"}
 # No last good state kept on the device (3 doubles a particle in 2D, 4 in 3D).
 v["output"] = {"keep_last_good": False}
 json.dump(v, open(f"/tmp/cap{d}d.json", "w"))
 PY
-  timeout $((d == 2 ? 150 : 200)) eisph capacity "/tmp/cap${d}d.json" --budget-gib "$budget" \
+  timeout $((d == 2 ? 80 : 95)) eisph capacity "/tmp/cap${d}d.json" --budget-gib "$budget" \
     --backend cuda-hypre --memory device --out "/tmp/cap${d}d" > "$out/cap${d}d.log" 2>&1
   echo "capacity ${d}D: rc $?"
   tail -12 "$out/cap${d}d.log"

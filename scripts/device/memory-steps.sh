@@ -14,6 +14,7 @@
 #   restart10     GMRES restart 10 (its Krylov vectors)
 #   no-transpose  AMG keeps no transposes of P
 #   recomputed    kernel coefficients recomputed each step, not stored
+#   hypre-spgemm  the AMG set-up's sparse products by hypre's own kernels, not cuSPARSE
 #   mm-interp     extended+i interpolation in matrix-matrix form (hypre's 17)
 # STEPS_LIST overrides the runs (e.g. "recomputed mm-interp").
 set -uo pipefail
@@ -26,12 +27,13 @@ mk() { # name base dp step
   python3 - "$@" "$steps" <<'PY'
 import json, sys
 name, base, dp, step, steps = sys.argv[1:6]
-order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed", "mm-interp"]
+order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
+         "hypre-spgemm", "mm-interp"]
 k = order.index(step)
 v = json.load(open(base))
 v["name"] = name
 v["particles"]["dp"] = float(dp)
-amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 6 else "extended_i",
+amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 7 else "extended_i",
        "smoother": "l1_jacobi", "max_interp_elements": 4, "relax_order": 0,
        "keep_transpose": k < 4}
 if v["dimensions"] == 3:
@@ -39,7 +41,8 @@ if v["dimensions"] == 3:
 v["solver"] = {"location": "device", "tolerance": 1e-12, "amg": amg,
                "free_exported": "before_setup" if k >= 1 else "after_setup",
                "assembly": "direct" if k >= 2 else "ij",
-               "restart": 10 if k >= 3 else 30}
+               "restart": 10 if k >= 3 else 30,
+               "spgemm": "hypre" if k >= 6 else "cusparse"}
 v["operators"] = {"storage": "recomputed" if k >= 5 else "stored"}
 v["output"] = {"lines": False, "progress": "never", "keep_last_good": False}
 v["time"]["end_time"] = int(steps) * float(dp) / v["time"].get("dt_factor", 20.0)
@@ -51,9 +54,11 @@ run() { # name
   EISPH_HYPRE=$EISPH_HYPRE_CUDA timeout 120 eisph run "/tmp/$name.json" --backend cuda \
     --out "/tmp/$name" --force --quiet > "$out/$name.log" 2>&1
   echo "$name: rc $? $(tail -1 "$out/$name.log")"
-  for f in memory.json memory.md metrics.json timing.md memory.svg; do
+  for f in memory.json metrics.json; do
     cp "/tmp/$name/$f" "$out/$name-$f" 2>/dev/null
   done
+  mkdir -p "/tmp/memory-steps-runs/$name"
+  cp /tmp/$name/{memory.md,memory.svg,timing.md} "/tmp/memory-steps-runs/$name/" 2>/dev/null
 }
 for step in ${STEPS_LIST:-before free-early direct restart10 no-transpose recomputed}; do
   mk "mem2d-$step" profiles/tgv2d.json "$dp2" "$step"
@@ -71,7 +76,8 @@ cps = ["Create Particles", "Create Neighbour List", "Build PPE", "Pass PPE to So
 mib = lambda b: b / 1048576.0
 rows = []
 for d in ("mem2d", "mem3d"):
-    for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed", "mm-interp"]:
+    for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
+                 "hypre-spgemm", "mm-interp"]:
         name = f"{d}-{step}"
         f = f"{out}/{name}-memory.json"
         if not os.path.exists(f):
@@ -109,3 +115,5 @@ for name, n, used, peak, top, main, s, its in rows:
     mb = f"{main / n:.0f}" if main else "–"
     print(f"| {name} | {n:,} | {mib(top):.0f} | {mib(main or 0):.0f} | {ratio} | {top / n:.0f} | {mb} | {s:.4f} | {its:.1f} |")
 PY
+tar -C /tmp -czf "$out/runs.tar.gz" memory-steps-runs "$out"/*.log 2>/dev/null
+rm -f "$out"/*.log

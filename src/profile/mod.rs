@@ -287,6 +287,20 @@ pub struct SolverOptions {
     /// set-up's peak does not hold both) or `after_setup` (the whole set-up done first).
     #[serde(default)]
     pub free_exported: FreeExported,
+    /// Sparse matrix products of a CUDA hypre's AMG set-up (`location = device`): `hypre`
+    /// (its own kernels, which size each row exactly first) or `cusparse` (hypre's default
+    /// with cuSPARSE, whose work buffers make a set-up spike). Ignored on the host.
+    #[serde(default)]
+    pub spgemm: SpGemm,
+}
+
+/// Who computes the AMG set-up's sparse products on the GPU.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SpGemm {
+    #[default]
+    Hypre,
+    Cusparse,
 }
 
 /// How hypre receives the matrix on the device.
@@ -337,6 +351,7 @@ impl Default for SolverOptions {
             location: SolverLocation::default(),
             assembly: Assembly::default(),
             free_exported: FreeExported::default(),
+            spgemm: SpGemm::default(),
         }
     }
 }

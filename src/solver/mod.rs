@@ -193,7 +193,7 @@ impl Drop for ParCsr {
     fn drop(&mut self) {
         // SAFETY: created by hypre_ParCSRMatrixCreate (the direct API was loaded then) and
         // destroyed only here.
-        if let Ok(d) = sys::direct() {
+        if let Ok(d) = sys::gpu_api() {
             if let Err(e) = result::check("hypre_ParCSRMatrixDestroy", unsafe {
                 (d.hypre_ParCSRMatrixDestroy)(self.0)
             }) {
@@ -364,6 +364,21 @@ impl PpeSolver {
                 .map_err(h)?;
             Ok(IjMatrix(a))
         };
+        if !matches!(rows, Rows::Host(_)) {
+            let api = sys::gpu_api().map_err(|message| {
+                h(HypreError {
+                    call: "loading hypre's GPU calls",
+                    code: -1,
+                    message,
+                })
+            })?;
+            let vendor = i32::from(params.spgemm == crate::profile::SpGemm::Cusparse);
+            // SAFETY: a scalar setting of hypre's device handle, after HYPRE_Init.
+            result::check("HYPRE_SetSpGemmUseVendor", unsafe {
+                (api.HYPRE_SetSpGemmUseVendor)(vendor)
+            })
+            .map_err(h)?;
+        }
         let (a, device) = match rows {
             Rows::Host(rows) => {
                 let a = ij()?;
@@ -425,7 +440,7 @@ impl PpeSolver {
             code: -1,
             message,
         };
-        let api = sys::direct().map_err(|m| fail("loading the direct ParCSR calls", m))?;
+        let api = sys::gpu_api().map_err(|m| fail("loading hypre's ParCSR calls", m))?;
         let mut global = 0i64;
         comm.all_reduce_into(&(d.n as i64), &mut global, SystemOperation::sum());
         let global = global as i32;

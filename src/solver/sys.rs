@@ -308,10 +308,11 @@ hypre_api! {
     ) -> HYPRE_Int;
 }
 
-/// hypre's internal ParCSR calls that build a matrix from its diag and offd blocks
-/// directly (`solver.assembly = direct`), resolved on first use: only a hypre 2.32 build
-/// is asked for them, and [`ParCsrHead`] is checked against what they write.
-pub struct DirectApi {
+/// Calls only a CUDA hypre 2.32 is asked for, resolved on first use: the internal ParCSR
+/// calls that build a matrix from its diag and offd blocks directly (`solver.assembly =
+/// direct`; [`ParCsrHead`] is checked against what they write) and the SpGEMM choice.
+pub struct GpuApi {
+    pub HYPRE_SetSpGemmUseVendor: unsafe extern "C" fn(HYPRE_Int) -> HYPRE_Int,
     pub hypre_ParCSRMatrixCreate: unsafe extern "C" fn(
         MPI_Comm,
         HYPRE_BigInt,
@@ -369,11 +370,11 @@ pub struct CsrHead {
     pub data: *mut HYPRE_Real,
 }
 
-static DIRECT: std::sync::OnceLock<Result<DirectApi, String>> = std::sync::OnceLock::new();
+static GPU_API: std::sync::OnceLock<Result<GpuApi, String>> = std::sync::OnceLock::new();
 
-/// The direct-assembly calls of the loaded hypre, or why it lacks them.
-pub fn direct() -> Result<&'static DirectApi, String> {
-    DIRECT
+/// The GPU-only calls of the loaded hypre, or why it lacks them.
+pub fn gpu_api() -> Result<&'static GpuApi, String> {
+    GPU_API
         .get_or_init(|| {
             let a = api();
             macro_rules! get {
@@ -383,7 +384,7 @@ pub fn direct() -> Result<&'static DirectApi, String> {
                     let f = unsafe { a._lib.get(concat!(stringify!($name), "\0").as_bytes()) }
                         .map_err(|_| {
                             format!(
-                                "{}: no {} (solver.assembly = direct needs hypre 2.32's ParCSR calls)",
+                                "{}: no {} (a CUDA build of hypre 2.32 has it)",
                                 a.path,
                                 stringify!($name)
                             )
@@ -391,7 +392,8 @@ pub fn direct() -> Result<&'static DirectApi, String> {
                     *f
                 }};
             }
-            Ok(DirectApi {
+            Ok(GpuApi {
+                HYPRE_SetSpGemmUseVendor: get!(HYPRE_SetSpGemmUseVendor),
                 hypre_ParCSRMatrixCreate: get!(hypre_ParCSRMatrixCreate),
                 hypre_ParCSRMatrixInitialize_v2: get!(hypre_ParCSRMatrixInitialize_v2),
                 hypre_ParCSRMatrixDestroy: get!(hypre_ParCSRMatrixDestroy),
