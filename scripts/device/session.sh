@@ -2,8 +2,8 @@
 # One device call's worth of checks and timings, most important first, each bounded in
 # time; everything it prints also lands in $OUT/session.log (kept if the call is cut off).
 #   bash .dist/session.sh A    the GPU check (tests), the memory-peak steps, capacity
-#   bash .dist/session.sh B    the device-solve test, the SpGEMM's and the interpolation's
-#                              part in the set-up spike, capacity, the kernel bench
+#   bash .dist/session.sh B    the device-solve test, the SpGEMM's part in the set-up spike,
+#                              the kernel bench, 2D capacity
 #   bash .dist/session.sh D    the solve speeds (GPU with 8 iterations and to 1e-12, 16 CPU
 #                              ranks with 8), then the 3D cavity as far as time allows
 #   bash .dist/session.sh C    the 3D cavity at Re 1000 to t = 30 (issue 6)
@@ -25,16 +25,15 @@ log=${OUT:-/tmp}/session-$part.log
     B)
       source .dist/env.sh
       export EISPH_BIN=$PWD/.dist/bin/eisph EISPH_REPO=$PWD
-      timeout 60 bash scripts/mps-run.sh .dist/bin/test-cuda cuda_hypre --nocapture 2>&1 \
+      timeout 45 bash scripts/mps-run.sh .dist/bin/test-cuda cuda_hypre --nocapture 2>&1 \
         | grep -E "N = |test result|panicked"
-      echo "--- memory: the SpGEMM's and the interpolation's part in the set-up spike"
-      STEPS_LIST="recomputed hypre-spgemm mm-interp" timeout 110 bash .dist/memory-steps.sh 0.0005 3 0.01
-      echo "--- capacity"
-      timeout 180 bash .dist/capacity.sh 3 "2 3"
+      echo "--- memory: the SpGEMM's part in the set-up spike"
+      STEPS_LIST="recomputed hypre-spgemm" timeout 75 bash .dist/memory-steps.sh 0.0005 3 0.01
       echo "--- kernel bench"
-      source .dist/env.sh
       timeout 200 eisph bench --backend cuda --storage stored --dp2d 0.00025 \
         --dp3d 0.00641025641025641 --repeats 5 --json "${OUT:-/tmp}/bench-cuda.json" 2>&1 | tail -45
+      echo "--- capacity"
+      timeout 85 bash .dist/capacity.sh 3 2
       ;;
     D)
       echo "--- solve speed"
