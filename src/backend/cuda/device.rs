@@ -225,8 +225,18 @@ impl Gpu {
 #[derive(Default)]
 struct Pending {
     ctx: usize,
+    /// [`CTX_GENERATION`] when the pool was filled: a primary context released to nothing
+    /// and retained again may come back with the same handle, its events gone.
+    generation: u64,
     pending: Vec<(sys::CUevent, sys::CUevent)>,
     spare: Vec<(sys::CUevent, sys::CUevent)>,
+}
+
+/// Counts primary contexts released to nothing (their events died with them).
+static CTX_GENERATION: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+fn generation() -> u64 {
+    CTX_GENERATION.load(std::sync::atomic::Ordering::Acquire)
 }
 
 fn current_ctx() -> usize {
@@ -238,11 +248,12 @@ fn current_ctx() -> usize {
 
 impl Pending {
     fn pair(&mut self) -> Result<(sys::CUevent, sys::CUevent), CudaError> {
-        let ctx = current_ctx();
-        if ctx != self.ctx {
+        let (ctx, g) = (current_ctx(), generation());
+        if ctx != self.ctx || g != self.generation {
             self.pending.clear();
             self.spare.clear();
             self.ctx = ctx;
+            self.generation = g;
         }
         if let Some(p) = self.spare.pop() {
             return Ok(p);
@@ -259,7 +270,7 @@ impl Pending {
         if self.pending.is_empty() {
             return Ok(0.0);
         }
-        if current_ctx() != self.ctx {
+        if current_ctx() != self.ctx || generation() != self.generation {
             // Launched in a context that is gone: nothing to wait for.
             self.pending.clear();
             self.spare.clear();
@@ -434,6 +445,12 @@ impl Drop for Gpu {
         }
         // SAFETY: retained in open and released only here.
         let _ = unsafe { result::primary_ctx::release(self.dev) };
+        let (mut flags, mut active) = (0u32, 0i32);
+        // SAFETY: writes the primary context's flags and whether it is active.
+        let state = unsafe { sys::cuDevicePrimaryCtxGetState(self.dev, &mut flags, &mut active) };
+        if state != sys::CUresult::CUDA_SUCCESS || active == 0 {
+            CTX_GENERATION.fetch_add(1, std::sync::atomic::Ordering::AcqRel);
+        }
     }
 }
 
