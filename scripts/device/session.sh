@@ -4,7 +4,7 @@
 #   bash .dist/session.sh A    the GPU check (tests), the memory-peak steps, capacity
 #   bash .dist/session.sh B    the device-solve test, the SpGEMM's part in the set-up spike,
 #                              the kernel bench, 2D capacity
-#   bash .dist/session.sh E    the kernel bench, 3D capacity
+#   bash .dist/session.sh E [with-capacity]    the kernel bench (then 3D capacity)
 #   bash .dist/session.sh D    the solve speeds (GPU with 8 iterations and to 1e-12, 16 CPU
 #                              ranks with 8), then the 3D cavity as far as time allows
 #   bash .dist/session.sh C    the 3D cavity at Re 1000 to t = 30 (issue 6)
@@ -41,8 +41,7 @@ log=${OUT:-/tmp}/session-$part.log
       echo "--- kernel bench"
       timeout 200 eisph bench --backend cuda --storage stored --dp2d 0.00025 \
         --dp3d 0.00641025641025641 --repeats 5 --json "${OUT:-/tmp}/bench-cuda.json" 2>&1 | tail -45
-      echo "--- capacity 3D"
-      timeout 100 bash .dist/capacity.sh 3 3
+      [ "${2:-}" = with-capacity ] && { echo "--- capacity 3D"; timeout 100 bash .dist/capacity.sh 3 3; }
       ;;
     D)
       echo "--- solve speed"
