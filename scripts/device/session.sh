@@ -4,6 +4,7 @@
 #   bash .dist/session.sh A    the GPU check (tests), the memory-peak steps, capacity
 #   bash .dist/session.sh B    the device-solve test, the SpGEMM's part in the set-up spike,
 #                              the kernel bench, 2D capacity
+#   bash .dist/session.sh F    the kernel bench small (both cases), then 2D 16 M
 #   bash .dist/session.sh E [with-capacity]    the kernel bench (then 3D capacity)
 #   bash .dist/session.sh D    the solve speeds (GPU with 8 iterations and to 1e-12, 16 CPU
 #                              ranks with 8), then the 3D cavity as far as time allows
@@ -35,6 +36,15 @@ log=${OUT:-/tmp}/session-$part.log
         --dp3d 0.00641025641025641 --repeats 5 --json "${OUT:-/tmp}/bench-cuda.json" 2>&1 | tail -45
       echo "--- capacity"
       timeout 85 bash .dist/capacity.sh 3 2
+      ;;
+    F)
+      source .dist/env.sh
+      echo "--- kernel bench, small (both cases run through)"
+      timeout 40 eisph bench --backend cuda --storage stored --dp2d 0.001 --dp3d 0.01 \
+        --repeats 3 2>&1 | tail -30
+      echo "--- kernel bench 2D 16 M"
+      timeout 150 eisph bench --backend cuda --storage stored --dp2d 0.00025 --cases 2d \
+        --repeats 5 --json "${OUT:-/tmp}/bench-cuda-2d.json" 2>&1 | tail -25
       ;;
     E)
       source .dist/env.sh
