@@ -314,7 +314,7 @@ pub fn split_rows<'g>(
     missing.read(0, &mut one).map_err(cuda)?;
     if one[0] > 0 {
         return Err(RunError::Usage(format!(
-            "partition at row {}: {} PPE rows have no diagonal entry; hypre's smoothers              need one",
+            "partition at row {}: {} PPE rows have no diagonal entry; hypre's smoothers need one",
             e.first, one[0]
         )));
     }
