@@ -19,6 +19,7 @@ const CASES: &[(&str, &str)] = &[
     ("wrong_type.json", "particles.dp"),
     ("unknown_smoother.json", "solver.amg.smoother"),
     ("device_solve_falgout.json", "solver.amg.coarsening"),
+    ("unknown_spgemm.json", "solver.spgemm"),
     ("truncated.json", "`"),
 ];
 
@@ -51,7 +52,7 @@ fn every_broken_profile_exits_2_naming_its_field() {
 
 #[test]
 fn the_shipped_profiles_are_valid() {
-    for name in ["tgv2d", "tgv3d", "ldc2d", "ldc3d"] {
+    for name in ["tgv2d", "tgv3d", "ldc2d", "ldc3d", "tgv2d-device"] {
         let path = common::repo().join("profiles").join(format!("{name}.json"));
         let o = common::run(&["check", path.to_str().unwrap()], &common::repo());
         assert!(o.status.success(), "{name}: {}", common::text(&o));
