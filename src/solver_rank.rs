@@ -56,23 +56,16 @@ pub fn run(
     // The AMG set-up after the workers have freed their exported rows (the paper's Fig.
     // 13 order), or before (`solver.free_exported = after_setup`).
     let early_free = p.solver.free_exported == crate::profile::FreeExported::BeforeSetup;
-    let mut set_up = || -> Result<(), RunError> {
-        {
-            let _s = info_span!("Set Up Solver").entered();
-            solver.set_up()?;
-        }
-        crate::memory::checkpoint("Set Up Solver", dev(&_gpu));
-        Ok(())
-    };
+    use crate::driver::remote::set_up;
     if !early_free {
-        set_up()?;
+        set_up(&mut solver, _gpu.as_deref())?;
     }
     // The PPE mappings are closed: rank 0 may let the worker free them.
     world.barrier();
     // The workers have freed them.
     world.barrier();
     if early_free {
-        set_up()?;
+        set_up(&mut solver, _gpu.as_deref())?;
     }
     crate::memory::checkpoint("Start Main Loop", dev(&_gpu));
     let mut seen = 0u32;

@@ -409,16 +409,9 @@ fn main_thread<const D: usize>(
     // The AMG set-up comes after the workers free their exported rows (the paper's Fig. 13
     // order), or before (`solver.free_exported = after_setup`).
     let early_free = p.solver.free_exported == crate::profile::FreeExported::BeforeSetup;
-    let set_up = |solver: &mut crate::solver::PpeSolver| -> Result<(), RunError> {
-        {
-            let _s = info_span!("Set Up Solver").entered();
-            solver.set_up()?;
-        }
-        crate::memory::checkpoint("Set Up Solver", None);
-        Ok(())
-    };
+    // (MT records no device memory at its checkpoints; its workers do.)
     if !early_free {
-        set_up(&mut solver)?;
+        remote::set_up(&mut solver, None)?;
     }
     let owned0 = e0.rows as usize;
     let ppe_rows: usize = exported.iter().map(|(e, _)| e.rows as usize).sum();
@@ -440,7 +433,7 @@ fn main_thread<const D: usize>(
     // Every worker has freed its exported rows: the solver ranks may set up.
     world.barrier();
     if early_free {
-        set_up(&mut solver)?;
+        remote::set_up(&mut solver, None)?;
     }
     let setup_seconds = t0.elapsed().as_secs_f64();
     crate::memory::checkpoint("Start Main Loop", None);

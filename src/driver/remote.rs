@@ -140,6 +140,33 @@ where
     }
 }
 
+/// The worker's exported CSR arrays (row offsets, global columns, values) opened through
+/// CUDA IPC, for a CUDA hypre; the caller holds the exporter's GPU context current
+/// ([`gpu_for`]).
+type CsrMappings = (CudaMapping<usize>, CudaMapping<u32>, CudaMapping<f64>);
+fn open_csr(e: &Exports) -> Result<CsrMappings, RunError> {
+    // SAFETY: the caller holds the exporter's GPU context current (gpu_for).
+    unsafe {
+        Ok((
+            CudaMapping::<usize>::open(&e.row_start, e.rows + 1).map_err(ipc_err)?,
+            CudaMapping::<u32>::open(&e.col, e.nnz).map_err(ipc_err)?,
+            CudaMapping::<f64>::open(&e.val, e.nnz).map_err(ipc_err)?,
+        ))
+    }
+}
+
+/// The AMG set-up of `solver` (the Set Up Solver stage) and its Fig. 13 checkpoint, with
+/// the device memory in use on `gpu` where one is bound and read.
+pub fn set_up(solver: &mut PpeSolver, gpu: Option<&Gpu>) -> Result<(), RunError> {
+    {
+        let _s = tracing::info_span!("Set Up Solver").entered();
+        solver.set_up()?;
+    }
+    let used = gpu.and_then(|g| g.mem_info().ok().map(|(f, t)| (t - f) as u64));
+    crate::memory::checkpoint("Set Up Solver", used);
+    Ok(())
+}
+
 /// A partition's PPE rows left on its GPU for a CUDA hypre (`solver.location = device`):
 /// the worker's CSR arrays opened through CUDA IPC and hypre's per-row arrays made from
 /// them by a kernel (cuda/ppe.cu `hypre_rows`); nothing crosses to the host.
@@ -150,14 +177,7 @@ pub fn device_rows(
     gpu: &Gpu,
 ) -> Result<(crate::solver::DeviceRows, Box<dyn std::any::Any>), RunError> {
     let cuda = |err: device::CudaError| RunError::Usage(err.to_string());
-    // SAFETY: the caller holds the exporter's GPU context current (gpu_for).
-    let (rs, col, val) = unsafe {
-        (
-            CudaMapping::<usize>::open(&e.row_start, e.rows + 1).map_err(ipc_err)?,
-            CudaMapping::<u32>::open(&e.col, e.nnz).map_err(ipc_err)?,
-            CudaMapping::<f64>::open(&e.val, e.nnz).map_err(ipc_err)?,
-        )
-    };
+    let (rs, col, val) = open_csr(e)?;
     let n = e.rows as usize;
     let ncols = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
     let rows = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
@@ -270,14 +290,7 @@ pub fn split_rows<'g>(
     gpu: &'g Gpu,
 ) -> Result<(crate::solver::SplitRows<'g>, Box<dyn std::any::Any>), RunError> {
     let cuda = |err: device::CudaError| RunError::Usage(err.to_string());
-    // SAFETY: the caller holds the exporter's GPU context current (gpu_for).
-    let (rs, col, val) = unsafe {
-        (
-            CudaMapping::<usize>::open(&e.row_start, e.rows + 1).map_err(ipc_err)?,
-            CudaMapping::<u32>::open(&e.col, e.nnz).map_err(ipc_err)?,
-            CudaMapping::<f64>::open(&e.val, e.nnz).map_err(ipc_err)?,
-        )
-    };
+    let (rs, col, val) = open_csr(e)?;
     let n = e.rows as usize;
     let stream = device::Stream::new().map_err(cuda)?;
     let diag_at = device::DevBuf::<i32>::zeros(n + 1).map_err(cuda)?;

@@ -74,11 +74,7 @@ impl HypreLibrary {
     /// hypre must be a CUDA build (else a clear error), its runtime is pointed at the GPU
     /// before `HYPRE_Init`, and its memory location and execution policy are the device.
     pub fn init_on(gpu: Option<usize>) -> Result<Arc<Self>, HypreError> {
-        let fail = |call, message| HypreError {
-            call,
-            code: -1,
-            message,
-        };
+        let fail = HypreError::local;
         let api = sys::load().map_err(|m| fail("loading libHYPRE", m))?;
         tracing::debug!("hypre from {}", api.path);
         if let Some(g) = gpu {
@@ -365,13 +361,8 @@ impl PpeSolver {
             Ok(IjMatrix(a))
         };
         if !matches!(rows, Rows::Host(_)) {
-            let api = sys::gpu_api().map_err(|message| {
-                h(HypreError {
-                    call: "loading hypre's GPU calls",
-                    code: -1,
-                    message,
-                })
-            })?;
+            let api =
+                sys::gpu_api().map_err(|m| h(HypreError::local("loading hypre's GPU calls", m)))?;
             let vendor = i32::from(params.spgemm == crate::profile::SpGemm::Cusparse);
             // SAFETY: a scalar setting of hypre's device handle, after HYPRE_Init.
             result::check("HYPRE_SetSpGemmUseVendor", unsafe {
@@ -435,11 +426,7 @@ impl PpeSolver {
         last: i32,
     ) -> Result<(ParCsr, Box<dyn std::any::Any>), HypreError> {
         use mpi::collective::{CommunicatorCollectives, SystemOperation};
-        let fail = |call, message: String| HypreError {
-            call,
-            code: -1,
-            message,
-        };
+        let fail = HypreError::local;
         let api = sys::gpu_api().map_err(|m| fail("loading hypre's ParCSR calls", m))?;
         let mut global = 0i64;
         comm.all_reduce_into(&(d.n as i64), &mut global, SystemOperation::sum());

@@ -17,6 +17,15 @@ pub struct HypreError {
 }
 
 impl HypreError {
+    /// A failure eisph finds around a hypre call (no hypre error code: -1).
+    pub fn local(call: &'static str, message: String) -> Self {
+        HypreError {
+            call,
+            code: -1,
+            message,
+        }
+    }
+
     /// Whether the only error is the convergence bit (GMRES stopped at its iteration limit).
     pub fn is_convergence_only(&self) -> bool {
         self.code == sys::HYPRE_ERROR_CONV
