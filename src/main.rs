@@ -126,6 +126,10 @@ enum Command {
         /// sweep.json, running nothing.
         #[arg(long, value_name = "DIR")]
         redraw: Option<PathBuf>,
+        /// With --redraw: the points of this sweep (same profile and partitions) join those
+        /// of DIR, which then holds the merged sweep; may be given more than once.
+        #[arg(long, value_name = "SWEEP_DIR", requires = "redraw")]
+        merge: Vec<PathBuf>,
         /// Particle spacings (default: the profile's).
         #[arg(long, value_delimiter = ',')]
         dp: Vec<f64>,
@@ -473,9 +477,11 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             Ok(())
         }
         Command::Sweep {
-            redraw: Some(dir), ..
+            redraw: Some(dir),
+            merge,
+            ..
         } => {
-            let s = eisph::cli::sweep::redraw(&dir)?;
+            let s = eisph::cli::sweep::redraw(&dir, &merge)?;
             print!("{}", eisph::cli::sweep::markdown(&s));
             eprintln!("eisph: sweep redrawn in {}", dir.display());
             Ok(())
@@ -494,6 +500,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             partitions,
             out,
             redraw: None,
+            merge: _,
         } => {
             let p = profile::load(&profile)?;
             let plain: Vec<String> = backend

@@ -9,6 +9,10 @@
 #   bash .dist/session.sh D    the solve speeds (GPU with 8 iterations and to 1e-12, 16 CPU
 #                              ranks with 8), then the 3D cavity as far as time allows
 #   bash .dist/session.sh C    the 3D cavity at Re 1000 to t = 30 (issue 6)
+#   bash .dist/session.sh G    the kernel bench small, then full (2D 16 M, 3D 4.3 M), then
+#                              3D capacity with hypre's SpGEMM (3 GiB)
+#   bash .dist/session.sh H    the solve speeds (as D), then the speed–accuracy sweeps: CPU
+#                              (one core) and the GPU solve, 2D Taylor–Green (merged here)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 [ -d .dist ] || cd ..
@@ -59,9 +63,39 @@ log=${OUT:-/tmp}/session-$part.log
       echo "--- 3D cavity"
       SOLVE=device LIMIT_S=280 timeout 300 bash .dist/cavity3d.sh 0.015625 1 30
       ;;
+    G)
+      source .dist/env.sh
+      echo "--- kernel bench, small (both cases run through)"
+      timeout 40 eisph bench --backend cuda --storage stored --dp2d 0.001 --dp3d 0.01 \
+        --repeats 3 2>&1 | tail -30
+      echo "--- kernel bench, 2D 16 M and 3D 4.3 M"
+      timeout 220 eisph bench --backend cuda --storage stored --dp2d 0.00025 \
+        --dp3d 0.00641025641025641 --repeats 5 --json "${OUT:-/tmp}/bench-cuda.json" 2>&1 | tail -45
+      echo "--- capacity 3D"
+      timeout 100 bash .dist/capacity.sh 3 3
+      ;;
+    H)
+      echo "--- solve speed"
+      timeout 280 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 4 16 "fixed8 tol12"
+      source .dist/env.sh
+      for b in cpu cuda-hypre; do
+        if [ $b = cpu ]; then dps=0.02,0.01,0.005 t=90; else dps=0.02,0.01,0.005,0.0025,0.00125 t=150; fi
+        echo "--- sweep $b"
+        timeout $t eisph sweep profiles/tgv2d.json --dp $dps --h-over-dp 1.4142135623730951 \
+          --tolerance 1e-6,1e-12 --backend $b --out /tmp/sweep-$b > /tmp/sweep-$b.log 2>&1
+        echo "sweep $b: rc $?"; tail -3 /tmp/sweep-$b.log
+        mkdir -p "${OUT:-/tmp}/sweep-$b" && cp /tmp/sweep-$b/sweep.* "${OUT:-/tmp}/sweep-$b/" 2>/dev/null
+        cat /tmp/sweep-$b/sweep.md 2>/dev/null
+      done
+      ;;
     C)
       SOLVE=device LIMIT_S=560 timeout 580 bash .dist/cavity3d.sh 0.015625 1 30
       ;;
   esac
   date -u
 } 2>&1 | tee "$log"
+# At most 8 files come back from $OUT: everything but the log goes in one archive.
+if [ -n "${OUT:-}" ] && [ -d "$OUT" ]; then
+  (cd "$OUT" && items=$(ls -A | grep -v -e '^session-' -e '^results-') && [ -n "$items" ] &&
+    tar czf "results-$part.tgz" $items && rm -rf $items)
+fi

@@ -165,15 +165,35 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
 }
 
 /// Read `dir/sweep.json` and write its table, CSV and chart again (after a change to the
-/// chart, say), running nothing.
-pub fn redraw(dir: &Path) -> Result<Sweep, RunError> {
-    let path = dir.join("sweep.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| RunError::io(&path, e))?;
-    let mut s: Sweep = serde_json::from_str(&text)
-        .map_err(|e| RunError::Usage(format!("{}: not a sweep: {e}", path.display())))?;
+/// chart, say), running nothing. The points of each sweep in `merge` (same profile and
+/// partitions: CPU points from one run of the sweep, GPU points from another, say) join
+/// this one's first, and the fronts are marked over all of them.
+pub fn redraw(dir: &Path, merge: &[std::path::PathBuf]) -> Result<Sweep, RunError> {
+    let mut s = read(dir)?;
+    for m in merge {
+        let o = read(m)?;
+        if o.profile != s.profile || o.partitions != s.partitions {
+            return Err(RunError::Usage(format!(
+                "--merge {}: a sweep of {} on {} partition(s), not of {} on {}",
+                m.display(),
+                o.profile,
+                o.partitions,
+                s.profile,
+                s.partitions
+            )));
+        }
+        s.points.extend(o.points);
+    }
     mark_fronts(&mut s.points);
     write_all(&s, dir)?;
     Ok(s)
+}
+
+fn read(dir: &Path) -> Result<Sweep, RunError> {
+    let path = dir.join("sweep.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| RunError::io(&path, e))?;
+    serde_json::from_str(&text)
+        .map_err(|e| RunError::Usage(format!("{}: not a sweep: {e}", path.display())))
 }
 
 fn write_all(s: &Sweep, out: &Path) -> Result<(), RunError> {
@@ -479,5 +499,55 @@ mod tests {
             crate::profile::check(&q).unwrap();
             assert_eq!(q.solver.amg.strong_threshold, theta);
         }
+    }
+
+    fn point(backend: &str, wall: f64, err: f64) -> Point {
+        Point {
+            dp: 0.01,
+            h_over_dp: 1.5,
+            tolerance: 1e-6,
+            backend: backend.into(),
+            status: "completed".into(),
+            error: None,
+            particles: Some(100),
+            steps: Some(10),
+            wall_seconds: Some(wall),
+            main_loop_seconds: Some(wall),
+            mean_iterations: Some(2.0),
+            peak_host_bytes: Some(1 << 20),
+            peak_device_bytes: None,
+            peak_memory_bytes: Some(1 << 20),
+            velocity_error: Some(err),
+            pressure_error: Some(err),
+            front_time: false,
+            front_memory: false,
+        }
+    }
+
+    /// Merged sweeps keep every point and mark the fronts over all of them: a GPU point
+    /// that is faster at the same error takes the CPU point off the time front.
+    #[test]
+    fn merged_sweeps_share_one_front() {
+        let dirs = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+        let sweep = |points| Sweep {
+            profile: "tgv2d".into(),
+            error_kind: "relative L2 error".into(),
+            partitions: 1,
+            points,
+        };
+        write_all(&sweep(vec![point("cpu", 10.0, 1e-3)]), dirs[0].path()).unwrap();
+        write_all(&sweep(vec![point("cuda-hypre", 1.0, 1e-3)]), dirs[1].path()).unwrap();
+        let alone = redraw(dirs[0].path(), &[]).unwrap();
+        assert!(alone.points[0].front_time);
+        let s = redraw(dirs[0].path(), &[dirs[1].path().to_path_buf()]).unwrap();
+        assert_eq!(s.points.len(), 2);
+        assert!(!s.points[0].front_time && s.points[1].front_time);
+        // What was merged is on disk: a redraw alone finds both points.
+        assert_eq!(redraw(dirs[0].path(), &[]).unwrap().points.len(), 2);
+        let mut other = sweep(vec![point("cpu", 1.0, 1e-3)]);
+        other.profile = "ldc2d".into();
+        write_all(&other, dirs[1].path()).unwrap();
+        let e = redraw(dirs[0].path(), &[dirs[1].path().to_path_buf()]).unwrap_err();
+        assert!(e.to_string().contains("a sweep of ldc2d"), "{e}");
     }
 }
