@@ -9,10 +9,13 @@
 #   bash .dist/session.sh D    the solve speeds (GPU with 8 iterations and to 1e-12, 16 CPU
 #                              ranks with 8), then the 3D cavity as far as time allows
 #   bash .dist/session.sh C    the 3D cavity at Re 1000 to t = 30 (issue 6)
+#   bash .dist/session.sh R    the 3D cavity resumed from its carried run directory
+#                              (.dist/resume/ldc3d-re1000-dp0.015625-np1-device)
 #   bash .dist/session.sh G    the kernel bench small, then full (2D 16 M, 3D 4.3 M), then
 #                              3D capacity with hypre's SpGEMM (3 GiB)
-#   bash .dist/session.sh H    the solve speeds (as D), then the speed–accuracy sweeps: CPU
-#                              (one core) and the GPU solve, 2D Taylor–Green (merged here)
+#   bash .dist/session.sh H    the 3D cavity's last steps from its checkpoint (carried as for
+#                              R), the solve speeds (as D), the speed–accuracy sweep of the
+#                              GPU solve, 2D Taylor–Green (merged here with the CPU one)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 [ -d .dist ] || cd ..
@@ -63,6 +66,10 @@ log=${OUT:-/tmp}/session-$part.log
       echo "--- 3D cavity"
       SOLVE=device LIMIT_S=280 timeout 300 bash .dist/cavity3d.sh 0.015625 1 30
       ;;
+    R)
+      RESUME=.dist/resume/ldc3d-re1000-dp0.015625-np1-device SOLVE=device LIMIT_S=560 \
+        timeout 580 bash .dist/cavity3d.sh 0.015625 1 30
+      ;;
     G)
       source .dist/env.sh
       echo "--- kernel bench, small (both cases run through)"
@@ -75,18 +82,19 @@ log=${OUT:-/tmp}/session-$part.log
       timeout 100 bash .dist/capacity.sh 3 3
       ;;
     H)
+      echo "--- 3D cavity: the last 1,200 steps again from its step-18,000 checkpoint"
+      RESUME=.dist/resume/ldc3d-re1000-dp0.015625-np1-device SOLVE=device LIMIT_S=80 \
+        timeout 90 bash .dist/cavity3d.sh 0.015625 1 30
       echo "--- solve speed"
       timeout 280 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 4 16 "fixed8 tol12"
       source .dist/env.sh
-      for b in cpu cuda-hypre; do
-        if [ $b = cpu ]; then dps=0.02,0.01,0.005 t=90; else dps=0.02,0.01,0.005,0.0025,0.00125 t=150; fi
-        echo "--- sweep $b"
-        timeout $t eisph sweep profiles/tgv2d.json --dp $dps --h-over-dp 1.4142135623730951 \
-          --tolerance 1e-6,1e-12 --backend $b --out /tmp/sweep-$b > /tmp/sweep-$b.log 2>&1
-        echo "sweep $b: rc $?"; tail -3 /tmp/sweep-$b.log
-        mkdir -p "${OUT:-/tmp}/sweep-$b" && cp /tmp/sweep-$b/sweep.* "${OUT:-/tmp}/sweep-$b/" 2>/dev/null
-        cat /tmp/sweep-$b/sweep.md 2>/dev/null
-      done
+      echo "--- sweep, the GPU solve (merged here with the CPU sweep of docs/figures/sweep-tgv2d)"
+      timeout 170 eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01,0.005,0.0025,0.00125 \
+        --h-over-dp 1.4142135623730951 --tolerance 1e-6,1e-12 --backend cuda-hypre \
+        --out /tmp/sweep-gpu > /tmp/sweep-gpu.log 2>&1
+      echo "sweep: rc $?"; tail -3 /tmp/sweep-gpu.log
+      mkdir -p "${OUT:-/tmp}/sweep-gpu" && cp /tmp/sweep-gpu/sweep.* "${OUT:-/tmp}/sweep-gpu/" 2>/dev/null
+      cat /tmp/sweep-gpu/sweep.md 2>/dev/null
       ;;
     C)
       SOLVE=device LIMIT_S=560 timeout 580 bash .dist/cavity3d.sh 0.015625 1 30

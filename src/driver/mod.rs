@@ -733,15 +733,12 @@ fn main_thread<const D: usize>(
     let mut reference = None;
     if p.output.lines {
         let files = match p.case {
-            Case::LidDrivenCavity { lid, .. } => {
-                let re = (lid == crate::profile::LidProfile::Uniform).then_some(p.fluid.reynolds);
-                let (files, errs) = output::lines::cavity_lines(lat, &u, re);
-                if !errs.is_empty() {
-                    reference = Some(ReferenceComparison {
-                        source: "Ghia, Ghia & Shin (1982), J. Comput. Phys. 48, 387-411".into(),
-                        max_abs_error: errs,
-                    });
-                }
+            Case::LidDrivenCavity { .. } => {
+                let (files, compared) = output::lines::cavity_lines(lat, &u, p.fluid.reynolds);
+                reference = compared.map(|(source, errs)| ReferenceComparison {
+                    source: output::lines::citation(source).into(),
+                    max_abs_error: errs,
+                });
                 files
             }
             Case::TaylorGreen { .. } | Case::Antuono { .. } => {

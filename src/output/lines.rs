@@ -16,6 +16,17 @@ pub const ALBENSOEDER_CSV: &str = include_str!("../../reference/albensoeder2005.
 /// Reference points: (line name, coordinate, value).
 pub type RefPoints = Vec<(String, f64, f64)>;
 
+/// The citation of a reference table, by the name its comparison files carry.
+pub fn citation(source: &str) -> &'static str {
+    match source {
+        "ghia1982" => "Ghia, Ghia & Shin (1982), J. Comput. Phys. 48, 387-411",
+        "albensoeder2005" => {
+            "Albensoeder & Kuhlmann (2005), J. Comput. Phys. 206, 536-558 (uniform lid)"
+        }
+        _ => "unknown",
+    }
+}
+
 /// The reference of a cavity: (source, points) for the lattice's dimension and Reynolds
 /// number, or None where none is tabulated.
 pub fn cavity_reference(dims: usize, reynolds: f64) -> Option<(&'static str, RefPoints)> {
@@ -57,6 +68,10 @@ fn table_rows(csv: &'static str) -> impl Iterator<Item = (&'static str, Vec<f64>
             Some((name, v))
         })
 }
+
+/// A comparison with a reference table: its source name, the max |computed − reference|
+/// per line.
+pub type Compared = (&'static str, BTreeMap<String, f64>);
 
 /// A CSV file of a line: name and content.
 pub struct LineFile {
@@ -117,13 +132,15 @@ pub fn analytic_lines<const D: usize>(
 /// Cavity centre lines. 2D: u along x = 0.5 (y varying) and v along y = 0.5 (x varying),
 /// plus the comparison with Ghia at their points when Re is 100 or 1000. 3D: u along
 /// x = y = 0.5 (z varying) and w along y = z = 0.5 (x varying), plus the comparison with
-/// Albensoeder & Kuhlmann (2005) at Re 1000.
-/// Returns the files and the max |computed − Ghia| per line.
+/// Albensoeder & Kuhlmann (2005) at Re 1000 (tabulated for a uniform lid: with the
+/// regularised one the profiles differ near the lid even when both are converged).
+/// Returns the files and, where a reference is tabulated, its source name and the max
+/// |computed − reference| per line.
 pub fn cavity_lines<const D: usize>(
     lat: &Lattice<D>,
     u: &[Vec<f64>; D],
-    reynolds: Option<f64>,
-) -> (Vec<LineFile>, BTreeMap<String, f64>) {
+    reynolds: f64,
+) -> (Vec<LineFile>, Option<Compared>) {
     let len: [f64; D] = std::array::from_fn(|a| lat.cells[a] as f64 * lat.dp);
     let mid: [f64; D] = std::array::from_fn(|a| 0.5 * len[a]);
     let top = D - 1;
@@ -135,7 +152,7 @@ pub fn cavity_lines<const D: usize>(
     };
     let mut files = Vec::new();
     let mut errs = BTreeMap::new();
-    let reference = reynolds.and_then(|r| cavity_reference(D, r));
+    let reference = cavity_reference(D, reynolds);
     for (name, along, comp) in specs {
         let mut csv = format!("coordinate,{}\n", ["u", "v", "w"][comp]);
         for x in line_points(lat, along, mid) {
@@ -167,7 +184,7 @@ pub fn cavity_lines<const D: usize>(
             errs.insert(name.to_string(), worst);
         }
     }
-    (files, errs)
+    (files, reference.map(|(source, _)| (source, errs)))
 }
 
 /// Every particle's position, kind, velocity and pressure (global numbering), as CSV with
@@ -198,4 +215,34 @@ pub fn fields_csv<const D: usize>(lat: &Lattice<D>, u: &[Vec<f64>; D], p: &[f64]
         let _ = writeln!(s, "{:e}", p[i]);
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 3D cavity at Re 1000 is compared with Albensoeder & Kuhlmann whatever its lid: a
+    /// field equal to the reference's linear interpolant along the lines would differ by
+    /// the interpolation alone; a zero field differs by the reference's largest value.
+    #[test]
+    fn the_3d_cavity_at_re_1000_is_compared_with_its_reference() {
+        let lat = Lattice::<3>::new(1.0 / 8.0, [8, 8, 8], 1);
+        let u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; lat.len()]);
+        let (files, compared) = cavity_lines(&lat, &u, 1000.0);
+        let (source, errs) = compared.expect("a reference at Re 1000");
+        assert_eq!(source, "albensoeder2005");
+        assert!(citation(source).contains("Albensoeder"));
+        assert_eq!(files.len(), 4, "two lines and their comparisons");
+        assert!(
+            files
+                .iter()
+                .any(|f| f.name == "u_x0.5_y0.5_albensoeder2005.csv")
+        );
+        // The lid end of u_x0.5_y0.5 is u = 1 in the table: the zero field misses it by 1.
+        assert!((errs["u_x0.5_y0.5"] - 1.0).abs() < 1e-12, "{errs:?}");
+        assert!(errs["w_y0.5_z0.5"] > 0.2, "{errs:?}");
+        // No 3D table at other Reynolds numbers: the lines alone.
+        let (files, compared) = cavity_lines(&lat, &u, 400.0);
+        assert!(compared.is_none() && files.len() == 2);
+    }
 }
