@@ -11,6 +11,7 @@
 #   bash .dist/session.sh C    the 3D cavity at Re 1000 to t = 30 (issue 6)
 #   bash .dist/session.sh R    the 3D cavity resumed from its carried run directory
 #                              (.dist/resume/ldc3d-re1000-dp0.015625-np1-device)
+#   bash .dist/session.sh I    H without the cavity, the sweep to dp 0.0025 (a shorter call)
 #   bash .dist/session.sh G    the kernel bench small, then full (2D 16 M, 3D 4.3 M), then
 #                              3D capacity with hypre's SpGEMM (3 GiB)
 #   bash .dist/session.sh H    the 3D cavity's last steps from its checkpoint (carried as for
@@ -90,6 +91,18 @@ log=${OUT:-/tmp}/session-$part.log
       source .dist/env.sh
       echo "--- sweep, the GPU solve (merged here with the CPU sweep of docs/figures/sweep-tgv2d)"
       timeout 170 eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01,0.005,0.0025,0.00125 \
+        --h-over-dp 1.4142135623730951 --tolerance 1e-6,1e-12 --backend cuda-hypre \
+        --out /tmp/sweep-gpu > /tmp/sweep-gpu.log 2>&1
+      echo "sweep: rc $?"; tail -3 /tmp/sweep-gpu.log
+      mkdir -p "${OUT:-/tmp}/sweep-gpu" && cp /tmp/sweep-gpu/sweep.* "${OUT:-/tmp}/sweep-gpu/" 2>/dev/null
+      cat /tmp/sweep-gpu/sweep.md 2>/dev/null
+      ;;
+    I)
+      echo "--- solve speed"
+      timeout 270 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 4 16 "fixed8 tol12"
+      source .dist/env.sh
+      echo "--- sweep, the GPU solve (merged here with the CPU sweep of docs/figures/sweep-tgv2d)"
+      timeout 130 eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01,0.005,0.0025 \
         --h-over-dp 1.4142135623730951 --tolerance 1e-6,1e-12 --backend cuda-hypre \
         --out /tmp/sweep-gpu > /tmp/sweep-gpu.log 2>&1
       echo "sweep: rc $?"; tail -3 /tmp/sweep-gpu.log

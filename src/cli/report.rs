@@ -17,6 +17,9 @@ struct Run {
     reynolds: f64,
     case: String,
     metrics: serde_json::Value,
+    /// A cavity run without a reference comparison in its metrics: the comparison made
+    /// here from its saved lines (`output::lines::compare_saved`).
+    from_lines: Option<crate::output::lines::Compared>,
 }
 
 fn read_json(p: &Path) -> Result<serde_json::Value, RunError> {
@@ -28,7 +31,18 @@ fn read_json(p: &Path) -> Result<serde_json::Value, RunError> {
 fn load(dir: &Path) -> Result<Run, RunError> {
     let profile = read_json(&dir.join("profile.json"))?;
     let metrics = read_json(&dir.join("metrics.json"))?;
+    let from_lines = match (
+        profile["case"]["type"].as_str(),
+        profile["dimensions"].as_u64(),
+        profile["fluid"]["reynolds"].as_f64(),
+    ) {
+        (Some("lid_driven_cavity"), Some(d), Some(re)) if metrics["reference"].is_null() => {
+            crate::output::lines::compare_saved(&dir.join("lines"), d as usize, re)?
+        }
+        _ => None,
+    };
     Ok(Run {
+        from_lines,
         dir: dir.to_path_buf(),
         name: profile["name"].as_str().unwrap_or("?").to_string(),
         dp: profile["particles"]["dp"].as_f64().unwrap_or(f64::NAN),
@@ -109,6 +123,17 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
             s.push_str("Against the reference data (max |computed − reference|):\n\n");
             for (line, v) in refc {
                 let _ = writeln!(s, "- {line}: {:.4}", v.as_f64().unwrap_or(f64::NAN));
+            }
+            s.push('\n');
+        } else if let Some((source, errs)) = &r.from_lines {
+            let _ = writeln!(
+                s,
+                "Against the reference data ({}; from the saved lines, max |computed − \
+                 reference|):\n",
+                crate::output::lines::citation(source)
+            );
+            for (line, v) in errs {
+                let _ = writeln!(s, "- {line}: {v:.4}");
             }
             s.push('\n');
         }

@@ -154,37 +154,103 @@ pub fn cavity_lines<const D: usize>(
     let mut errs = BTreeMap::new();
     let reference = cavity_reference(D, reynolds);
     for (name, along, comp) in specs {
+        let samples: Vec<(f64, f64)> = line_points(lat, along, mid)
+            .iter()
+            .map(|x| (x[along] / len[along], lat.interpolate(&u[comp], x)))
+            .collect();
         let mut csv = format!("coordinate,{}\n", ["u", "v", "w"][comp]);
-        for x in line_points(lat, along, mid) {
-            let _ = writeln!(
-                csv,
-                "{:.10},{:.12e}",
-                x[along] / len[along],
-                lat.interpolate(&u[comp], &x)
-            );
+        for (c, v) in &samples {
+            let _ = writeln!(csv, "{c:.10},{v:.12e}");
         }
         files.push(LineFile {
             name: format!("{name}.csv"),
             csv,
         });
         if let Some((source, table)) = &reference {
-            let mut csv = format!("coordinate,computed,{source}\n");
-            let mut worst = 0.0f64;
-            for (_, c, r) in table.iter().filter(|r| r.0 == name) {
-                let mut x = mid;
-                x[along] = c * len[along];
-                let v = lat.interpolate(&u[comp], &x);
-                worst = worst.max((v - r).abs());
-                let _ = writeln!(csv, "{c:.4},{v:.8},{r:.5}");
-            }
-            files.push(LineFile {
-                name: format!("{name}_{source}.csv"),
-                csv,
-            });
+            let (file, worst) = compare(&samples, name, source, table);
+            files.push(file);
             errs.insert(name.to_string(), worst);
         }
     }
     (files, reference.map(|(source, _)| (source, errs)))
+}
+
+/// One line against a reference table: the line's value at each tabulated coordinate by
+/// linear interpolation between its samples (coordinate scaled by the domain, value) —
+/// the lattice's multilinear interpolation restricted to the line, which runs through
+/// lattice nodes along its axis. Returns the comparison file `<line>_<source>.csv` and
+/// the max |computed − reference|.
+fn compare(samples: &[(f64, f64)], name: &str, source: &str, table: &RefPoints) -> (LineFile, f64) {
+    let at = |c: f64| {
+        let k = samples
+            .partition_point(|s| s.0 <= c)
+            .clamp(1, samples.len().max(2) - 1);
+        let ((x0, v0), (x1, v1)) = (samples[k - 1], samples[k]);
+        v0 + (v1 - v0) * (c - x0) / (x1 - x0)
+    };
+    let mut csv = format!("coordinate,computed,{source}\n");
+    let mut worst = 0.0f64;
+    for (_, c, r) in table.iter().filter(|r| r.0 == name) {
+        let v = at(*c);
+        worst = worst.max((v - r).abs());
+        let _ = writeln!(csv, "{c:.4},{v:.8},{r:.5}");
+    }
+    let file = LineFile {
+        name: format!("{name}_{source}.csv"),
+        csv,
+    };
+    (file, worst)
+}
+
+/// The comparison of a finished cavity run's saved centre lines (`lines/<line>.csv`) with
+/// the reference tabulated for its dimension and Reynolds number, for runs whose metrics
+/// carry none (made before the reference or this comparison existed): the same
+/// interpolation as at the end of a run, from the saved samples (12 significant digits).
+/// Writes the `<line>_<source>.csv` files beside the lines; None where no reference is
+/// tabulated or a line file is missing.
+pub fn compare_saved(
+    lines: &std::path::Path,
+    dims: usize,
+    reynolds: f64,
+) -> Result<Option<Compared>, crate::error::RunError> {
+    use crate::error::RunError;
+    let Some((source, table)) = cavity_reference(dims, reynolds) else {
+        return Ok(None);
+    };
+    let mut names: Vec<&str> = table.iter().map(|r| r.0.as_str()).collect();
+    names.dedup();
+    let mut errs = BTreeMap::new();
+    for name in names {
+        let path = lines.join(format!("{name}.csv"));
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            return Ok(None);
+        };
+        let samples: Vec<(f64, f64)> = text
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let mut f = l.split(',').map(str::parse::<f64>);
+                match (f.next(), f.next()) {
+                    (Some(Ok(c)), Some(Ok(v))) => Ok((c, v)),
+                    _ => Err(RunError::Usage(format!(
+                        "{}: not a line of (coordinate, value): {l:?}",
+                        path.display()
+                    ))),
+                }
+            })
+            .collect::<Result<_, _>>()?;
+        if samples.len() < 2 {
+            return Err(RunError::Usage(format!(
+                "{}: fewer than two samples",
+                path.display()
+            )));
+        }
+        let (file, worst) = compare(&samples, name, source, &table);
+        let out = lines.join(&file.name);
+        crate::output::rundir::write_atomic(&out, file.csv.as_bytes())?;
+        errs.insert(name.to_string(), worst);
+    }
+    Ok(Some((source, errs)))
 }
 
 /// Every particle's position, kind, velocity and pressure (global numbering), as CSV with
@@ -241,6 +307,37 @@ mod tests {
         // The lid end of u_x0.5_y0.5 is u = 1 in the table: the zero field misses it by 1.
         assert!((errs["u_x0.5_y0.5"] - 1.0).abs() < 1e-12, "{errs:?}");
         assert!(errs["w_y0.5_z0.5"] > 0.2, "{errs:?}");
+        // A field that varies along the lines: the comparison from the saved line files is
+        // the one made at the end of the run, to the files' 12 digits.
+        let u: [Vec<f64>; 3] = std::array::from_fn(|a| {
+            (0..lat.len())
+                .map(|i| (3.0 * lat.pos[2][i] + a as f64).sin() * lat.pos[0][i].cos())
+                .collect()
+        });
+        let (files, compared) = cavity_lines(&lat, &u, 1000.0);
+        let dir = tempfile::tempdir().unwrap();
+        for f in files.iter().filter(|f| !f.name.contains("albensoeder")) {
+            std::fs::write(dir.path().join(&f.name), &f.csv).unwrap();
+        }
+        let (_, errs) = compared.unwrap();
+        let (source, saved) = compare_saved(dir.path(), 3, 1000.0).unwrap().unwrap();
+        assert_eq!(source, "albensoeder2005");
+        for (line, e) in &errs {
+            assert!(
+                (saved[line] - e).abs() < 1e-10,
+                "{line}: {} vs {e}",
+                saved[line]
+            );
+        }
+        let written = dir.path().join("w_y0.5_z0.5_albensoeder2005.csv");
+        let again = files
+            .iter()
+            .find(|f| f.name == "w_y0.5_z0.5_albensoeder2005.csv");
+        assert_eq!(
+            std::fs::read_to_string(written).unwrap(),
+            again.unwrap().csv
+        );
+        assert!(compare_saved(dir.path(), 3, 400.0).unwrap().is_none());
         // No 3D table at other Reynolds numbers: the lines alone.
         let (files, compared) = cavity_lines(&lat, &u, 400.0);
         assert!(compared.is_none() && files.len() == 2);
