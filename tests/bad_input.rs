@@ -20,6 +20,10 @@ const CASES: &[(&str, &str)] = &[
     ("unknown_smoother.json", "solver.amg.smoother"),
     ("device_solve_falgout.json", "solver.amg.coarsening"),
     ("unknown_spgemm.json", "solver.spgemm"),
+    (
+        "device_aggressive_multipass.json",
+        "solver.amg.aggressive_interpolation",
+    ),
     ("truncated.json", "`"),
 ];
 

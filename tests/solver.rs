@@ -45,6 +45,7 @@ fn manufactured(
     comm: &mpi::topology::SimpleCommunicator,
     dp: f64,
     corr: GradientCorrection,
+    opts: &SolverOptions,
 ) -> (f64, u32, f64) {
     let (lat, ppe) = dirichlet_ppe(dp, corr);
     let b: Vec<f64> = (0..lat.len())
@@ -55,13 +56,7 @@ fn manufactured(
             RowKind::DummyNeumann | RowKind::Pin => ppe.value[i],
         })
         .collect();
-    let mut solver = PpeSolver::new(
-        Arc::clone(lib),
-        comm,
-        ppe.local_rows(),
-        &SolverOptions::default(),
-    )
-    .unwrap();
+    let mut solver = PpeSolver::new(Arc::clone(lib), comm, ppe.local_rows(), opts).unwrap();
     let mut x = vec![0.0; lat.len()];
     let info = solver.solve(&b, &mut x, 0).unwrap();
     // The solution satisfies the assembled system to the tolerance.
@@ -90,10 +85,11 @@ fn manufactured_poisson_and_solver_errors() {
     let universe = mpi::initialize().unwrap();
     let world = universe.world();
     let lib = HypreLibrary::init().unwrap();
+    let def = SolverOptions::default();
 
     // Lattice-corrected operator: second order.
-    let (e1, it1, r1) = manufactured(&lib, &world, 0.05, GradientCorrection::Lattice);
-    let (e2, it2, r2) = manufactured(&lib, &world, 0.025, GradientCorrection::Lattice);
+    let (e1, it1, r1) = manufactured(&lib, &world, 0.05, GradientCorrection::Lattice, &def);
+    let (e2, it2, r2) = manufactured(&lib, &world, 0.025, GradientCorrection::Lattice, &def);
     let order = (e1 / e2).log2();
     eprintln!(
         "manufactured Poisson, lattice-corrected: {e1:.3e} ({it1} its, {r1:.1e}) -> {e2:.3e} ({it2} its, {r2:.1e}), order {order:.2}"
@@ -102,9 +98,43 @@ fn manufactured_poisson_and_solver_errors() {
     assert!(order > 1.8, "order {order}");
     assert!(e2 < 2e-3, "error {e2}");
     // The paper's operator: the lattice moment error (0.78 %) sets a floor.
-    let (e3, _, _) = manufactured(&lib, &world, 0.025, GradientCorrection::None);
+    let (e3, _, _) = manufactured(&lib, &world, 0.025, GradientCorrection::None, &def);
     eprintln!("manufactured Poisson, plain operator at dp = 0.025: {e3:.3e}");
     assert!(e3 < 2e-2 && e3 > e2, "plain {e3} vs corrected {e2}");
+
+    // Aggressive coarsening of the first level (the GPU's options otherwise): the same
+    // solution to the tolerance, from a different hierarchy (other iteration counts).
+    let mut gpu_like = SolverOptions::default();
+    gpu_like.amg.coarsening = eisph::profile::Coarsening::Pmis;
+    gpu_like.amg.interpolation = eisph::profile::Interpolation::ExtendedI;
+    gpu_like.amg.smoother = eisph::profile::Smoother::L1Jacobi;
+    gpu_like.amg.max_interp_elements = 4;
+    gpu_like.amg.relax_order = Some(0);
+    let mut aggressive = gpu_like.clone();
+    aggressive.amg.aggressive_levels = 1;
+    aggressive.amg.aggressive_interpolation =
+        eisph::profile::AggressiveInterpolation::TwoStageExtendedMm;
+    let (ep, itp, _) = manufactured(&lib, &world, 0.025, GradientCorrection::Lattice, &gpu_like);
+    let (ea, ita, _) = manufactured(
+        &lib,
+        &world,
+        0.025,
+        GradientCorrection::Lattice,
+        &aggressive,
+    );
+    let mut multipass = aggressive.clone();
+    multipass.amg.aggressive_interpolation = eisph::profile::AggressiveInterpolation::Multipass;
+    let (em, itm, _) = manufactured(&lib, &world, 0.025, GradientCorrection::Lattice, &multipass);
+    eprintln!(
+        "aggressive coarsening: error {ep:.6e} ({itp} its) plain, {ea:.6e} ({ita} its) two-stage extended, {em:.6e} ({itm} its) multipass"
+    );
+    for e in [ep, ea, em] {
+        assert!((e - e2).abs() < 1e-8 * e2, "{e} vs {e2}");
+    }
+    assert!(
+        ita != itp || itm != itp,
+        "aggressive coarsening left the hierarchy as it was"
+    );
 
     // A solve that cannot reach its tolerance is an error carrying its numbers.
     let (lat, ppe) = dirichlet_ppe(0.05, GradientCorrection::None);

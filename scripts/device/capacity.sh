@@ -7,16 +7,19 @@
 # device memory within BUDGET GiB at peak. Repository root on the GPU machine, after
 # pack.sh with a CUDA hypre.
 #   scripts/device/capacity.sh [BUDGET_GIB] [DIMS (2, 3 or "2 3")]
+# AGGRESSIVE=1: the first AMG level coarsened aggressively as well (memory-steps.sh's
+# "aggressive"); the reports then go to $OUT/capacity/cap<d>d-aggressive-capacity.*.
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 budget=${1:-4} dims=${2:-"2 3"}
+suffix=$([ "${AGGRESSIVE:-0}" = 1 ] && echo -aggressive)
 out=${OUT:-/tmp}/capacity
 mkdir -p "$out"
 for d in $dims; do
   # The first probe near the answer (about 650 B a particle in 2D, 1,900 in 3D).
-  python3 - "$d" "$budget" <<'PY'
+  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" <<'PY'
 import json, sys
-d, budget = int(sys.argv[1]), float(sys.argv[2])
+d, budget, aggressive = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "1"
 v = json.load(open(f"profiles/tgv{d}d.json"))
 v["name"] = f"cap{d}d"
 per = 650.0 if d == 2 else 1900.0
@@ -25,6 +28,8 @@ amg = {"coarsening": "pmis", "interpolation": "extended_i", "smoother": "l1_jaco
        "max_interp_elements": 4, "relax_order": 0, "keep_transpose": False}
 if d == 3:
     amg["strong_threshold"] = 0.5
+if aggressive:
+    amg.update(aggressive_levels=1, aggressive_interpolation="two_stage_extended_mm")
 v["solver"] = {"location": "device", "tolerance": 1e-12, "restart": 10, "amg": amg,
                "assembly": "direct", "free_exported": "before_setup", "spgemm": "hypre"}
 v["operators"] = {"storage": "recomputed"}
@@ -37,6 +42,6 @@ PY
   echo "capacity ${d}D: rc $?"
   tail -12 "$out/cap${d}d.log"
   cp /tmp/cap${d}d/capacity.{json,md,svg} "$out/" 2>/dev/null && \
-    for f in json md svg; do mv "$out/capacity.$f" "$out/cap${d}d-capacity.$f"; done
-  cat "$out/cap${d}d-capacity.md" 2>/dev/null
+    for f in json md svg; do mv "$out/capacity.$f" "$out/cap${d}d$suffix-capacity.$f"; done
+  cat "$out/cap${d}d$suffix-capacity.md" 2>/dev/null
 done

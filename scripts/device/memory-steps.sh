@@ -15,6 +15,8 @@
 #   no-transpose  AMG keeps no transposes of P
 #   recomputed    kernel coefficients recomputed each step, not stored
 #   hypre-spgemm  the AMG set-up's sparse products by hypre's own kernels, not cuSPARSE
+#   aggressive    the first level coarsened aggressively (two-stage extended interpolation
+#                 from sparse products, hypre's AggInterpType 5)
 #   mm-interp     extended+i interpolation in matrix-matrix form (hypre's 17)
 # STEPS_LIST overrides the runs (e.g. "recomputed mm-interp").
 set -uo pipefail
@@ -28,16 +30,18 @@ mk() { # name base dp step
 import json, sys
 name, base, dp, step, steps = sys.argv[1:6]
 order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
-         "hypre-spgemm", "mm-interp"]
+         "hypre-spgemm", "aggressive", "mm-interp"]
 k = order.index(step)
 v = json.load(open(base))
 v["name"] = name
 v["particles"]["dp"] = float(dp)
-amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 7 else "extended_i",
+amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 8 else "extended_i",
        "smoother": "l1_jacobi", "max_interp_elements": 4, "relax_order": 0,
        "keep_transpose": k < 4}
 if v["dimensions"] == 3:
     amg["strong_threshold"] = 0.5
+if k >= 7:
+    amg.update(aggressive_levels=1, aggressive_interpolation="two_stage_extended_mm")
 v["solver"] = {"location": "device", "tolerance": 1e-12, "amg": amg,
                "free_exported": "before_setup" if k >= 1 else "after_setup",
                "assembly": "direct" if k >= 2 else "ij",
@@ -77,7 +81,7 @@ mib = lambda b: b / 1048576.0
 rows = []
 for d in ("mem2d", "mem3d"):
     for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
-                 "hypre-spgemm", "mm-interp"]:
+                 "hypre-spgemm", "aggressive", "mm-interp"]:
         name = f"{d}-{step}"
         f = f"{out}/{name}-memory.json"
         if not os.path.exists(f):

@@ -12,6 +12,8 @@
 #   bash .dist/session.sh R    the 3D cavity resumed from its carried run directory
 #                              (.dist/resume/ldc3d-re1000-dp0.015625-np1-device)
 #   bash .dist/session.sh I    H without the cavity, the sweep to dp 0.0025 (a shorter call)
+#   bash .dist/session.sh M    the memory timeline with aggressive coarsening against without
+#                              (2D 4.0 M, 3D 1.2 M), then 2D capacity with it (3 GiB)
 #   bash .dist/session.sh G    the kernel bench small, then full (2D 16 M, 3D 4.3 M), then
 #                              3D capacity with hypre's SpGEMM (3 GiB)
 #   bash .dist/session.sh H    the 3D cavity's last steps from its checkpoint (carried as for
@@ -70,6 +72,11 @@ log=${OUT:-/tmp}/session-$part.log
     R)
       RESUME=.dist/resume/ldc3d-re1000-dp0.015625-np1-device SOLVE=device LIMIT_S=560 \
         timeout 580 bash .dist/cavity3d.sh 0.015625 1 30
+      ;;
+    M)
+      STEPS_LIST="hypre-spgemm aggressive" timeout 90 bash .dist/memory-steps.sh 0.0005 3 0.01
+      echo "--- capacity 2D, aggressive coarsening"
+      AGGRESSIVE=1 timeout 85 bash .dist/capacity.sh 3 2
       ;;
     G)
       source .dist/env.sh

@@ -215,7 +215,7 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
     }
     if s.location == crate::profile::SolverLocation::Device {
         // What hypre's BoomerAMG runs on a GPU (hypre 2.32 manual, "GPU-supported options").
-        use crate::profile::{Coarsening, Interpolation, Smoother};
+        use crate::profile::{AggressiveInterpolation, Coarsening, Interpolation, Smoother};
         if a.coarsening != Coarsening::Pmis {
             return err(
                 "solver.amg.coarsening",
@@ -232,6 +232,21 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             return err(
                 "solver.amg.interpolation",
                 "classical does not run on the GPU: use extended_i, extended or mm_extended_i with solver.location = device",
+            );
+        }
+        if a.aggressive_levels > 0
+            && !matches!(
+                a.aggressive_interpolation,
+                AggressiveInterpolation::TwoStageExtendedMm
+                    | AggressiveInterpolation::TwoStageExtendedEMm
+            )
+        {
+            return err(
+                "solver.amg.aggressive_interpolation",
+                format!(
+                    "{:?} does not run on the GPU: use two_stage_extended_mm or two_stage_extended_e_mm with solver.location = device",
+                    a.aggressive_interpolation
+                ),
             );
         }
         if a.smoother != Smoother::L1Jacobi {

@@ -387,6 +387,29 @@ pub struct AmgOptions {
     /// Keep the transposes of the interpolation operators (faster GPU solves, more memory).
     #[serde(default)]
     pub keep_transpose: bool,
+    /// Levels coarsened aggressively, from the finest (hypre's `AggNumLevels`); 0: none.
+    /// Fewer and smaller coarse levels: less memory in the set-up and the hierarchy, often
+    /// more iterations.
+    #[serde(default)]
+    pub aggressive_levels: u32,
+    /// Interpolation on the aggressively coarsened levels (hypre's `AggInterpType`).
+    #[serde(default)]
+    pub aggressive_interpolation: AggressiveInterpolation,
+}
+
+/// BoomerAMG interpolation on aggressively coarsened levels (hypre's `AggInterpType`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AggressiveInterpolation {
+    /// Multipass (4), hypre's default; CPU only.
+    #[default]
+    Multipass,
+    /// Two-stage extended+i (1); CPU only.
+    TwoStageExtendedI,
+    /// Two-stage extended from sparse products (5); runs on the GPU.
+    TwoStageExtendedMm,
+    /// Two-stage extended+e from sparse products (7); runs on the GPU.
+    TwoStageExtendedEMm,
 }
 
 fn one_u32() -> u32 {
@@ -412,6 +435,8 @@ impl Default for AmgOptions {
             cycle: Cycle::default(),
             relax_order: None,
             keep_transpose: false,
+            aggressive_levels: 0,
+            aggressive_interpolation: AggressiveInterpolation::default(),
         }
     }
 }

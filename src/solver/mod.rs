@@ -9,7 +9,9 @@
 pub mod result;
 pub mod sys;
 
-use crate::profile::{Coarsening, Cycle, Interpolation, Smoother, SolverOptions};
+use crate::profile::{
+    AggressiveInterpolation, Coarsening, Cycle, Interpolation, Smoother, SolverOptions,
+};
 use mpi::raw::AsRaw;
 use mpi::topology::Communicator;
 use result::HypreError;
@@ -282,6 +284,14 @@ fn interp_code(i: Interpolation) -> i32 {
         Interpolation::ExtendedI => 6,
         Interpolation::Extended => 14,
         Interpolation::MmExtendedI => 17,
+    }
+}
+fn agg_interp_code(i: AggressiveInterpolation) -> i32 {
+    match i {
+        AggressiveInterpolation::Multipass => 4,
+        AggressiveInterpolation::TwoStageExtendedI => 1,
+        AggressiveInterpolation::TwoStageExtendedMm => 5,
+        AggressiveInterpolation::TwoStageExtendedEMm => 7,
     }
 }
 fn relax_code(s: Smoother) -> i32 {
@@ -619,6 +629,15 @@ impl PpeSolver {
             }
             if am.keep_transpose {
                 result::HYPRE_BoomerAMGSetKeepTranspose(amg.0, 1).map_err(h)?;
+            }
+            if am.aggressive_levels > 0 {
+                result::HYPRE_BoomerAMGSetAggNumLevels(amg.0, am.aggressive_levels as i32)
+                    .map_err(h)?;
+                result::HYPRE_BoomerAMGSetAggInterpType(
+                    amg.0,
+                    agg_interp_code(am.aggressive_interpolation),
+                )
+                .map_err(h)?;
             }
             result::HYPRE_ParCSRGMRESCreate(raw, &mut gmres).map_err(h)?;
             let gmres = Gmres(gmres);

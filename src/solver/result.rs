@@ -95,6 +95,8 @@ checked! {
     HYPRE_ParVectorInnerProd(x: ParV, y: ParV, prod: *mut Real);
     HYPRE_BoomerAMGSetRelaxOrder(s: Solver, v: Int);
     HYPRE_BoomerAMGSetKeepTranspose(s: Solver, v: Int);
+    HYPRE_BoomerAMGSetAggNumLevels(s: Solver, v: Int);
+    HYPRE_BoomerAMGSetAggInterpType(s: Solver, v: Int);
     HYPRE_IJMatrixSetValues(m: IjM, nrows: Int, ncols: *mut Int, rows: *const Big, cols: *const Big, values: *const Real);
     HYPRE_IJMatrixAssemble(m: IjM);
     HYPRE_IJMatrixGetObject(m: IjM, object: *mut *mut c_void);

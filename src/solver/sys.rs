@@ -274,6 +274,8 @@ hypre_api! {
     pub fn HYPRE_BoomerAMGSetPrintLevel(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetRelaxOrder(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetKeepTranspose(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
+    pub fn HYPRE_BoomerAMGSetAggNumLevels(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
+    pub fn HYPRE_BoomerAMGSetAggInterpType(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
 
     pub fn HYPRE_ParCSRGMRESCreate(comm: MPI_Comm, solver: *mut HYPRE_Solver) -> HYPRE_Int;
     pub fn HYPRE_ParCSRGMRESDestroy(solver: HYPRE_Solver) -> HYPRE_Int;
