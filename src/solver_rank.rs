@@ -49,10 +49,6 @@ pub fn run(
     let (_lib, mut solver, mut io) =
         crate::driver::remote::open_solver(world, e, _gpu.as_deref(), &p.solver)?;
     let owned = e.rows as usize;
-    let dev = |g: &Option<std::sync::Arc<crate::backend::cuda::device::Gpu>>| {
-        g.as_ref()
-            .and_then(|g| g.mem_info().ok().map(|(f, t)| (t - f) as u64))
-    };
     // The AMG set-up after the workers have freed their exported rows (the paper's Fig.
     // 13 order), or before (`solver.free_exported = after_setup`).
     let early_free = p.solver.free_exported == crate::profile::FreeExported::BeforeSetup;
@@ -67,7 +63,11 @@ pub fn run(
     if early_free {
         set_up(&mut solver, _gpu.as_deref())?;
     }
-    crate::memory::checkpoint("Start Main Loop", dev(&_gpu));
+    crate::memory::checkpoint(
+        "Start Main Loop",
+        _gpu.as_deref()
+            .and_then(crate::backend::cuda::device::Gpu::used_bytes),
+    );
     let mut seen = 0u32;
     let main_loop = info_span!("Main Loop").entered();
     loop {

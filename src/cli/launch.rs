@@ -59,9 +59,7 @@ pub fn device_solve(q: &mut Profile) {
     use crate::profile::{Coarsening, Interpolation, Smoother, SolverLocation};
     let a = &mut q.solver.amg;
     q.solver.location = SolverLocation::Device;
-    if a.coarsening != Coarsening::Pmis {
-        a.coarsening = Coarsening::Pmis;
-    }
+    a.coarsening = Coarsening::Pmis;
     if a.interpolation == Interpolation::Classical {
         a.interpolation = Interpolation::ExtendedI;
     }

@@ -3,7 +3,7 @@
 //! host once, the RHS every step, and the pressure copied back).
 
 use super::protocol::Exports;
-use crate::backend::cuda::device::{self, Gpu};
+use crate::backend::cuda::device::{self, Gpu, arg};
 use crate::error::RunError;
 use crate::solver::{LocalRows, PpeSolver, SolveInfo};
 use ipc::cuda::CudaMapping;
@@ -162,8 +162,7 @@ pub fn set_up(solver: &mut PpeSolver, gpu: Option<&Gpu>) -> Result<(), RunError>
         let _s = tracing::info_span!("Set Up Solver").entered();
         solver.set_up()?;
     }
-    let used = gpu.and_then(|g| g.mem_info().ok().map(|(f, t)| (t - f) as u64));
-    crate::memory::checkpoint("Set Up Solver", used);
+    crate::memory::checkpoint("Set Up Solver", gpu.and_then(Gpu::used_bytes));
     Ok(())
 }
 
@@ -198,12 +197,12 @@ pub fn device_rows(
             "hypre_rows",
             n,
             &mut [
-                (&mut a as *mut u64).cast(),
-                (&mut f as *mut i32).cast(),
-                (&mut c as *mut u64).cast(),
-                (&mut r as *mut u64).cast(),
-                (&mut x as *mut u64).cast(),
-                (&mut m as *mut i64).cast(),
+                arg(&mut a),
+                arg(&mut f),
+                arg(&mut c),
+                arg(&mut r),
+                arg(&mut x),
+                arg(&mut m),
             ],
         )
         .map_err(cuda)?
@@ -248,12 +247,7 @@ fn exclusive_scan(
             stream,
             "scan_chunks",
             blocks.max(1) * device::BLOCK as usize,
-            &mut [
-                (&mut a as *mut u64).cast(),
-                (&mut n as *mut i64).cast(),
-                (&mut s as *mut u64).cast(),
-                (&mut per as *mut i64).cast(),
-            ],
+            &mut [arg(&mut a), arg(&mut n), arg(&mut s), arg(&mut per)],
         )?;
     }
     if blocks > 1 {
@@ -265,12 +259,7 @@ fn exclusive_scan(
                 stream,
                 "scan_add",
                 len,
-                &mut [
-                    (&mut a as *mut u64).cast(),
-                    (&mut n as *mut i64).cast(),
-                    (&mut s as *mut u64).cast(),
-                    (&mut c as *mut i64).cast(),
-                ],
+                &mut [arg(&mut a), arg(&mut n), arg(&mut s), arg(&mut c)],
             )?;
         }
     }
@@ -309,14 +298,14 @@ pub fn split_rows<'g>(
             "split_count",
             n,
             &mut [
-                (&mut p_rs as *mut u64).cast(),
-                (&mut p_col as *mut u64).cast(),
-                (&mut f as *mut i64).cast(),
-                (&mut l as *mut i64).cast(),
-                (&mut p_d as *mut u64).cast(),
-                (&mut p_o as *mut u64).cast(),
-                (&mut p_m as *mut u64).cast(),
-                (&mut nn as *mut i64).cast(),
+                arg(&mut p_rs),
+                arg(&mut p_col),
+                arg(&mut f),
+                arg(&mut l),
+                arg(&mut p_d),
+                arg(&mut p_o),
+                arg(&mut p_m),
+                arg(&mut nn),
             ],
         )
         .map_err(cuda)?;
@@ -352,13 +341,13 @@ pub fn split_rows<'g>(
                 "offd_cols",
                 n,
                 &mut [
-                    (&mut p_rs as *mut u64).cast(),
-                    (&mut p_col as *mut u64).cast(),
-                    (&mut f as *mut i64).cast(),
-                    (&mut l as *mut i64).cast(),
-                    (&mut p_o as *mut u64).cast(),
-                    (&mut p_c as *mut u64).cast(),
-                    (&mut nn as *mut i64).cast(),
+                    arg(&mut p_rs),
+                    arg(&mut p_col),
+                    arg(&mut f),
+                    arg(&mut l),
+                    arg(&mut p_o),
+                    arg(&mut p_c),
+                    arg(&mut nn),
                 ],
             )
             .map_err(cuda)?;
@@ -386,12 +375,12 @@ pub fn split_rows<'g>(
                 "hypre_rows",
                 n,
                 &mut [
-                    (&mut p_rs as *mut u64).cast(),
-                    (&mut fi as *mut i32).cast(),
-                    (&mut c as *mut u64).cast(),
-                    (&mut r as *mut u64).cast(),
-                    (&mut x as *mut u64).cast(),
-                    (&mut nn as *mut i64).cast(),
+                    arg(&mut p_rs),
+                    arg(&mut fi),
+                    arg(&mut c),
+                    arg(&mut r),
+                    arg(&mut x),
+                    arg(&mut nn),
                 ],
             )
             .map_err(cuda)?;
@@ -418,22 +407,22 @@ pub fn split_rows<'g>(
                     "split_fill",
                     n + 1,
                     &mut [
-                        (&mut p_rs as *mut u64).cast(),
-                        (&mut p_col as *mut u64).cast(),
-                        (&mut p_val as *mut u64).cast(),
-                        (&mut f as *mut i64).cast(),
-                        (&mut l as *mut i64).cast(),
-                        (&mut d_at as *mut u64).cast(),
-                        (&mut o_at as *mut u64).cast(),
-                        (&mut cm as *mut u64).cast(),
-                        (&mut m as *mut i32).cast(),
-                        (&mut di as *mut u64).cast(),
-                        (&mut dj as *mut u64).cast(),
-                        (&mut da as *mut u64).cast(),
-                        (&mut oi as *mut u64).cast(),
-                        (&mut oj as *mut u64).cast(),
-                        (&mut oa as *mut u64).cast(),
-                        (&mut nn as *mut i64).cast(),
+                        arg(&mut p_rs),
+                        arg(&mut p_col),
+                        arg(&mut p_val),
+                        arg(&mut f),
+                        arg(&mut l),
+                        arg(&mut d_at),
+                        arg(&mut o_at),
+                        arg(&mut cm),
+                        arg(&mut m),
+                        arg(&mut di),
+                        arg(&mut dj),
+                        arg(&mut da),
+                        arg(&mut oi),
+                        arg(&mut oj),
+                        arg(&mut oa),
+                        arg(&mut nn),
                     ],
                 )
                 .map_err(|e| e.to_string())?;

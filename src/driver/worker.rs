@@ -221,7 +221,6 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
             let cuda_err = |e: crate::backend::cuda::device::CudaError| format!("ST{k}: {e}");
             let count = device::device_count().map_err(cuda_err)?;
             let gpu = device::Gpu::open(k % count).map_err(cuda_err)?;
-            let used = |g: &device::Gpu| g.mem_info().ok().map(|(f, t)| (t - f) as u64);
             // The host keeps the rows' layout and the boundary rows; the Laplace rows are
             // assembled on the GPU (cuda/ppe.cu), so the matrix never exists on the host.
             let (be, dppe) = {
@@ -233,7 +232,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 device_time(&mut be);
                 (be, dppe)
             };
-            memory::checkpoint("Build PPE", used(&gpu));
+            memory::checkpoint("Build PPE", gpu.used_bytes());
             let nnz = dppe.col.len();
             let (row_start, col, val) = (dppe.row_start, dppe.col, dppe.val);
             let pass = info_span!("Pass PPE to Solver").entered();
@@ -258,7 +257,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 e_p.map_err(ipc_err)?,
             );
             drop(pass);
-            memory::checkpoint("Pass PPE to Solver", used(&gpu));
+            memory::checkpoint("Pass PPE to Solver", gpu.used_bytes());
             send(Report::Exported {
                 pairs,
                 exports: Box::new(Exports {
@@ -284,7 +283,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 drop((e_rs, e_col, e_val));
                 drop((row_start, col, val));
             }
-            memory::checkpoint("Free Original PPE", used(&gpu));
+            memory::checkpoint("Free Original PPE", gpu.used_bytes());
             let r = drive(
                 be,
                 &lat,
@@ -365,10 +364,7 @@ fn drive<const D: usize, B: Backend<D>>(
     keep: bool,
 ) -> Result<(), Failure> {
     let k = part.index;
-    memory::checkpoint(
-        "Start Main Loop",
-        gpu.and_then(|g| g.mem_info().ok().map(|(f, t)| (t - f) as u64)),
-    );
+    memory::checkpoint("Start Main Loop", gpu.and_then(device::Gpu::used_bytes));
     be.velocity_bc(Velocity::Current, t_start);
     send(Report::Ready {
         umax: be.max_speed(),

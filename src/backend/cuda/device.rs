@@ -17,6 +17,11 @@ mod kernels {
 #[error("CUDA: {0}")]
 pub struct CudaError(pub String);
 
+/// A kernel argument for [`Gpu::launch`]: the address of the value passed.
+pub fn arg<T>(x: &mut T) -> *mut c_void {
+    (x as *mut T).cast()
+}
+
 /// A driver call's result with what was being done.
 pub(crate) fn ck<T>(what: &str, r: Result<T, result::DriverError>) -> Result<T, CudaError> {
     r.map_err(|e| CudaError(format!("{what}: {e:?}")))
@@ -180,6 +185,13 @@ impl Gpu {
         ck("cuMemGetInfo", result::mem_get_info())
     }
 
+    /// Device memory in use (total − free), None where it cannot be read.
+    pub fn used_bytes(&self) -> Option<u64> {
+        self.mem_info()
+            .ok()
+            .map(|(free, total)| (total - free) as u64)
+    }
+
     /// Launch kernel `name` over `n` threads (blocks of [`BLOCK`]) on `stream`, without
     /// waiting for it: a launch's faults surface at the next synchronisation (at the
     /// latest the stage's end, [`take_busy_seconds`]).
@@ -317,9 +329,7 @@ pub fn take_busy_seconds() -> Result<f64, CudaError> {
 pub fn memory_sampler(gpu: Arc<Gpu>) -> crate::memory::Sampler {
     crate::memory::Sampler::start(std::time::Duration::from_millis(5), move || {
         gpu.bind().ok()?;
-        gpu.mem_info()
-            .ok()
-            .map(|(free, total)| (total - free) as u64)
+        gpu.used_bytes()
     })
 }
 

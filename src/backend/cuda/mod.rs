@@ -26,8 +26,7 @@ use crate::lattice::Lattice;
 use crate::operators::Sph;
 use crate::ppe::{FixedEntries, Ppe, RowKind};
 use cudarc::driver::{result, sys};
-use device::{CudaError, DevBuf, Event, Gpu, Stream, ck};
-use std::ffi::c_void;
+use device::{CudaError, DevBuf, Event, Gpu, Stream, arg as p, ck};
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -91,10 +90,6 @@ struct CopyTimer {
 /// A kernel's name for dimension D (its 2D and 3D entry points).
 fn by_dim<const D: usize>(two: &'static str, three: &'static str) -> &'static str {
     if D == 2 { two } else { three }
-}
-
-fn p<T>(x: &mut T) -> *mut c_void {
-    (x as *mut T).cast()
 }
 
 /// One partition's particles and fields on a GPU.
