@@ -270,6 +270,17 @@ impl Drop for Gmres {
     }
 }
 
+/// The preconditioner set-up GMRES calls from its own set-up: nothing, as
+/// [`PpeSolver::set_up`] has already set the AMG up (before GMRES's vectors exist).
+unsafe extern "C" fn amg_set_up_already(
+    _solver: sys::HYPRE_Solver,
+    _a: sys::HYPRE_ParCSRMatrix,
+    _b: sys::HYPRE_ParVector,
+    _x: sys::HYPRE_ParVector,
+) -> sys::HYPRE_Int {
+    0
+}
+
 fn coarsen_code(c: Coarsening) -> i32 {
     match c {
         Coarsening::Falgout => 6,
@@ -646,9 +657,10 @@ impl PpeSolver {
             result::HYPRE_ParCSRGMRESSetLogging(gmres.0, 1).map_err(h)?;
             result::HYPRE_ParCSRGMRESSetPrecond(
                 gmres.0,
-                // hypre's own entry points, as GMRES calls them.
+                // hypre's own solve, as GMRES calls it; the AMG set-up is ours to call
+                // (`set_up`), before GMRES allocates its Krylov vectors.
                 Some(sys::api().HYPRE_BoomerAMGSolve),
-                Some(sys::api().HYPRE_BoomerAMGSetup),
+                Some(amg_set_up_already),
                 amg.0,
             )
             .map_err(h)?;
@@ -677,8 +689,10 @@ impl PpeSolver {
         Ok(s)
     }
 
-    /// Build the AMG hierarchy and GMRES's work space, once (later calls do nothing).
-    /// Collective.
+    /// Build the AMG hierarchy, then GMRES's work space, once (later calls do nothing).
+    /// Collective. hypre's GMRES set-up would allocate its restart + 3 Krylov vectors
+    /// first and set the preconditioner up after; here the AMG set-up runs first, so its
+    /// working set (the memory peak on a GPU) does not hold those vectors as well.
     pub fn set_up(&mut self) -> Result<(), SolverError> {
         if self.set_up {
             return Ok(());
@@ -686,8 +700,13 @@ impl PpeSolver {
         let rank = self.rank;
         let h = |source| SolverError::Hypre { rank, source };
         let (pa, pb, px) = self.objects().map_err(h)?;
-        // SAFETY: the ParCSR objects belong to the live matrix and vectors of `self`.
-        unsafe { result::HYPRE_ParCSRGMRESSetup(self.gmres.0, pa, pb, px) }.map_err(h)?;
+        // SAFETY: the ParCSR objects belong to the live matrix and vectors of `self`, and
+        // the AMG handle is the preconditioner GMRES was given (its set-up entry point is
+        // `amg_set_up_already`, so GMRES does not set it up a second time).
+        unsafe {
+            result::HYPRE_BoomerAMGSetup(self._amg.0, pa, pb, px).map_err(h)?;
+            result::HYPRE_ParCSRGMRESSetup(self.gmres.0, pa, pb, px).map_err(h)?;
+        }
         self.set_up = true;
         Ok(())
     }

@@ -121,6 +121,7 @@ checked! {
     HYPRE_BoomerAMGSetMaxIter(s: Solver, v: Int);
     HYPRE_BoomerAMGSetTol(s: Solver, v: Real);
     HYPRE_BoomerAMGSetPrintLevel(s: Solver, v: Int);
+    HYPRE_BoomerAMGSetup(s: Solver, a: ParM, b: ParV, x: ParV);
     HYPRE_ParCSRGMRESCreate(comm: MPI_Comm, s: *mut Solver);
     HYPRE_ParCSRGMRESDestroy(s: Solver);
     HYPRE_ParCSRGMRESSetKDim(s: Solver, v: Int);
