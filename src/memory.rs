@@ -6,8 +6,9 @@ use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// The Fig. 13 checkpoints, in order.
-pub const CHECKPOINTS: [&str; 7] = [
+/// The Fig. 13 checkpoints, in order, and one at the end of the main loop (whose sampled
+/// peak since the previous reading is the main loop's device memory).
+pub const CHECKPOINTS: [&str; 8] = [
     "Create Particles",
     "Create Neighbour List",
     "Build PPE",
@@ -15,6 +16,7 @@ pub const CHECKPOINTS: [&str; 7] = [
     "Free Original PPE",
     "Set Up Solver",
     "Start Main Loop",
+    "End Main Loop",
 ];
 
 /// One reading.

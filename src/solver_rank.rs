@@ -113,6 +113,11 @@ pub fn run(
             }
             control::STOP => {
                 drop(main_loop);
+                crate::memory::checkpoint(
+                    "End Main Loop",
+                    _gpu.as_deref()
+                        .and_then(crate::backend::cuda::device::Gpu::used_bytes),
+                );
                 // This rank's Table 2 records go to rank 0.
                 let rec = serde_json::to_vec(&RankRecords {
                     timing: crate::trace::snapshot(),

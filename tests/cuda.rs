@@ -170,21 +170,26 @@ fn cuda_hypre_solves_like_cpu_hypre() {
     let host_fields = common::read_fields(&host);
     let host_its = metrics(&host)["solver_iterations"].clone();
     // hypre's IJ assembly and eisph's direct ParCSR blocks: the same answers as the CPU
-    // hypre, and the same matrix as each other (fields agree to rounding).
+    // hypre, and the same matrix as each other (fields agree to rounding); the direct
+    // blocks again with the workers' SPH buffers on the host during the set-up: the same
+    // run to the bit.
     for n in [1, 2, 4] {
         let mut by = Vec::new();
-        for assembly in ["ij", "direct"] {
+        for (assembly, during_setup) in [("ij", "device"), ("direct", "device"), ("direct", "host")]
+        {
             let mut w = v.clone();
-            w["name"] = format!("tgv2d-devsolve-{assembly}").into();
+            w["name"] = format!("tgv2d-devsolve-{assembly}-{during_setup}").into();
             w["solver"]["location"] = "device".into();
             w["solver"]["assembly"] = assembly.into();
+            w["solver"]["sph_state_during_setup"] = during_setup.into();
             let dev = run(&w, n, Some(&lib));
             let fields = common::read_fields(&dev);
             let (du, dp) = common::field_diff(&fields, &host_fields);
             let m = metrics(&dev);
             eprintln!(
-                "CUDA hypre ({assembly}) N = {n} against CPU hypre N = 1: velocity {du:.2e}, \
-                 pressure {dp:.2e}; iterations {} (CPU {host_its})",
+                "CUDA hypre ({assembly}, SPH state on the {during_setup} during the set-up) \
+                 N = {n} against CPU hypre N = 1: velocity {du:.2e}, pressure {dp:.2e}; \
+                 iterations {} (CPU {host_its})",
                 m["solver_iterations"]
             );
             assert!(
@@ -200,5 +205,13 @@ fn cuda_hypre_solves_like_cpu_hypre() {
             "direct against ij N = {n}: velocity {du:e}, pressure {dp:e}"
         );
         eprintln!("  iterations direct {} ij {}", by[1].1, by[0].1);
+        let (du, dp) = common::field_diff(&by[2].0, &by[1].0);
+        eprintln!(
+            "CUDA hypre, SPH state parked on the host against not, N = {n}: velocity {du:.2e}, pressure {dp:.2e}"
+        );
+        assert!(
+            du == 0.0 && dp == 0.0 && by[2].1 == by[1].1,
+            "parked against not N = {n}: velocity {du:e}, pressure {dp:e}"
+        );
     }
 }

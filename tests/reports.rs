@@ -84,6 +84,9 @@ fn two_partition_run_writes_table_2_and_memory_checkpoints() {
     }
     assert_eq!(seen(0, "Set Up Solver"), 1);
     assert_eq!(seen(1, "Set Up Solver"), 1);
+    // The main loop's end: each worker and MT on rank 0, the solver on rank 1.
+    assert_eq!(seen(0, "End Main Loop"), 3);
+    assert_eq!(seen(1, "End Main Loop"), 1);
     for r in ranks {
         let peak = r["peak_rss_bytes"].as_u64().unwrap();
         for x in r["readings"].as_array().unwrap() {

@@ -7,19 +7,23 @@
 # device memory within BUDGET GiB at peak. Repository root on the GPU machine, after
 # pack.sh with a CUDA hypre.
 #   scripts/device/capacity.sh [BUDGET_GIB] [DIMS (2, 3 or "2 3")]
+# The workers' SPH buffers wait on the host during the AMG set-up (memory-steps.sh's
+# "park"); PARK=0 keeps them on the device.
+# SUFFIX names the reports (cap<d>d$SUFFIX-capacity.*); CAP_TIMEOUT bounds each search (s).
 # AGGRESSIVE=1: the first AMG level coarsened aggressively as well (memory-steps.sh's
 # "aggressive"); the reports then go to $OUT/capacity/cap<d>d-aggressive-capacity.*.
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 budget=${1:-4} dims=${2:-"2 3"}
-suffix=$([ "${AGGRESSIVE:-0}" = 1 ] && echo -aggressive)
+suffix=${SUFFIX:-$([ "${AGGRESSIVE:-0}" = 1 ] && echo -aggressive)}
 out=${OUT:-/tmp}/capacity
 mkdir -p "$out"
 for d in $dims; do
   # The first probe near the answer (about 650 B a particle in 2D, 1,900 in 3D).
-  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" <<'PY'
+  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" "${PARK:-1}" <<'PY'
 import json, sys
 d, budget, aggressive = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "1"
+park = sys.argv[4] == "1"
 v = json.load(open(f"profiles/tgv{d}d.json"))
 v["name"] = f"cap{d}d"
 per = 650.0 if d == 2 else 1900.0
@@ -31,13 +35,14 @@ if d == 3:
 if aggressive:
     amg.update(aggressive_levels=1, aggressive_interpolation="two_stage_extended_mm")
 v["solver"] = {"location": "device", "tolerance": 1e-12, "restart": 10, "amg": amg,
-               "assembly": "direct", "free_exported": "before_setup", "spgemm": "hypre"}
+               "assembly": "direct", "free_exported": "before_setup", "spgemm": "hypre",
+               "sph_state_during_setup": "host" if park else "device"}
 v["operators"] = {"storage": "recomputed"}
 # No last good state kept on the device (3 doubles a particle in 2D, 4 in 3D).
 v["output"] = {"keep_last_good": False}
 json.dump(v, open(f"/tmp/cap{d}d.json", "w"))
 PY
-  timeout $((d == 2 ? 80 : 95)) eisph capacity "/tmp/cap${d}d.json" --budget-gib "$budget" \
+  timeout "${CAP_TIMEOUT:-$((d == 2 ? 80 : 95))}" eisph capacity "/tmp/cap${d}d.json" --budget-gib "$budget" \
     --backend cuda-hypre --memory device --out "/tmp/cap${d}d" > "$out/cap${d}d.log" 2>&1
   echo "capacity ${d}D: rc $?"
   tail -12 "$out/cap${d}d.log"

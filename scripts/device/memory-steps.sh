@@ -15,6 +15,8 @@
 #   no-transpose  AMG keeps no transposes of P
 #   recomputed    kernel coefficients recomputed each step, not stored
 #   hypre-spgemm  the AMG set-up's sparse products by hypre's own kernels, not cuSPARSE
+#   park          the worker's SPH buffers on the host from the PPE's assembly to the end
+#                 of the AMG set-up (solver.sph_state_during_setup = host)
 #   aggressive    the first level coarsened aggressively (two-stage extended interpolation
 #                 from sparse products, hypre's AggInterpType 5)
 #   mm-interp     extended+i interpolation in matrix-matrix form (hypre's 17)
@@ -30,23 +32,24 @@ mk() { # name base dp step
 import json, sys
 name, base, dp, step, steps = sys.argv[1:6]
 order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
-         "hypre-spgemm", "aggressive", "mm-interp"]
+         "hypre-spgemm", "park", "aggressive", "mm-interp"]
 k = order.index(step)
 v = json.load(open(base))
 v["name"] = name
 v["particles"]["dp"] = float(dp)
-amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 8 else "extended_i",
+amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 9 else "extended_i",
        "smoother": "l1_jacobi", "max_interp_elements": 4, "relax_order": 0,
        "keep_transpose": k < 4}
 if v["dimensions"] == 3:
     amg["strong_threshold"] = 0.5
-if k >= 7:
+if k >= 8:
     amg.update(aggressive_levels=1, aggressive_interpolation="two_stage_extended_mm")
 v["solver"] = {"location": "device", "tolerance": 1e-12, "amg": amg,
                "free_exported": "before_setup" if k >= 1 else "after_setup",
                "assembly": "direct" if k >= 2 else "ij",
                "restart": 10 if k >= 3 else 30,
-               "spgemm": "hypre" if k >= 6 else "cusparse"}
+               "spgemm": "hypre" if k >= 6 else "cusparse",
+               "sph_state_during_setup": "host" if k >= 7 else "device"}
 v["operators"] = {"storage": "recomputed" if k >= 5 else "stored"}
 v["output"] = {"lines": False, "progress": "never", "keep_last_good": False}
 v["time"]["end_time"] = int(steps) * float(dp) / v["time"].get("dt_factor", 20.0)
@@ -76,12 +79,12 @@ python3 - "$out" <<'PY' | tee "$out/memory-steps.md"
 import json, os, sys
 out = sys.argv[1]
 cps = ["Create Particles", "Create Neighbour List", "Build PPE", "Pass PPE to Solver",
-       "Free Original PPE", "Set Up Solver", "Start Main Loop"]
+       "Free Original PPE", "Set Up Solver", "Start Main Loop", "End Main Loop"]
 mib = lambda b: b / 1048576.0
 rows = []
 for d in ("mem2d", "mem3d"):
     for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
-                 "hypre-spgemm", "aggressive", "mm-interp"]:
+                 "hypre-spgemm", "park", "aggressive", "mm-interp"]:
         name = f"{d}-{step}"
         f = f"{out}/{name}-memory.json"
         if not os.path.exists(f):
@@ -97,7 +100,10 @@ for d in ("mem2d", "mem3d"):
                 if x.get("device_peak_since_previous_bytes") is not None:
                     peak[c] = max(peak.get(c, 0), x["device_peak_since_previous_bytes"])
         top = max(r.get("peak_device_bytes") or 0 for r in mem["ranks"])
-        main = used.get("Start Main Loop")
+        # The main loop: the most in use at its end or sampled during it (runs from
+        # before that checkpoint: the reading at its start).
+        main = max(used.get("End Main Loop", 0), peak.get("End Main Loop", 0)) or \
+            used.get("Start Main Loop")
         n = met["particles"]["total"]; k = max(met["steps"], 1)
         its = sum(met["solver_iterations"]) / k
         rows.append((name, n, used, peak, top, main, met["main_loop_seconds"] / k, its))

@@ -12,8 +12,11 @@
 #   bash .dist/session.sh R    the 3D cavity resumed from its carried run directory
 #                              (.dist/resume/ldc3d-re1000-dp0.015625-np1-device)
 #   bash .dist/session.sh I    H without the cavity, the sweep to dp 0.0025 (a shorter call)
-#   bash .dist/session.sh M    the memory timeline with aggressive coarsening against without
+#   bash .dist/session.sh M    the GPU check (tests), the memory timeline with aggressive coarsening against without
 #                              (2D 4.0 M, 3D 1.2 M), then 2D capacity with it (3 GiB)
+#   bash .dist/session.sh P    the GPU check, the memory timeline with GMRES's vectors after
+#                              the AMG set-up and the SPH state on the host during it, then
+#                              capacity with it (3 GiB, 2D and 3D; 8 GiB, 2D and 3D)
 #   bash .dist/session.sh G    the kernel bench small, then full (2D 16 M, 3D 4.3 M), then
 #                              3D capacity with hypre's SpGEMM (3 GiB)
 #   bash .dist/session.sh H    the 3D cavity's last steps from its checkpoint (carried as for
@@ -74,9 +77,21 @@ log=${OUT:-/tmp}/session-$part.log
         timeout 580 bash .dist/cavity3d.sh 0.015625 1 30
       ;;
     M)
+      timeout 150 bash .dist/gpu-check.sh no-bench
+      echo "--- memory: aggressive coarsening"
       STEPS_LIST="hypre-spgemm aggressive" timeout 90 bash .dist/memory-steps.sh 0.0005 3 0.01
       echo "--- capacity 2D, aggressive coarsening"
       AGGRESSIVE=1 timeout 85 bash .dist/capacity.sh 3 2
+      ;;
+    P)
+      timeout 150 bash .dist/gpu-check.sh no-bench
+      echo "--- memory: Krylov vectors after the AMG set-up, SPH state parked, aggressive"
+      STEPS_LIST="hypre-spgemm park aggressive" timeout 120 bash .dist/memory-steps.sh 0.0005 3 0.01
+      echo "--- capacity 3 GiB, SPH state parked during the set-up"
+      timeout 190 bash .dist/capacity.sh 3 "2 3"
+      echo "--- capacity 8 GiB"
+      SUFFIX=-8gib CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 2
+      SUFFIX=-8gib CAP_TIMEOUT=170 timeout 180 bash .dist/capacity.sh 8 3
       ;;
     G)
       source .dist/env.sh

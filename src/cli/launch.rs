@@ -146,17 +146,29 @@ impl Finished {
             .sum::<Option<u64>>()
     }
 
-    /// Device memory in use at the start of the main loop: the largest reading there of
-    /// any thread of any rank (rank 0's main thread reads no device; its workers do).
+    /// Device memory of the main loop: the most any thread of any rank saw in use at the
+    /// end of the main loop or sampled during it (its "End Main Loop" readings), else
+    /// (a run from before that checkpoint) the largest reading at its start.
     pub fn main_loop_device_bytes(&self) -> Option<u64> {
         let ranks = self.memory.as_ref()?["ranks"].as_array()?;
-        ranks
-            .iter()
-            .filter_map(|r| r["readings"].as_array())
-            .flatten()
-            .filter(|x| x["checkpoint"] == "Start Main Loop")
-            .filter_map(|x| x["device_used_bytes"].as_u64())
-            .max()
+        let at = |c: &str, keys: &[&str]| {
+            ranks
+                .iter()
+                .filter_map(|r| r["readings"].as_array())
+                .flatten()
+                .filter(|x| x["checkpoint"] == c)
+                .flat_map(|x| {
+                    keys.iter()
+                        .filter_map(|k| x[*k].as_u64())
+                        .collect::<Vec<_>>()
+                })
+                .max()
+        };
+        at(
+            "End Main Loop",
+            &["device_used_bytes", "device_peak_since_previous_bytes"],
+        )
+        .or_else(|| at("Start Main Loop", &["device_used_bytes"]))
     }
 
     /// A number from metrics.json by a JSON pointer ("/particles/total").

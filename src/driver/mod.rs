@@ -201,6 +201,14 @@ pub fn initial_fields<const D: usize>(lat: &Lattice<D>, flow: &Flow) -> ([Vec<f6
     (u, pr)
 }
 
+/// Whether the workers move their SPH buffers to the host during the solver's set-up
+/// (`solver.sph_state_during_setup = host`, CUDA workers only): MT and the workers follow
+/// the same start-up protocol by this one answer.
+pub(crate) fn parks(p: &Profile, backend: BackendKind) -> bool {
+    backend == BackendKind::Cuda
+        && p.solver.sph_state_during_setup == crate::profile::Residence::Host
+}
+
 /// Relative L2 errors from the partitions' [`ErrorSums`](crate::backend::ErrorSums)
 /// (added over the partitions); with the means of p and p_exact removed where the pressure
 /// is defined only up to a constant (Σ(d − d̄)² = Σd² − m d̄², d = p − p_exact).
@@ -409,9 +417,11 @@ fn main_thread<const D: usize>(
     // The AMG set-up comes after the workers free their exported rows (the paper's Fig. 13
     // order), or before (`solver.free_exported = after_setup`).
     let early_free = p.solver.free_exported == crate::profile::FreeExported::BeforeSetup;
-    // (MT records no device memory at its checkpoints; its workers do.)
+    // MT reads partition 0's GPU (the whole device: every process on it) at its
+    // checkpoints, after its part of the set-up; its workers read it at theirs.
+    let gpu0 = _gpu0.as_deref();
     if !early_free {
-        remote::set_up(&mut solver, None)?;
+        remote::set_up(&mut solver, gpu0)?;
     }
     let owned0 = e0.rows as usize;
     let ppe_rows: usize = exported.iter().map(|(e, _)| e.rows as usize).sum();
@@ -421,22 +431,40 @@ fn main_thread<const D: usize>(
     // Every rank has closed its PPE mappings: the workers may free them.
     world.barrier();
     broadcast(Command::FreePpe)?;
-    let mut ready = gather(
-        &reports,
-        n,
-        "the freed PPE and the initial fields",
-        |_, r| match r {
+    let initial = |what| {
+        gather(&reports, n, what, |_, r| match r {
             Report::Ready { umax, .. } => Some(umax),
             _ => None,
-        },
-    )?;
+        })
+    };
+    // With the SPH buffers on the host during the set-up, the workers report them parked
+    // now and their initial fields after the set-up.
+    let park = parks(p, backend);
+    let mut ready = if park {
+        gather(
+            &reports,
+            n,
+            "the freed PPE and the parked SPH state",
+            |_, r| matches!(r, Report::Parked).then_some(()),
+        )?;
+        Vec::new()
+    } else {
+        initial("the freed PPE and the initial fields")?
+    };
     // Every worker has freed its exported rows: the solver ranks may set up.
     world.barrier();
     if early_free {
-        remote::set_up(&mut solver, None)?;
+        remote::set_up(&mut solver, gpu0)?;
+    }
+    if park {
+        broadcast(Command::Restore)?;
+        ready = initial("the restored SPH state and the initial fields")?;
     }
     let setup_seconds = t0.elapsed().as_secs_f64();
-    crate::memory::checkpoint("Start Main Loop", None);
+    crate::memory::checkpoint(
+        "Start Main Loop",
+        gpu0.and_then(crate::backend::cuda::device::Gpu::used_bytes),
+    );
 
     let nu = flow.nu;
     let end = p.time.end_time;
@@ -653,6 +681,10 @@ fn main_thread<const D: usize>(
         }
     }
     drop(main_loop);
+    crate::memory::checkpoint(
+        "End Main Loop",
+        gpu0.and_then(crate::backend::cuda::device::Gpu::used_bytes),
+    );
     write_vtk(step, t, &mut vtk_series)?;
     bar.finish_and_clear();
     let main_loop_seconds = loop_start.elapsed().as_secs_f64();

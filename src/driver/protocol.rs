@@ -9,6 +9,9 @@ use ipc::Handle;
 pub enum Command {
     /// Every solver has set up AMG and closed the PPE rows: free them.
     FreePpe,
+    /// Every solver rank has set up: bring the SPH buffers moved to the host back
+    /// (`solver.sph_state_during_setup = host`).
+    Restore,
     /// Run steps 1 and 2 of time step `step` from t with Δt.
     Go { step: u64, t: f64, dt: f64 },
     /// The pressure of the current step is in place: run step 3.
@@ -29,6 +32,9 @@ pub enum Command {
 pub enum Report<const D: usize> {
     /// Local PPE built and exported; `pairs` neighbour pairs in the core's lists.
     Exported { exports: Box<Exports>, pairs: usize },
+    /// The PPE rows are freed and the SPH buffers moved to the host: the solver ranks may
+    /// set up (`solver.sph_state_during_setup = host`).
+    Parked,
     /// Fields are ready for a step: u_max over the core and, after a step, the largest
     /// velocity change of the projection. The first also says that the PPE rows are freed.
     Ready { umax: f64, change: f64 },

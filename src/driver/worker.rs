@@ -223,7 +223,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
             let gpu = device::Gpu::open(k % count).map_err(cuda_err)?;
             // The host keeps the rows' layout and the boundary rows; the Laplace rows are
             // assembled on the GPU (cuda/ppe.cu), so the matrix never exists on the host.
-            let (be, dppe) = {
+            let (mut be, dppe) = {
                 let _s = info_span!("Build PPE").entered();
                 let (ppe, fixed) = Ppe::layout(&sph, &bnd, &w.flow, body_force, pin);
                 let mut be = CudaBackend::new(gpu.clone(), &sph, &bnd, w.flow, &ppe, w.g, u0, p0)
@@ -233,6 +233,11 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 (be, dppe)
             };
             memory::checkpoint("Build PPE", gpu.used_bytes());
+            let park = super::parks(p, w.backend);
+            if park {
+                let _s = info_span!("Park SPH State").entered();
+                be.park().map_err(cuda_err)?;
+            }
             let nnz = dppe.col.len();
             let (row_start, col, val) = (dppe.row_start, dppe.col, dppe.val);
             let pass = info_span!("Pass PPE to Solver").entered();
@@ -284,6 +289,14 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 drop((row_start, col, val));
             }
             memory::checkpoint("Free Original PPE", gpu.used_bytes());
+            if park {
+                send(Report::Parked)?;
+                if !wait_restore(&w.commands)? {
+                    return Ok(());
+                }
+                let _s = info_span!("Restore SPH State").entered();
+                be.restore().map_err(cuda_err)?;
+            }
             let r = drive(
                 be,
                 &lat,
@@ -345,6 +358,15 @@ fn wait_free(commands: &Receiver<Command>) -> Result<bool, String> {
         Ok(Command::FreePpe) => Ok(true),
         Ok(Command::Stop) | Err(_) => Ok(false),
         Ok(c) => Err(format!("unexpected {c:?} before the main loop")),
+    }
+}
+
+/// Wait for Restore; false when told to stop instead.
+fn wait_restore(commands: &Receiver<Command>) -> Result<bool, String> {
+    match commands.recv() {
+        Ok(Command::Restore) => Ok(true),
+        Ok(Command::Stop) | Err(_) => Ok(false),
+        Ok(c) => Err(format!("unexpected {c:?} before the SPH state's restore")),
     }
 }
 
@@ -472,6 +494,7 @@ fn drive<const D: usize, B: Backend<D>>(
             }
             Command::Stop => {
                 drop(main_loop);
+                memory::checkpoint("End Main Loop", gpu.and_then(device::Gpu::used_bytes));
                 send(Report::Done {
                     halo_wait_seconds: links.waited.as_secs_f64(),
                     halo_copies: be.halo_copies(),

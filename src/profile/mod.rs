@@ -292,6 +292,23 @@ pub struct SolverOptions {
     /// with cuSPARSE, whose work buffers make a set-up spike). Ignored on the host.
     #[serde(default)]
     pub spgemm: SpGemm,
+    /// Where a CUDA worker keeps the SPH buffers it does not export (positions, neighbour
+    /// lists, both velocities, stored coefficients) between the PPE's assembly and the
+    /// end of the AMG set-up: `device`, or `host` (copied to host memory once the PPE is
+    /// built and back once every solver rank has set up, so the matrix's copy and the
+    /// set-up's working set are all the large things on the GPU then; one copy each way,
+    /// once a run). Ignored by the CPU backend.
+    #[serde(default)]
+    pub sph_state_during_setup: Residence,
+}
+
+/// Where a worker's SPH buffers stay during the solver's set-up.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Residence {
+    #[default]
+    Device,
+    Host,
 }
 
 /// Who computes the AMG set-up's sparse products on the GPU.
@@ -352,6 +369,7 @@ impl Default for SolverOptions {
             assembly: Assembly::default(),
             free_exported: FreeExported::default(),
             spgemm: SpGemm::default(),
+            sph_state_during_setup: Residence::default(),
         }
     }
 }

@@ -143,6 +143,8 @@ pub struct CudaBackend<'a, const D: usize> {
     p_host: Vec<f64>,
     /// The last good state on the device ([`Backend::keep_good`]), allocated at first use.
     good: Option<([DevBuf<f64>; D], DevBuf<f64>)>,
+    /// The buffers [`CudaBackend::park`] moved to host memory, until `restore`.
+    parked: Option<Parked<D>>,
     /// Last: fields drop in order, and the buffers, streams and events above must go
     /// while the context this may be the last holder of is alive.
     gpu: Arc<Gpu>,
@@ -279,8 +281,61 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             u_host: std::array::from_fn(|_| vec![0.0; n]),
             p_host: vec![0.0; n],
             good: None,
+            parked: None,
             gpu,
         })
+    }
+
+    /// Move the buffers no kernel needs between the PPE's assembly and the first step
+    /// (positions, neighbour lists, stored coefficients, Dirichlet values, both
+    /// velocities) to host memory and free them on the device, so the solver's set-up
+    /// has their room; [`CudaBackend::restore`] brings them back. The exported RHS and
+    /// pressure stay. Does nothing if already parked.
+    pub fn park(&mut self) -> Result<(), CudaError> {
+        if self.parked.is_some() {
+            return Ok(());
+        }
+        self.gpu.bind()?;
+        // The kernels that read these buffers are done before they go.
+        self.s.synchronize()?;
+        self.copy.synchronize()?;
+        let parked = Parked {
+            pos: each(&mut self._pos, park_buf)?,
+            nb_start: park_buf(&mut self._nb_start)?,
+            nb_j: park_buf(&mut self._nb_j)?,
+            vg: self._vg.as_mut().map(park_buf).transpose()?,
+            value: park_buf(&mut self.value)?,
+            u: each(&mut self.u, park_buf)?,
+            ustar: each(&mut self.ustar, park_buf)?,
+        };
+        self.parked = Some(parked);
+        Ok(())
+    }
+
+    /// Bring back what [`CudaBackend::park`] moved to the host (and the kernels'
+    /// pointers to it). Does nothing if nothing is parked.
+    pub fn restore(&mut self) -> Result<(), CudaError> {
+        let Some(p) = self.parked.take() else {
+            return Ok(());
+        };
+        self.gpu.bind()?;
+        for a in 0..D {
+            self._pos[a] = DevBuf::from_slice(&p.pos[a])?;
+            self.u[a] = DevBuf::from_slice(&p.u[a])?;
+            self.ustar[a] = DevBuf::from_slice(&p.ustar[a])?;
+            self.sph.pos[a] = self._pos[a].ptr();
+        }
+        self._nb_start = DevBuf::from_slice(&p.nb_start)?;
+        self._nb_j = DevBuf::from_slice(&p.nb_j)?;
+        self.sph.nb_start = self._nb_start.ptr();
+        self.sph.nb_j = self._nb_j.ptr();
+        if let Some(vg) = &p.vg {
+            let b = DevBuf::from_slice(vg)?;
+            self.sph.vg = b.ptr();
+            self._vg = Some(b);
+        }
+        self.value = DevBuf::from_slice(&p.value)?;
+        Ok(())
     }
 
     fn field(&self, which: Velocity) -> Vec3Arg {
@@ -812,6 +867,35 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
 /// A device failure inside a step cannot be returned through the [`Backend`] trait, whose
 /// steps are infallible on the CPU: it panics with the CUDA message, and the worker turns
 /// the panic into its failure report (the whole job then ends).
+/// What [`CudaBackend::park`] holds on the host.
+struct Parked<const D: usize> {
+    pos: [Vec<f64>; D],
+    nb_start: Vec<i64>,
+    nb_j: Vec<u32>,
+    vg: Option<Vec<f64>>,
+    value: Vec<f64>,
+    u: [Vec<f64>; D],
+    ustar: [Vec<f64>; D],
+}
+
+/// A device buffer's contents copied to the host, the buffer freed (a one-byte stand-in
+/// keeps its place).
+fn park_buf<T: Copy + Default>(b: &mut DevBuf<T>) -> Result<Vec<T>, CudaError> {
+    let mut v = vec![T::default(); b.len()];
+    b.read(0, &mut v)?;
+    *b = DevBuf::zeros(0)?;
+    Ok(v)
+}
+
+/// `f` on each buffer of a per-axis array.
+fn each<T, R, const D: usize>(
+    b: &mut [T; D],
+    mut f: impl FnMut(&mut T) -> Result<R, CudaError>,
+) -> Result<[R; D], CudaError> {
+    let v: Vec<R> = b.iter_mut().map(&mut f).collect::<Result<_, _>>()?;
+    v.try_into().map_err(|_| CudaError("dimension".into()))
+}
+
 fn or_die<T>(r: Result<T, CudaError>) -> T {
     r.unwrap_or_else(|e| panic!("{e}"))
 }
