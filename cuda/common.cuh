@@ -57,7 +57,11 @@ __device__ __forceinline__ void block_max(double v, double* out) {
     if (t == 0) atomic_max_nonneg(out, s[0]);
 }
 
-// Geometry of the operators, passed by value.
+// Geometry of the operators, passed by value. Neighbour lists (src/neighbours.rs): with
+// `nb_slot` null, row i is nb_j[nb_start[i] .. nb_start[i + 1]] (pair index k for stored
+// coefficients); otherwise nb_slot[i] is NB_STENCIL (row i is i + stencil[m], m <
+// stencil_len: the lattice's common rows, nothing stored for them) or the index r of an
+// explicit row nb_j[nb_start[r] .. nb_start[r + 1]].
 struct Sph {
     const double* pos0;
     const double* pos1;
@@ -66,7 +70,36 @@ struct Sph {
     const unsigned* nb_j;
     const double* vg;  // null: recompute from positions
     double vol, h, alpha, scale;
+    const unsigned* nb_slot;
+    const long* stencil;
+    long stencil_len;
 };
+
+#define NB_STENCIL 0xffffffffu
+
+// Row i's neighbours: where they start (i itself for a stencil row), how many, and
+// whether they are the stencil.
+struct NbRow {
+    long base;
+    long count;
+    bool stencil;
+};
+
+__device__ __forceinline__ NbRow nb_row(const Sph& s, long i) {
+    long r = i;
+    if (s.nb_slot) {
+        unsigned slot = s.nb_slot[i];
+        if (slot == NB_STENCIL) return {i, s.stencil_len, true};
+        r = slot;
+    }
+    return {s.nb_start[r], s.nb_start[r + 1] - s.nb_start[r], false};
+}
+
+// Neighbour m of a row from nb_row. Its pair index (stored coefficients, which come only
+// with explicit rows) is row.base + m.
+__device__ __forceinline__ long nb_at(const Sph& s, const NbRow& row, long m) {
+    return row.stencil ? row.base + s.stencil[m] : (long)s.nb_j[row.base + m];
+}
 
 template <int D>
 __device__ __forceinline__ void pos_of(const Sph& s, long i, double* x) {

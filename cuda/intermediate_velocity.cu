@@ -10,8 +10,9 @@ __device__ void iv(Sph s, const unsigned char* kind, CVec3 u, Vec3 us, double nu
     double xi[3], ui[3], lap[3] = {0, 0, 0}, grad[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
     pos_of<D>(s, i, xi);
     for (int a = 0; a < D; ++a) ui[a] = u.c[a][i];
-    for (long k = s.nb_start[i]; k < s.nb_start[i + 1]; ++k) {
-        long j = s.nb_j[k];
+    const NbRow row = nb_row(s, i);
+    for (long m = 0; m < row.count; ++m) {
+        long j = nb_at(s, row, m), k = row.base + m;
         double xj[3], xij[3];
         pos_of<D>(s, j, xj);
         for (int a = 0; a < D; ++a) xij[a] = xi[a] - xj[a];

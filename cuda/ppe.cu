@@ -15,8 +15,9 @@ __device__ void laplace_rows(Sph s, const unsigned char* row_kind, const unsigne
     const long o = row_start[i];
     long m = 0;
     double diag = 0.0;
-    for (long k = s.nb_start[i]; k < s.nb_start[i + 1]; ++k) {
-        long j = s.nb_j[k];
+    const NbRow row = nb_row(s, i);
+    for (long q = 0; q < row.count; ++q) {
+        long j = nb_at(s, row, q), k = row.base + q;
         double xj[3], xij[3];
         pos_of<D>(s, j, xj);
         for (int a = 0; a < D; ++a) xij[a] = xi[a] - xj[a];

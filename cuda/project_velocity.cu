@@ -13,8 +13,9 @@ __device__ void pv(Sph s, const unsigned char* kind, const double* p, CVec3 us, 
         if (kind[i] == KIND_FLUID) {
             double xi[3], gp[3] = {0, 0, 0}, g[3] = {g0, g1, g2};
             pos_of<D>(s, i, xi);
-            for (long k = s.nb_start[i]; k < s.nb_start[i + 1]; ++k) {
-                long j = s.nb_j[k];
+            const NbRow row = nb_row(s, i);
+            for (long m = 0; m < row.count; ++m) {
+                long j = nb_at(s, row, m), k = row.base + m;
                 double xj[3], xij[3];
                 pos_of<D>(s, j, xj);
                 for (int a = 0; a < D; ++a) xij[a] = xi[a] - xj[a];

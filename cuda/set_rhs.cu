@@ -12,8 +12,9 @@ __device__ void rhs(Sph s, const unsigned char* row_kind, const double* value, C
         case ROW_LAPLACE: {
             double xi[3], d = 0.0;
             pos_of<D>(s, i, xi);
-            for (long k = s.nb_start[i]; k < s.nb_start[i + 1]; ++k) {
-                long j = s.nb_j[k];
+            const NbRow row = nb_row(s, i);
+            for (long m = 0; m < row.count; ++m) {
+                long j = nb_at(s, row, m), k = row.base + m;
                 double xj[3], xij[3];
                 pos_of<D>(s, j, xj);
                 for (int a = 0; a < D; ++a) xij[a] = xi[a] - xj[a];

@@ -8,6 +8,50 @@
 //! all particles (those rows empty).
 
 use crate::lattice::{Kind, Lattice};
+use std::collections::HashMap;
+
+/// Marks, in [`StencilNeighbours::slot`], a row that is the stencil.
+pub const STENCIL: u32 = u32::MAX;
+
+/// The neighbour lists as a GPU holds them (`struct Sph` of cuda/common.cuh): the rows
+/// that are the lattice's common stencil (the same offsets j − i in the same order, as
+/// every particle of a uniform lattice away from its edges has) are only marked, the
+/// others stored (every empty row shares one). On a regular lattice this is about 4 bytes
+/// a particle instead of 8 + 4 × neighbours (92 in 3D at h/dp = √2). Written here, not
+/// taken from a crate: it is the device's own layout, decoded by `nb_row` / `nb_at`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StencilNeighbours {
+    /// The stencil's offsets j − i, in the rows' order (empty: no stencil rows).
+    pub stencil: Vec<i64>,
+    /// Per particle: [`STENCIL`], or the index r of its row among the stored ones.
+    pub slot: Vec<u32>,
+    /// Stored rows' starts in `j`, one per row plus one (row 0 is the empty row).
+    pub start: Vec<i64>,
+    /// Stored rows' neighbour indices.
+    pub j: Vec<u32>,
+}
+
+impl StencilNeighbours {
+    /// Neighbours of particle i, decoded as the kernels decode them.
+    pub fn of(&self, i: usize) -> Vec<u32> {
+        match self.slot[i] {
+            STENCIL => self
+                .stencil
+                .iter()
+                .map(|&o| (i as i64 + o) as u32)
+                .collect(),
+            r => {
+                let r = r as usize;
+                self.j[self.start[r] as usize..self.start[r + 1] as usize].to_vec()
+            }
+        }
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.stencil.len() * 8 + self.slot.len() * 4 + self.start.len() * 8 + self.j.len() * 4
+    }
+}
 
 /// Neighbour lists in CSR form.
 #[derive(Debug, Clone)]
@@ -33,6 +77,49 @@ impl Neighbours {
     /// Bytes held.
     pub fn bytes(&self) -> usize {
         self.start.len() * 8 + self.j.len() * 4
+    }
+
+    /// The lists in stencil form ([`StencilNeighbours`]); the stencil is the commonest
+    /// non-empty row shape among a sample of rows.
+    pub fn stencil_form(&self) -> StencilNeighbours {
+        let n = self.start.len() - 1;
+        let offsets = |i: usize| self.of(i).iter().map(move |&j| j as i64 - i as i64);
+        let mut count: HashMap<Vec<i64>, usize> = HashMap::new();
+        for i in (0..n).step_by((n / 4096).max(1)) {
+            if !self.of(i).is_empty() {
+                *count.entry(offsets(i).collect()).or_default() += 1;
+            }
+        }
+        // Ties (small lattices) go to the longer, then the smaller, shape: deterministic.
+        let stencil = count
+            .into_iter()
+            .max_by(|a, b| (a.1, a.0.len(), &b.0).cmp(&(b.1, b.0.len(), &a.0)))
+            .map(|(k, _)| k)
+            .unwrap_or_default();
+        let mut slot = Vec::with_capacity(n);
+        let mut start = vec![0i64, 0];
+        let mut j = Vec::new();
+        for i in 0..n {
+            let row = self.of(i);
+            if row.is_empty() {
+                slot.push(0);
+            } else if !stencil.is_empty()
+                && row.len() == stencil.len()
+                && offsets(i).eq(stencil.iter().copied())
+            {
+                slot.push(STENCIL);
+            } else {
+                slot.push((start.len() - 1) as u32);
+                j.extend_from_slice(row);
+                start.push(j.len() as i64);
+            }
+        }
+        StencilNeighbours {
+            stencil,
+            slot,
+            start,
+            j,
+        }
     }
 
     /// Build by a cell-linked list over the lattice positions.
@@ -152,6 +239,51 @@ mod tests {
                     assert_eq!(nb.of(i).len(), expect, "h/dp = {hr}");
                 }
             }
+        }
+    }
+
+    /// The stencil form decodes to the same rows, in the same order, on 2D and 3D lattices
+    /// and on a partition's local lattice; away from the edges the rows are the stencil.
+    #[test]
+    fn stencil_form_decodes_to_the_lists() {
+        let check = |nb: &Neighbours, what: &str| {
+            let f = nb.stencil_form();
+            for i in 0..nb.start.len() - 1 {
+                assert_eq!(f.of(i), nb.of(i), "{what}: row {i}");
+            }
+            let stencil_rows = f.slot.iter().filter(|&&s| s == STENCIL).count();
+            (f, stencil_rows)
+        };
+        let lat = Lattice::<2>::new(0.02, [50, 50], 3);
+        let nb = Neighbours::build(&lat, 2.0 * 2f64.sqrt() * 0.02);
+        let (f, rows) = check(&nb, "2D");
+        assert_eq!(f.stencil.len(), 24);
+        assert!(rows > 2000, "2D: {rows} stencil rows of 2,500");
+        assert!(
+            f.bytes() * 4 < nb.bytes(),
+            "2D: {} against {}",
+            f.bytes(),
+            nb.bytes()
+        );
+        let lat = Lattice::<3>::new(0.05, [20, 20, 20], 3);
+        let nb = Neighbours::build(&lat, 2.0 * 2f64.sqrt() * 0.05);
+        let (f, rows) = check(&nb, "3D");
+        assert_eq!(f.stencil.len(), 92);
+        assert!(rows > 2000, "3D: {rows} stencil rows of 8,000");
+        assert!(
+            f.bytes() * 4 < nb.bytes(),
+            "3D: {} against {}",
+            f.bytes(),
+            nb.bytes()
+        );
+        // A partition's local numbering (halo rows last), neighbours by global order.
+        let global = Lattice::<2>::new(0.02, [50, 50], 3);
+        let support = 2.0 * 2f64.sqrt() * 0.02;
+        let dec = crate::partition::Decomposition::new(&global, support, 3).unwrap();
+        for p in &dec.parts {
+            let lat = global.restrict(&p.order(), p.owned()).unwrap();
+            let (_, rows) = check(&Neighbours::build(&lat, support), "partition");
+            assert!(rows > 500, "partition: {rows} stencil rows");
         }
     }
 

@@ -115,6 +115,23 @@ fn cuda_taylor_green_2d_matches_cpu() {
     }));
 }
 
+/// Recomputed coefficients: the GPU holds the neighbour lists in stencil form
+/// (src/neighbours.rs, `nb_row` / `nb_at` of cuda/common.cuh), 2D and 3D.
+#[test]
+fn cuda_stencil_neighbours_match_cpu() {
+    compare(common::profile_with("tgv2d", |v| {
+        v["name"] = "tgv2d-gpu-stencil".into();
+        v["time"]["end_time"] = 0.02.into();
+        v["operators"] = serde_json::json!({ "storage": "recomputed" });
+    }));
+    compare(common::profile_with("tgv3d", |v| {
+        v["name"] = "tgv3d-gpu-stencil".into();
+        v["particles"]["dp"] = 0.05.into();
+        v["time"]["end_time"] = (5.0 * 0.05 / 20.0).into();
+        v["operators"] = serde_json::json!({ "storage": "recomputed" });
+    }));
+}
+
 #[test]
 fn cuda_cavity_2d_matches_cpu() {
     compare(common::profile_with("ldc2d", |v| {

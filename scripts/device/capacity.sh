@@ -9,6 +9,7 @@
 #   scripts/device/capacity.sh [BUDGET_GIB] [DIMS (2, 3 or "2 3")]
 # The workers' SPH buffers wait on the host during the AMG set-up (memory-steps.sh's
 # "park"); PARK=0 keeps them on the device.
+# RESTART sets GMRES's restart (default 10).
 # SUFFIX names the reports (cap<d>d$SUFFIX-capacity.*); CAP_TIMEOUT bounds each search (s).
 # AGGRESSIVE=1: the first AMG level coarsened aggressively as well (memory-steps.sh's
 # "aggressive"); the reports then go to $OUT/capacity/cap<d>d-aggressive-capacity.*.
@@ -20,10 +21,10 @@ out=${OUT:-/tmp}/capacity
 mkdir -p "$out"
 for d in $dims; do
   # The first probe near the answer (about 650 B a particle in 2D, 1,900 in 3D).
-  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" "${PARK:-1}" <<'PY'
+  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" "${PARK:-1}" "${RESTART:-10}" <<'PY'
 import json, sys
 d, budget, aggressive = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "1"
-park = sys.argv[4] == "1"
+park, restart = sys.argv[4] == "1", int(sys.argv[5])
 v = json.load(open(f"profiles/tgv{d}d.json"))
 v["name"] = f"cap{d}d"
 per = 650.0 if d == 2 else 1900.0
@@ -34,7 +35,7 @@ if d == 3:
     amg["strong_threshold"] = 0.5
 if aggressive:
     amg.update(aggressive_levels=1, aggressive_interpolation="two_stage_extended_mm")
-v["solver"] = {"location": "device", "tolerance": 1e-12, "restart": 10, "amg": amg,
+v["solver"] = {"location": "device", "tolerance": 1e-12, "restart": restart, "amg": amg,
                "assembly": "direct", "free_exported": "before_setup", "spgemm": "hypre",
                "sph_state_during_setup": "host" if park else "device"}
 v["operators"] = {"storage": "recomputed"}

@@ -5,6 +5,9 @@
 # solve's share, set-up time and device memory. Repository root, after pack.sh with a
 # CUDA hypre (EISPH_HYPRE_CUDA from env.sh).
 #   scripts/device/gpu-solve.sh [DP2D] [DP3D] [STEPS] [CPU_RANKS (0: none)] [MODES]
+# LEAN=1: the device runs with the memory-lean settings of capacity.sh (recomputed
+# coefficients and stencil neighbour lists, restart 10, no kept transposes, the SPH state on
+# the host during the set-up); names end in -lean.
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp2=${1:-0.00025} dp3=${2:-0.00641025641025641} steps=${3:-5} ranks=${4:-16}
@@ -13,9 +16,9 @@ out=${OUT:-/tmp}/gpu-solve
 mkdir -p "$out"
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 mk() { # name base dp location mode
-  python3 - "$@" "$steps" <<'PY'
+  python3 - "$@" "$steps" "${LEAN:-0}" <<'PY'
 import json, sys
-name, base, dp, loc, mode, steps = sys.argv[1:7]
+name, base, dp, loc, mode, steps, lean = sys.argv[1:8]
 v = json.load(open(base))
 v["name"] = name
 v["particles"]["dp"] = float(dp)
@@ -28,6 +31,10 @@ if mode == "fixed8":
     s["fixed_iterations"] = 8
 else:
     s["tolerance"] = 1e-12
+if lean == "1" and loc == "device":
+    s["amg"]["keep_transpose"] = False
+    s.update(restart=10, sph_state_during_setup="host")
+    v["operators"] = {"storage": "recomputed"}
 v["solver"] = s
 v["output"] = {"lines": False, "progress": "never", "keep_last_good": False}
 # About `steps` steps: Δt = dp / (C u_max) with u_max ≈ u_ref = 1 (a few more where
@@ -46,11 +53,12 @@ run() { # name np
   cp "/tmp/$name/timing.md" "$out/$name-timing.md" 2>/dev/null
   cp "/tmp/$name/memory.md" "$out/$name-memory.md" 2>/dev/null
 }
+lean=$([ "${LEAN:-0}" = 1 ] && echo -lean)
 for mode in $modes; do
-  mk "tgv2d-dev-$mode" profiles/tgv2d.json "$dp2" device "$mode"
-  EISPH_HYPRE=$EISPH_HYPRE_CUDA run "tgv2d-dev-$mode" 1
-  mk "tgv3d-dev-$mode" profiles/tgv3d.json "$dp3" device "$mode"
-  EISPH_HYPRE=$EISPH_HYPRE_CUDA run "tgv3d-dev-$mode" 1
+  mk "tgv2d-dev-$mode$lean" profiles/tgv2d.json "$dp2" device "$mode"
+  EISPH_HYPRE=$EISPH_HYPRE_CUDA run "tgv2d-dev-$mode$lean" 1
+  mk "tgv3d-dev-$mode$lean" profiles/tgv3d.json "$dp3" device "$mode"
+  EISPH_HYPRE=$EISPH_HYPRE_CUDA run "tgv3d-dev-$mode$lean" 1
 done
 if [ "$ranks" -gt 0 ]; then
   mk tgv2d-cpu-fixed8 profiles/tgv2d.json "$dp2" host fixed8

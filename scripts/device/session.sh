@@ -16,7 +16,10 @@
 #                              (2D 4.0 M, 3D 1.2 M), then 2D capacity with it (3 GiB)
 #   bash .dist/session.sh P    the GPU check, the memory timeline with GMRES's vectors after
 #                              the AMG set-up and the SPH state on the host during it, then
-#                              capacity with it (3 GiB, 2D and 3D; 8 GiB, 2D and 3D)
+#                              capacity with it (3 GiB; 8 GiB with restart 5; 2D and 3D)
+#   bash .dist/session.sh S    the kernel bench with recomputed coefficients, this binary
+#                              (stencil lists) and .dist/bin/eisph-old (explicit), then the
+#                              GPU solve's speed with the memory-lean settings
 #   bash .dist/session.sh G    the kernel bench small, then full (2D 16 M, 3D 4.3 M), then
 #                              3D capacity with hypre's SpGEMM (3 GiB)
 #   bash .dist/session.sh H    the 3D cavity's last steps from its checkpoint (carried as for
@@ -89,9 +92,23 @@ log=${OUT:-/tmp}/session-$part.log
       STEPS_LIST="hypre-spgemm park aggressive" timeout 120 bash .dist/memory-steps.sh 0.0005 3 0.01
       echo "--- capacity 3 GiB, SPH state parked during the set-up"
       timeout 190 bash .dist/capacity.sh 3 "2 3"
-      echo "--- capacity 8 GiB"
-      SUFFIX=-8gib CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 2
-      SUFFIX=-8gib CAP_TIMEOUT=170 timeout 180 bash .dist/capacity.sh 8 3
+      source .dist/env.sh
+      echo "--- the backend's device memory with recomputed coefficients (stencil lists)"
+      timeout 40 eisph bench --backend cuda --storage recomputed --dp2d 0.001 --dp3d 0.01 \
+        --repeats 3 2>&1 | grep -iE "particles|B a particle|bytes|device" | head -12
+      echo "--- capacity 8 GiB, GMRES restart 5"
+      RESTART=5 SUFFIX=-8gib CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 2
+      RESTART=5 SUFFIX=-8gib CAP_TIMEOUT=170 timeout 180 bash .dist/capacity.sh 8 3
+      ;;
+    S)
+      source .dist/env.sh
+      for b in eisph .dist/bin/eisph-old; do
+        echo "--- kernel bench, recomputed coefficients: $b"
+        timeout 150 $b bench --backend cuda --storage recomputed --dp2d 0.00025 \
+          --dp3d 0.00641025641025641 --repeats 5 --json "${OUT:-/tmp}/bench-recomputed-$(basename $b).json" 2>&1 | tail -22
+      done
+      echo "--- the GPU solve with the memory-lean settings, 8 iterations"
+      LEAN=1 timeout 170 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 7 0 fixed8
       ;;
     G)
       source .dist/env.sh

@@ -413,6 +413,10 @@ pub struct AmgOptions {
     /// Interpolation on the aggressively coarsened levels (hypre's `AggInterpType`).
     #[serde(default)]
     pub aggressive_interpolation: AggressiveInterpolation,
+    /// Print hypre's set-up statistics once (every level's rows and nonzeros, the
+    /// operator and grid complexities: hypre's print level 1) to standard output.
+    #[serde(default)]
+    pub print_statistics: bool,
 }
 
 /// BoomerAMG interpolation on aggressively coarsened levels (hypre's `AggInterpType`).
@@ -455,6 +459,7 @@ impl Default for AmgOptions {
             keep_transpose: false,
             aggressive_levels: 0,
             aggressive_interpolation: AggressiveInterpolation::default(),
+            print_statistics: false,
         }
     }
 }

@@ -634,7 +634,8 @@ impl PpeSolver {
             // As a preconditioner: one cycle, no tolerance.
             result::HYPRE_BoomerAMGSetMaxIter(amg.0, 1).map_err(h)?;
             result::HYPRE_BoomerAMGSetTol(amg.0, 0.0).map_err(h)?;
-            result::HYPRE_BoomerAMGSetPrintLevel(amg.0, 0).map_err(h)?;
+            result::HYPRE_BoomerAMGSetPrintLevel(amg.0, i32::from(am.print_statistics))
+                .map_err(h)?;
             if let Some(o) = am.relax_order {
                 result::HYPRE_BoomerAMGSetRelaxOrder(amg.0, o as i32).map_err(h)?;
             }

@@ -42,6 +42,9 @@ struct SphArg {
     h: f64,
     alpha: f64,
     scale: f64,
+    nb_slot: u64,
+    stencil: u64,
+    stencil_len: i64,
 }
 
 /// `struct Vec3` / `CVec3` of cuda/common.cuh.
@@ -101,8 +104,12 @@ pub struct CudaBackend<'a, const D: usize> {
     sph: SphArg,
     _pos: [DevBuf<f64>; D],
     kind: DevBuf<u8>,
+    /// The neighbour lists: explicit (CSR over every particle) with stored coefficients,
+    /// else in stencil form (`nb_slot` and `stencil` too; [`crate::neighbours::StencilNeighbours`]).
     _nb_start: DevBuf<i64>,
     _nb_j: DevBuf<u32>,
+    _nb_slot: Option<DevBuf<u32>>,
+    _stencil: Option<DevBuf<i64>>,
     _vg: Option<DevBuf<f64>>,
     row_kind: DevBuf<u8>,
     value: DevBuf<f64>,
@@ -174,13 +181,28 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             v.try_into().map_err(|_| CudaError("dimension".into()))?
         };
         let kind = DevBuf::from_slice(&lat.kind.iter().map(|k| *k as u8).collect::<Vec<_>>())?;
-        let nb_start =
-            DevBuf::from_slice(&sph.nb.start.iter().map(|&s| s as i64).collect::<Vec<_>>())?;
-        let nb_j = DevBuf::from_slice(&sph.nb.j)?;
         let vg = sph
             .stored_coefficients()
             .map(DevBuf::from_slice)
             .transpose()?;
+        // Stored coefficients are indexed by pair, so their lists stay explicit.
+        let (nb_start, nb_j, nb_slot, stencil) = if vg.is_some() {
+            let start = sph.nb.start.iter().map(|&s| s as i64).collect::<Vec<_>>();
+            (
+                DevBuf::from_slice(&start)?,
+                DevBuf::from_slice(&sph.nb.j)?,
+                None,
+                None,
+            )
+        } else {
+            let f = sph.nb.stencil_form();
+            (
+                DevBuf::from_slice(&f.start)?,
+                DevBuf::from_slice(&f.j)?,
+                Some(DevBuf::from_slice(&f.slot)?),
+                Some(DevBuf::from_slice(&f.stencil)?),
+            )
+        };
         let mut posp = [0u64; 3];
         for a in 0..D {
             posp[a] = pos[a].ptr();
@@ -194,6 +216,9 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             h: sph.kernel.h,
             alpha: sph.kernel.alpha(),
             scale: sph.kernel.gradient_scale,
+            nb_slot: nb_slot.as_ref().map_or(0, |b| b.ptr()),
+            stencil: stencil.as_ref().map_or(0, |b| b.ptr()),
+            stencil_len: stencil.as_ref().map_or(0, |b| b.len() as i64),
         };
         let row_kind = DevBuf::from_slice(&ppe.kind.iter().map(|k| *k as u8).collect::<Vec<_>>())?;
         let value = DevBuf::from_slice(&ppe.value)?;
@@ -238,6 +263,8 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             kind,
             _nb_start: nb_start,
             _nb_j: nb_j,
+            _nb_slot: nb_slot,
+            _stencil: stencil,
             _vg: vg,
             row_kind,
             value,
@@ -287,7 +314,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     }
 
     /// Move the buffers no kernel needs between the PPE's assembly and the first step
-    /// (positions, neighbour lists, stored coefficients, Dirichlet values, both
+    /// (positions, neighbour lists, stored coefficients, RHS scales, both
     /// velocities) to host memory and free them on the device, so the solver's set-up
     /// has their room; [`CudaBackend::restore`] brings them back. The exported RHS and
     /// pressure stay. Does nothing if already parked.
@@ -303,6 +330,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             pos: each(&mut self._pos, park_buf)?,
             nb_start: park_buf(&mut self._nb_start)?,
             nb_j: park_buf(&mut self._nb_j)?,
+            nb_slot: self._nb_slot.as_mut().map(park_buf).transpose()?,
             vg: self._vg.as_mut().map(park_buf).transpose()?,
             value: park_buf(&mut self.value)?,
             u: each(&mut self.u, park_buf)?,
@@ -329,6 +357,11 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         self._nb_j = DevBuf::from_slice(&p.nb_j)?;
         self.sph.nb_start = self._nb_start.ptr();
         self.sph.nb_j = self._nb_j.ptr();
+        if let Some(slot) = &p.nb_slot {
+            let b = DevBuf::from_slice(slot)?;
+            self.sph.nb_slot = b.ptr();
+            self._nb_slot = Some(b);
+        }
         if let Some(vg) = &p.vg {
             let b = DevBuf::from_slice(vg)?;
             self.sph.vg = b.ptr();
@@ -872,6 +905,7 @@ struct Parked<const D: usize> {
     pos: [Vec<f64>; D],
     nb_start: Vec<i64>,
     nb_j: Vec<u32>,
+    nb_slot: Option<Vec<u32>>,
     vg: Option<Vec<f64>>,
     value: Vec<f64>,
     u: [Vec<f64>; D],
