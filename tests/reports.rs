@@ -174,3 +174,26 @@ fn trace_file_names_every_thread() {
     );
     assert_eq!(count(1, "Solve PPE"), 5);
 }
+
+/// `solver.amg.print_statistics`: hypre's set-up statistics (rows and nonzeros of every
+/// level, the complexities) on standard output, once; nothing of them without it.
+#[test]
+fn amg_statistics_are_printed_when_asked() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().unwrap();
+    for on in [true, false] {
+        let v = common::profile_with("tgv2d", |v| {
+            v["name"] = format!("tgv2d-stats-{on}").into();
+            v["time"]["end_time"] = 0.002.into();
+            v["solver"]["amg"]["print_statistics"] = on.into();
+        });
+        let (o, _) = common::run_profile_n(tmp.path(), &v, 1, &[]);
+        assert!(o.status.success(), "{}", common::text(&o));
+        let out = String::from_utf8_lossy(&o.stdout);
+        let n = out.matches("Operator Matrix Information").count();
+        assert_eq!(n, usize::from(on), "print_statistics = {on}: {out}");
+        if on {
+            assert!(out.contains("operator = "), "no complexity in: {out}");
+        }
+    }
+}
