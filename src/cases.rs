@@ -125,6 +125,18 @@ impl Flow {
         }
     }
 
+    /// The wall and exact velocities at t over their values at t = 0, the same at every x:
+    /// e^(−2νk²t) for Taylor–Green, e^(−3νk²t) for Antuono (computed as `exact` computes
+    /// it, so u(x, 0) times this is u(x, t) to the bit), 1 for the cavity (its lid is
+    /// steady).
+    pub fn velocity_decay(&self, t: f64) -> f64 {
+        match self.case {
+            FlowKind::TaylorGreen { k } => (-2.0 * self.nu * k * k * t).exp(),
+            FlowKind::Antuono { k, .. } => (-3.0 * self.nu * k * k * t).exp(),
+            FlowKind::Cavity { .. } => 1.0,
+        }
+    }
+
     /// p_exact(x, t) / p_exact(x, 0), the same at every x for the analytic flows
     /// (e^(−4νk²t) for Taylor–Green, e^(−6νk²t) for Antuono); None without one.
     pub fn pressure_decay(&self, t: f64) -> Option<f64> {
@@ -182,6 +194,44 @@ mod tests {
         let p0 = an.exact::<3>(&x, 0.0).unwrap().1;
         let pt = an.exact::<3>(&x, 0.7).unwrap().1;
         assert!((pt - p0 * an.pressure_decay(0.7).unwrap()).abs() < 1e-14);
+    }
+
+    /// The exact velocity is its t = 0 value times one factor, to the bit (the CUDA
+    /// backend keeps the t = 0 wall velocities on the device and scales them).
+    #[test]
+    fn velocity_decays_uniformly_to_the_bit() {
+        let tg = crate::test_support::tg_flow();
+        for (x, t) in [([0.13, 0.71], 0.3), ([0.9, 0.05], 2.0), ([0.5, 0.25], 1e-3)] {
+            let u0 = tg.exact::<2>(&x, 0.0).unwrap().0;
+            let ut = tg.exact::<2>(&x, t).unwrap().0;
+            for a in 0..2 {
+                assert_eq!(
+                    ut[a],
+                    u0[a] * tg.velocity_decay(t),
+                    "TG, x = {x:?}, t = {t}"
+                );
+            }
+        }
+        let an = Flow {
+            case: FlowKind::Antuono {
+                k: 2.0 * std::f64::consts::PI,
+                theta: 0.3,
+                phi: -0.4,
+                psi: 1.1,
+            },
+            ..tg
+        };
+        for (x, t) in [([0.21, 0.47, 0.83], 0.7), ([0.02, 0.99, 0.5], 0.05)] {
+            let u0 = an.exact::<3>(&x, 0.0).unwrap().0;
+            let ut = an.exact::<3>(&x, t).unwrap().0;
+            for a in 0..3 {
+                assert_eq!(
+                    ut[a],
+                    u0[a] * an.velocity_decay(t),
+                    "Antuono, x = {x:?}, t = {t}"
+                );
+            }
+        }
     }
 
     /// Both analytic fields are divergence-free and solve the Navier–Stokes equations:

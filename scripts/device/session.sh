@@ -20,6 +20,7 @@
 #   bash .dist/session.sh S    the kernel bench with recomputed coefficients, this binary
 #                              (stencil lists) and .dist/bin/eisph-old (explicit), then the
 #                              GPU solve's speed with the memory-lean settings
+#   bash .dist/session.sh V    the GPU check (tests), then the memory-lean GPU solve's speed
 #   bash .dist/session.sh G    the kernel bench small, then full (2D 16 M, 3D 4.3 M), then
 #                              3D capacity with hypre's SpGEMM (3 GiB)
 #   bash .dist/session.sh H    the 3D cavity's last steps from its checkpoint (carried as for
@@ -109,6 +110,11 @@ log=${OUT:-/tmp}/session-$part.log
       done
       echo "--- the GPU solve with the memory-lean settings, 8 iterations"
       LEAN=1 timeout 170 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 7 0 fixed8
+      ;;
+    V)
+      timeout 80 bash .dist/gpu-check.sh no-bench
+      echo "--- the GPU solve with the memory-lean settings, 8 iterations"
+      LEAN=1 timeout 70 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 7 0 fixed8
       ;;
     G)
       source .dist/env.sh

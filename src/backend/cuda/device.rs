@@ -66,7 +66,10 @@ unsafe impl Sync for Gpu {}
 
 /// Every kernel entry point, by module.
 const ENTRIES: &[(&str, &[&str])] = &[
-    ("velocity_bc", &["scatter_values", "extrapolate_dummies"]),
+    (
+        "velocity_bc",
+        &["scatter_scaled_values", "extrapolate_dummies"],
+    ),
     (
         "intermediate_velocity",
         &["intermediate_velocity_2d", "intermediate_velocity_3d"],

@@ -118,11 +118,14 @@ pub struct CudaBackend<'a, const D: usize> {
     pub p: DevBuf<f64>,
     pub rhs: DevBuf<f64>,
     walls: DevBuf<u32>,
-    wall_vals: DevBuf<f64>,
+    /// The walls' velocities at t = 0 (component-major); at t they are these times
+    /// [`Flow::velocity_decay`].
+    wall_vals0: DevBuf<f64>,
     ext: [DevBuf<u32>; 3],
     exact_dummies: Vec<u32>,
     exact_idx: DevBuf<u32>,
-    exact_vals: DevBuf<f64>,
+    /// The exact dummies' velocities at t = 0, as for the walls.
+    exact_vals0: DevBuf<f64>,
     dir_rows: Vec<u32>,
     dir_idx: DevBuf<u32>,
     dir_vals: DevBuf<f64>,
@@ -232,7 +235,15 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         let ud = up(&u)?;
         let usd = up(&u)?;
         let walls = DevBuf::from_slice(&bnd.walls.iter().map(|w| w.0).collect::<Vec<_>>())?;
-        let wall_vals = DevBuf::zeros(D * bnd.walls.len())?;
+        let nw = bnd.walls.len();
+        let mut w0 = vec![0.0; D * nw];
+        for (k, &(w, b)) in bnd.walls.iter().enumerate() {
+            let v = bc::wall_velocity::<D>(b, &flow, &lat.x(w as usize), 0.0);
+            for a in 0..D {
+                w0[a * nw + k] = v[a];
+            }
+        }
+        let wall_vals0 = DevBuf::from_slice(&w0)?;
         let (mut ed, mut ew, mut ei, mut exact) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (d, b) in lat.dummies.iter().zip(&bnd.dummies) {
             match bc::rule(*b).dummy_velocity {
@@ -273,10 +284,22 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             p: DevBuf::from_slice(&p)?,
             rhs: DevBuf::zeros(owned)?,
             walls,
-            wall_vals,
+            wall_vals0,
             ext,
             exact_idx: DevBuf::from_slice(&exact)?,
-            exact_vals: DevBuf::zeros(D * exact.len())?,
+            exact_vals0: {
+                let nx = exact.len();
+                let mut v = vec![0.0; D * nx];
+                for (k, &i) in exact.iter().enumerate() {
+                    let e = flow
+                        .exact::<D>(&lat.x(i as usize), 0.0)
+                        .map_or([0.0; D], |(u, _)| u);
+                    for a in 0..D {
+                        v[a * nx + k] = e[a];
+                    }
+                }
+                DevBuf::from_slice(&v)?
+            },
             exact_dummies: exact,
             dir_idx: DevBuf::from_slice(&dir_rows)?,
             dir_p0: match flow.pressure_decay(0.0) {
@@ -379,25 +402,27 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     }
 
     fn try_velocity_bc(&mut self, which: Velocity, t: f64) -> Result<(), CudaError> {
+        // The walls' and exact dummies' t = 0 velocities times one factor: no host work
+        // and no copy a call.
         let nw = self.bnd.walls.len();
-        let mut vals = vec![0.0; D * nw];
-        for (k, &(w, b)) in self.bnd.walls.iter().enumerate() {
-            let v = bc::wall_velocity::<D>(b, &self.flow, &self.lat.x(w as usize), t);
-            for a in 0..D {
-                vals[a * nw + k] = v[a];
-            }
-        }
-        self.wall_vals.write(0, &vals)?;
+        let mut factor = self.flow.velocity_decay(t);
         let mut f = self.field(which);
         let mut d = D as i32;
-        let (mut idx, mut vp, mut n) = (self.walls.ptr(), self.wall_vals.ptr(), nw as i64);
-        // SAFETY: u's components hold every local particle; idx/vals hold n entries.
+        let (mut idx, mut vp, mut n) = (self.walls.ptr(), self.wall_vals0.ptr(), nw as i64);
+        // SAFETY: u's components hold every local particle; idx/vals0 hold n entries.
         unsafe {
             self.gpu.launch(
                 &self.s,
-                "scatter_values",
+                "scatter_scaled_values",
                 nw,
-                &mut [p(&mut f), p(&mut d), p(&mut idx), p(&mut vp), p(&mut n)],
+                &mut [
+                    p(&mut f),
+                    p(&mut d),
+                    p(&mut idx),
+                    p(&mut vp),
+                    p(&mut factor),
+                    p(&mut n),
+                ],
             )?
         };
         let ne = self.ext[0].len();
@@ -425,25 +450,22 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         };
         let nx = self.exact_dummies.len();
         if nx > 0 {
-            let mut v = vec![0.0; D * nx];
-            for (k, &i) in self.exact_dummies.iter().enumerate() {
-                let e = self
-                    .flow
-                    .exact::<D>(&self.lat.x(i as usize), t)
-                    .map_or([0.0; D], |(u, _)| u);
-                for a in 0..D {
-                    v[a * nx + k] = e[a];
-                }
-            }
-            self.exact_vals.write(0, &v)?;
-            let (mut i2, mut v2, mut n2) = (self.exact_idx.ptr(), self.exact_vals.ptr(), nx as i64);
+            let (mut i2, mut v2, mut n2) =
+                (self.exact_idx.ptr(), self.exact_vals0.ptr(), nx as i64);
             // SAFETY: as for the walls.
             unsafe {
                 self.gpu.launch(
                     &self.s,
-                    "scatter_values",
+                    "scatter_scaled_values",
                     nx,
-                    &mut [p(&mut f), p(&mut d), p(&mut i2), p(&mut v2), p(&mut n2)],
+                    &mut [
+                        p(&mut f),
+                        p(&mut d),
+                        p(&mut i2),
+                        p(&mut v2),
+                        p(&mut factor),
+                        p(&mut n2),
+                    ],
                 )?
             };
         }
