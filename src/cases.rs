@@ -174,36 +174,14 @@ mod tests {
     /// The pressure decays by one factor everywhere (what the CUDA backend's Dirichlet
     /// walls rely on).
     #[test]
-    fn pressure_decays_uniformly() {
-        let tg = crate::test_support::tg_flow();
-        for (x, t) in [([0.13, 0.71], 0.3), ([0.9, 0.05], 2.0)] {
-            let p0 = tg.exact::<2>(&x, 0.0).unwrap().1;
-            let pt = tg.exact::<2>(&x, t).unwrap().1;
-            assert!((pt - p0 * tg.pressure_decay(t).unwrap()).abs() < 1e-14);
-        }
-        let an = Flow {
-            case: FlowKind::Antuono {
-                k: 2.0 * std::f64::consts::PI,
-                theta: 0.3,
-                phi: -0.4,
-                psi: 1.1,
-            },
-            ..tg
-        };
-        let x = [0.21, 0.47, 0.83];
-        let p0 = an.exact::<3>(&x, 0.0).unwrap().1;
-        let pt = an.exact::<3>(&x, 0.7).unwrap().1;
-        assert!((pt - p0 * an.pressure_decay(0.7).unwrap()).abs() < 1e-14);
-    }
-
-    /// The exact velocity is its t = 0 value times one factor, to the bit (the CUDA
-    /// backend keeps the t = 0 wall velocities on the device and scales them).
-    #[test]
-    fn velocity_decays_uniformly_to_the_bit() {
+    fn pressure_and_velocity_decay_uniformly() {
+        // The velocity to the bit: the CUDA backend keeps the t = 0 wall velocities on the
+        // device and scales them by velocity_decay.
         let tg = crate::test_support::tg_flow();
         for (x, t) in [([0.13, 0.71], 0.3), ([0.9, 0.05], 2.0), ([0.5, 0.25], 1e-3)] {
-            let u0 = tg.exact::<2>(&x, 0.0).unwrap().0;
-            let ut = tg.exact::<2>(&x, t).unwrap().0;
+            let (u0, p0) = tg.exact::<2>(&x, 0.0).unwrap();
+            let (ut, pt) = tg.exact::<2>(&x, t).unwrap();
+            assert!((pt - p0 * tg.pressure_decay(t).unwrap()).abs() < 1e-14);
             for a in 0..2 {
                 assert_eq!(
                     ut[a],
@@ -222,8 +200,9 @@ mod tests {
             ..tg
         };
         for (x, t) in [([0.21, 0.47, 0.83], 0.7), ([0.02, 0.99, 0.5], 0.05)] {
-            let u0 = an.exact::<3>(&x, 0.0).unwrap().0;
-            let ut = an.exact::<3>(&x, t).unwrap().0;
+            let (u0, p0) = an.exact::<3>(&x, 0.0).unwrap();
+            let (ut, pt) = an.exact::<3>(&x, t).unwrap();
+            assert!((pt - p0 * an.pressure_decay(t).unwrap()).abs() < 1e-14);
             for a in 0..3 {
                 assert_eq!(
                     ut[a],
