@@ -157,11 +157,7 @@ impl Finished {
                 .filter_map(|r| r["readings"].as_array())
                 .flatten()
                 .filter(|x| x["checkpoint"] == c)
-                .flat_map(|x| {
-                    keys.iter()
-                        .filter_map(|k| x[*k].as_u64())
-                        .collect::<Vec<_>>()
-                })
+                .flat_map(|x| keys.iter().filter_map(move |k| x[*k].as_u64()))
                 .max()
         };
         at(

@@ -188,7 +188,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                     ..base(nnz)
                 }),
             })?;
-            if !wait_free(&w.commands)? {
+            if !wait_for(&w.commands, Command::FreePpe, "the main loop")? {
                 return Ok(());
             }
             {
@@ -276,7 +276,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                     ..base(nnz)
                 }),
             })?;
-            if !wait_free(&w.commands)? {
+            if !wait_for(&w.commands, Command::FreePpe, "the main loop")? {
                 return Ok(());
             }
             {
@@ -291,7 +291,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
             memory::checkpoint("Free Original PPE", gpu.used_bytes());
             if park {
                 send(Report::Parked)?;
-                if !wait_restore(&w.commands)? {
+                if !wait_for(&w.commands, Command::Restore, "the SPH state's restore")? {
                     return Ok(());
                 }
                 let _s = info_span!("Restore SPH State").entered();
@@ -352,21 +352,13 @@ fn still_open(n: u32) -> String {
     format!("the PPE rows are still mapped by {n} importer(s) after the solver set-up")
 }
 
-/// Wait for FreePpe; false when told to stop instead.
-fn wait_free(commands: &Receiver<Command>) -> Result<bool, String> {
+/// Wait for the start-up command `next` (FreePpe, Restore) with `before` saying what it
+/// precedes; false when told to stop instead.
+fn wait_for(commands: &Receiver<Command>, next: Command, before: &str) -> Result<bool, String> {
     match commands.recv() {
-        Ok(Command::FreePpe) => Ok(true),
+        Ok(c) if c == next => Ok(true),
         Ok(Command::Stop) | Err(_) => Ok(false),
-        Ok(c) => Err(format!("unexpected {c:?} before the main loop")),
-    }
-}
-
-/// Wait for Restore; false when told to stop instead.
-fn wait_restore(commands: &Receiver<Command>) -> Result<bool, String> {
-    match commands.recv() {
-        Ok(Command::Restore) => Ok(true),
-        Ok(Command::Stop) | Err(_) => Ok(false),
-        Ok(c) => Err(format!("unexpected {c:?} before the SPH state's restore")),
+        Ok(c) => Err(format!("unexpected {c:?} before {before}")),
     }
 }
 

@@ -325,7 +325,7 @@ fn cycle_code(c: Cycle) -> i32 {
 /// solvers go before the matrix and vectors they reference, and hypre last.
 pub struct PpeSolver {
     gmres: Gmres,
-    _amg: Amg,
+    amg: Amg,
     a: Matrix,
     b: IjVector,
     x: IjVector,
@@ -669,7 +669,7 @@ impl PpeSolver {
         };
         let mut s = PpeSolver {
             gmres,
-            _amg: amg,
+            amg,
             a,
             b,
             x,
@@ -705,7 +705,7 @@ impl PpeSolver {
         // the AMG handle is the preconditioner GMRES was given (its set-up entry point is
         // `amg_set_up_already`, so GMRES does not set it up a second time).
         unsafe {
-            result::HYPRE_BoomerAMGSetup(self._amg.0, pa, pb, px).map_err(h)?;
+            result::HYPRE_BoomerAMGSetup(self.amg.0, pa, pb, px).map_err(h)?;
             result::HYPRE_ParCSRGMRESSetup(self.gmres.0, pa, pb, px).map_err(h)?;
         }
         self.set_up = true;

@@ -98,10 +98,10 @@ fn by_dim<const D: usize>(two: &'static str, three: &'static str) -> &'static st
 /// One partition's particles and fields on a GPU.
 pub struct CudaBackend<'a, const D: usize> {
     lat: &'a Lattice<D>,
-    bnd: &'a Boundaries,
     flow: Flow,
     g: [f64; D],
-    sph: SphArg,
+    /// V, h, the kernel's α and its gradient scale, for [`CudaBackend::sph`].
+    consts: [f64; 4],
     _pos: [DevBuf<f64>; D],
     kind: DevBuf<u8>,
     /// The neighbour lists: explicit (CSR over every particle) with stored coefficients,
@@ -122,7 +122,6 @@ pub struct CudaBackend<'a, const D: usize> {
     /// [`Flow::velocity_decay`].
     wall_vals0: DevBuf<f64>,
     ext: [DevBuf<u32>; 3],
-    exact_dummies: Vec<u32>,
     exact_idx: DevBuf<u32>,
     /// The exact dummies' velocities at t = 0, as for the walls.
     exact_vals0: DevBuf<f64>,
@@ -166,7 +165,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     pub fn new(
         gpu: Arc<Gpu>,
         sph: &Sph<'a, D>,
-        bnd: &'a Boundaries,
+        bnd: &Boundaries,
         flow: Flow,
         ppe: &Ppe,
         g: [f64; D],
@@ -206,23 +205,12 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
                 Some(DevBuf::from_slice(&f.stencil)?),
             )
         };
-        let mut posp = [0u64; 3];
-        for a in 0..D {
-            posp[a] = pos[a].ptr();
-        }
-        let arg = SphArg {
-            pos: posp,
-            nb_start: nb_start.ptr(),
-            nb_j: nb_j.ptr(),
-            vg: vg.as_ref().map_or(0, |v| v.ptr()),
-            vol: sph.vol,
-            h: sph.kernel.h,
-            alpha: sph.kernel.alpha(),
-            scale: sph.kernel.gradient_scale,
-            nb_slot: nb_slot.as_ref().map_or(0, |b| b.ptr()),
-            stencil: stencil.as_ref().map_or(0, |b| b.ptr()),
-            stencil_len: stencil.as_ref().map_or(0, |b| b.len() as i64),
-        };
+        let consts = [
+            sph.vol,
+            sph.kernel.h,
+            sph.kernel.alpha(),
+            sph.kernel.gradient_scale,
+        ];
         let row_kind = DevBuf::from_slice(&ppe.kind.iter().map(|k| *k as u8).collect::<Vec<_>>())?;
         let value = DevBuf::from_slice(&ppe.value)?;
         let up = |v: &[Vec<f64>; D]| -> Result<[DevBuf<f64>; D], CudaError> {
@@ -235,15 +223,11 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         let ud = up(&u)?;
         let usd = up(&u)?;
         let walls = DevBuf::from_slice(&bnd.walls.iter().map(|w| w.0).collect::<Vec<_>>())?;
-        let nw = bnd.walls.len();
-        let mut w0 = vec![0.0; D * nw];
-        for (k, &(w, b)) in bnd.walls.iter().enumerate() {
-            let v = bc::wall_velocity::<D>(b, &flow, &lat.x(w as usize), 0.0);
-            for a in 0..D {
-                w0[a * nw + k] = v[a];
-            }
-        }
-        let wall_vals0 = DevBuf::from_slice(&w0)?;
+        let wall_vals0 = DevBuf::from_slice(&component_major(
+            bnd.walls
+                .iter()
+                .map(|&(w, b)| bc::wall_velocity::<D>(b, &flow, &lat.x(w as usize), 0.0)),
+        ))?;
         let (mut ed, mut ew, mut ei, mut exact) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (d, b) in lat.dummies.iter().zip(&bnd.dummies) {
             match bc::rule(*b).dummy_velocity {
@@ -266,10 +250,9 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             .collect();
         Ok(CudaBackend {
             lat,
-            bnd,
             flow,
             g,
-            sph: arg,
+            consts,
             _pos: pos,
             kind,
             _nb_start: nb_start,
@@ -287,20 +270,10 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             wall_vals0,
             ext,
             exact_idx: DevBuf::from_slice(&exact)?,
-            exact_vals0: {
-                let nx = exact.len();
-                let mut v = vec![0.0; D * nx];
-                for (k, &i) in exact.iter().enumerate() {
-                    let e = flow
-                        .exact::<D>(&lat.x(i as usize), 0.0)
-                        .map_or([0.0; D], |(u, _)| u);
-                    for a in 0..D {
-                        v[a * nx + k] = e[a];
-                    }
-                }
-                DevBuf::from_slice(&v)?
-            },
-            exact_dummies: exact,
+            exact_vals0: DevBuf::from_slice(&component_major(exact.iter().map(|&i| {
+                flow.exact::<D>(&lat.x(i as usize), 0.0)
+                    .map_or([0.0; D], |(u, _)| u)
+            })))?,
             dir_idx: DevBuf::from_slice(&dir_rows)?,
             dir_p0: match flow.pressure_decay(0.0) {
                 Some(_) => Some(DevBuf::from_slice(
@@ -374,24 +347,36 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             self._pos[a] = DevBuf::from_slice(&p.pos[a])?;
             self.u[a] = DevBuf::from_slice(&p.u[a])?;
             self.ustar[a] = DevBuf::from_slice(&p.ustar[a])?;
-            self.sph.pos[a] = self._pos[a].ptr();
         }
         self._nb_start = DevBuf::from_slice(&p.nb_start)?;
         self._nb_j = DevBuf::from_slice(&p.nb_j)?;
-        self.sph.nb_start = self._nb_start.ptr();
-        self.sph.nb_j = self._nb_j.ptr();
-        if let Some(slot) = &p.nb_slot {
-            let b = DevBuf::from_slice(slot)?;
-            self.sph.nb_slot = b.ptr();
-            self._nb_slot = Some(b);
-        }
-        if let Some(vg) = &p.vg {
-            let b = DevBuf::from_slice(vg)?;
-            self.sph.vg = b.ptr();
-            self._vg = Some(b);
-        }
+        self._nb_slot = p.nb_slot.as_deref().map(DevBuf::from_slice).transpose()?;
+        self._vg = p.vg.as_deref().map(DevBuf::from_slice).transpose()?;
         self.value = DevBuf::from_slice(&p.value)?;
         Ok(())
+    }
+
+    /// The kernels' geometry argument, from the buffers as they are now (park and
+    /// restore replace them).
+    fn sph(&self) -> SphArg {
+        let mut pos = [0u64; 3];
+        for a in 0..D {
+            pos[a] = self._pos[a].ptr();
+        }
+        let [vol, h, alpha, scale] = self.consts;
+        SphArg {
+            pos,
+            nb_start: self._nb_start.ptr(),
+            nb_j: self._nb_j.ptr(),
+            vg: self._vg.as_ref().map_or(0, |v| v.ptr()),
+            vol,
+            h,
+            alpha,
+            scale,
+            nb_slot: self._nb_slot.as_ref().map_or(0, |b| b.ptr()),
+            stencil: self._stencil.as_ref().map_or(0, |b| b.ptr()),
+            stencil_len: self._stencil.as_ref().map_or(0, |b| b.len() as i64),
+        }
     }
 
     fn field(&self, which: Velocity) -> Vec3Arg {
@@ -404,27 +389,10 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     fn try_velocity_bc(&mut self, which: Velocity, t: f64) -> Result<(), CudaError> {
         // The walls' and exact dummies' t = 0 velocities times one factor: no host work
         // and no copy a call.
-        let nw = self.bnd.walls.len();
-        let mut factor = self.flow.velocity_decay(t);
+        let factor = self.flow.velocity_decay(t);
         let mut f = self.field(which);
         let mut d = D as i32;
-        let (mut idx, mut vp, mut n) = (self.walls.ptr(), self.wall_vals0.ptr(), nw as i64);
-        // SAFETY: u's components hold every local particle; idx/vals0 hold n entries.
-        unsafe {
-            self.gpu.launch(
-                &self.s,
-                "scatter_scaled_values",
-                nw,
-                &mut [
-                    p(&mut f),
-                    p(&mut d),
-                    p(&mut idx),
-                    p(&mut vp),
-                    p(&mut factor),
-                    p(&mut n),
-                ],
-            )?
-        };
+        self.scatter_scaled(f, &self.walls, &self.wall_vals0, factor)?;
         let ne = self.ext[0].len();
         let (mut a0, mut a1, mut a2, mut m) = (
             self.ext[0].ptr(),
@@ -448,34 +416,50 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
                 ],
             )?
         };
-        let nx = self.exact_dummies.len();
-        if nx > 0 {
-            let (mut i2, mut v2, mut n2) =
-                (self.exact_idx.ptr(), self.exact_vals0.ptr(), nx as i64);
-            // SAFETY: as for the walls.
-            unsafe {
-                self.gpu.launch(
-                    &self.s,
-                    "scatter_scaled_values",
-                    nx,
-                    &mut [
-                        p(&mut f),
-                        p(&mut d),
-                        p(&mut i2),
-                        p(&mut v2),
-                        p(&mut factor),
-                        p(&mut n2),
-                    ],
-                )?
-            };
+        self.scatter_scaled(f, &self.exact_idx, &self.exact_vals0, factor)
+    }
+
+    /// `f` at the particles `idx` = `vals0` (their t = 0 values, component-major) ×
+    /// `factor`, on the compute stream.
+    fn scatter_scaled(
+        &self,
+        mut f: Vec3Arg,
+        idx: &DevBuf<u32>,
+        vals0: &DevBuf<f64>,
+        mut factor: f64,
+    ) -> Result<(), CudaError> {
+        let n = idx.len();
+        if n == 0 {
+            return Ok(());
         }
-        Ok(())
+        let (mut d, mut i, mut v, mut m) = (D as i32, idx.ptr(), vals0.ptr(), n as i64);
+        // SAFETY: f's components hold every local particle; idx holds n local particles and
+        // vals0 D·n values.
+        unsafe {
+            self.gpu.launch(
+                &self.s,
+                "scatter_scaled_values",
+                n,
+                &mut [
+                    p(&mut f),
+                    p(&mut d),
+                    p(&mut i),
+                    p(&mut v),
+                    p(&mut factor),
+                    p(&mut m),
+                ],
+            )
+        }
     }
 
     fn try_intermediate(&mut self, dt: f64, rows: Range<usize>) -> Result<(), CudaError> {
         let name = by_dim::<D>("intermediate_velocity_2d", "intermediate_velocity_3d");
-        let (mut s, mut k, mut u, mut us) =
-            (self.sph, self.kind.ptr(), vec3(&self.u), vec3(&self.ustar));
+        let (mut s, mut k, mut u, mut us) = (
+            self.sph(),
+            self.kind.ptr(),
+            vec3(&self.u),
+            vec3(&self.ustar),
+        );
         let (mut nu, mut dtt, mut b, mut e) =
             (self.flow.nu, dt, rows.start as i64, rows.end as i64);
         // SAFETY: rows lie in the owned particles; every array spans the local particles.
@@ -501,7 +485,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     fn try_set_rhs(&mut self, dt: f64, t_next: f64, rows: Range<usize>) -> Result<(), CudaError> {
         let name = by_dim::<D>("set_rhs_2d", "set_rhs_3d");
         let (mut s, mut rk, mut v, mut us, mut out) = (
-            self.sph,
+            self.sph(),
             self.row_kind.ptr(),
             self.value.ptr(),
             vec3(&self.ustar),
@@ -583,7 +567,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         let name = by_dim::<D>("project_velocity_2d", "project_velocity_3d");
         let g = |a: usize| if a < D { self.g[a] } else { 0.0 };
         let (mut s, mut k, mut pp, mut us, mut u) = (
-            self.sph,
+            self.sph(),
             self.kind.ptr(),
             self.p.ptr(),
             vec3(&self.ustar),
@@ -687,7 +671,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         };
         let name = by_dim::<D>("ppe_laplace_2d", "ppe_laplace_3d");
         let (mut sp, mut rk, mut gl, mut rs, mut c, mut v, mut val) = (
-            self.sph,
+            self.sph(),
             self.row_kind.ptr(),
             global.as_ref().map_or(0, |g| g.ptr()),
             out.row_start.ptr(),
@@ -775,7 +759,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         self.sums.write(0, &[0.0; 7])?;
         let name = by_dim::<D>("error_sums_2d", "error_sums_3d");
         let (mut sp, mut k, mut u, mut pp, mut tt, mut n, mut o) = (
-            self.sph,
+            self.sph(),
             self.kind.ptr(),
             vec3(&self.u),
             self.p.ptr(),
@@ -919,9 +903,19 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
     }
 }
 
-/// A device failure inside a step cannot be returned through the [`Backend`] trait, whose
-/// steps are infallible on the CPU: it panics with the CUDA message, and the worker turns
-/// the panic into its failure report (the whole job then ends).
+/// Per-entry vectors in the kernels' component-major layout (component a of entry k at
+/// a·n + k).
+fn component_major<const D: usize>(v: impl ExactSizeIterator<Item = [f64; D]>) -> Vec<f64> {
+    let n = v.len();
+    let mut out = vec![0.0; D * n];
+    for (k, x) in v.enumerate() {
+        for a in 0..D {
+            out[a * n + k] = x[a];
+        }
+    }
+    out
+}
+
 /// What [`CudaBackend::park`] holds on the host.
 struct Parked<const D: usize> {
     pos: [Vec<f64>; D],
@@ -952,6 +946,9 @@ fn each<T, R, const D: usize>(
     v.try_into().map_err(|_| CudaError("dimension".into()))
 }
 
+/// A device failure inside a step cannot be returned through the [`Backend`] trait, whose
+/// steps are infallible on the CPU: it panics with the CUDA message, and the worker turns
+/// the panic into its failure report (the whole job then ends).
 fn or_die<T>(r: Result<T, CudaError>) -> T {
     r.unwrap_or_else(|e| panic!("{e}"))
 }
