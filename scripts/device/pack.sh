@@ -27,7 +27,9 @@ for l in sys.stdin:
         print(m["executable"])' | tail -1)
   objcopy --strip-debug "$exe" ".dist/bin/test-$t"
 done
-cp -r scripts/device/*.sh scripts/mps-run.sh .dist/
+cp -r scripts/device/*.sh scripts/device/*.py scripts/mps-run.sh .dist/
+# The allocation tracer of memory-steps.sh's TRACE=1 (the GPU machine need not have gcc).
+gcc -O2 -Wall -shared -fPIC -o .dist/cuda-alloc-trace.so scripts/device/cuda-alloc-trace.c -ldl -lpthread
 du -sh .dist .dist/lib/* | sed 's/^/pack: /'
 # A CUDA build of hypre (scripts/hypre-cuda/build.sh), if one was made here: carried
 # compressed (it is 80 MB stripped); env.sh unpacks it and names it in EISPH_HYPRE_CUDA.
