@@ -41,6 +41,17 @@ impl Wendland {
         2.0 * self.h
     }
 
+    /// Whether two particles `r2` = r² apart interact: r < 2h, less a relative 1e-9 for
+    /// rounding. Pairs at the support radius have W = ∇W = 0 (the kernel's zero there is
+    /// of order three: a pair within 1e-9 of it adds under 1e-27 of the kernel's peak),
+    /// so they are left out of the neighbour lists and the PPE holds no structural zeros.
+    /// With h/dp = √2 the lattice has points at exactly 2h: 4 of 25 per row in 2D, 12 of
+    /// 93 in 3D.
+    #[inline]
+    pub fn interacts(r2: f64, support: f64) -> bool {
+        r2 < support * support * (1.0 - 1e-9)
+    }
+
     /// W(r).
     #[inline]
     pub fn w(&self, r: f64) -> f64 {
@@ -104,6 +115,11 @@ mod tests {
             let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
             assert!((fd - k.dw(r)).abs() < 1e-7 * (1.0 + fd.abs()), "r={r}");
         }
+        assert!(!Wendland::interacts(k.support().powi(2), k.support()));
+        assert!(Wendland::interacts(
+            (k.support() * (1.0 - 1e-6)).powi(2),
+            k.support()
+        ));
         assert_eq!(k.w(k.support()), 0.0);
         assert_eq!(k.g(k.support()), 0.0);
         assert!(k.g(0.0).is_finite() && k.g(0.0) < 0.0);

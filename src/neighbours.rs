@@ -17,7 +17,7 @@ pub const STENCIL: u32 = u32::MAX;
 /// that are the lattice's common stencil (the same offsets j − i in the same order, as
 /// every particle of a uniform lattice away from its edges has) are only marked, the
 /// others stored (every empty row shares one). On a regular lattice this is about 4 bytes
-/// a particle instead of 8 + 4 × neighbours (92 in 3D at h/dp = √2). Written here, not
+/// a particle instead of 8 + 4 × neighbours (80 in 3D at h/dp = √2). Written here, not
 /// taken from a crate: it is the device's own layout, decoded by `nb_row` / `nb_at`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StencilNeighbours {
@@ -159,7 +159,6 @@ impl Neighbours {
             fill[c as usize] += 1;
         }
         drop(cells);
-        let r2max = support * support * (1.0 + 1e-12);
         let mut start = Vec::with_capacity(n + 1);
         start.push(0);
         let mut j = Vec::new();
@@ -194,7 +193,7 @@ impl Neighbours {
                         let r2: f64 = (0..D)
                             .map(|a| (lat.pos[a][i] - lat.pos[a][k]).powi(2))
                             .sum();
-                        if r2 <= r2max {
+                        if crate::kernel::Wendland::interacts(r2, support) {
                             row.push(k as u32);
                         }
                     }
@@ -217,10 +216,12 @@ impl Neighbours {
 mod tests {
     use super::*;
 
-    /// The paper's neighbour counts (§4): 24 in 2D and 92 in 3D at h/dp = √2, 178 at √3.
+    /// The paper's neighbour counts (§4: 24 in 2D and 92 in 3D at h/dp = √2, 178 at √3)
+    /// less the lattice points at exactly 2h, where W = ∇W = 0 (4 in 2D and 12 in 3D at
+    /// √2, the 8 corners (±2, ±2, ±2) at √3): 20, 80 and 170 pairs that interact.
     #[test]
-    fn neighbour_counts_match_the_paper() {
-        for (hr, expect) in [(2f64.sqrt(), 24usize)] {
+    fn neighbour_counts_are_the_papers_less_the_zeros_at_the_support() {
+        for (hr, expect) in [(2f64.sqrt(), 20usize)] {
             let dp = 0.1;
             let lat = Lattice::<2>::new(dp, [10, 10], 3);
             let nb = Neighbours::build(&lat, 2.0 * hr * dp);
@@ -230,7 +231,7 @@ mod tests {
                 }
             }
         }
-        for (hr, layers, expect) in [(2f64.sqrt(), 3, 92usize), (3f64.sqrt(), 4, 178)] {
+        for (hr, layers, expect) in [(2f64.sqrt(), 3, 80usize), (3f64.sqrt(), 4, 170)] {
             let dp = 0.1;
             let lat = Lattice::<3>::new(dp, [9, 9, 9], layers);
             let nb = Neighbours::build(&lat, 2.0 * hr * dp);
@@ -257,7 +258,7 @@ mod tests {
         let lat = Lattice::<2>::new(0.02, [50, 50], 3);
         let nb = Neighbours::build(&lat, 2.0 * 2f64.sqrt() * 0.02);
         let (f, rows) = check(&nb, "2D");
-        assert_eq!(f.stencil.len(), 24);
+        assert_eq!(f.stencil.len(), 20);
         assert!(rows > 2000, "2D: {rows} stencil rows of 2,500");
         assert!(
             f.bytes() * 4 < nb.bytes(),
@@ -268,7 +269,7 @@ mod tests {
         let lat = Lattice::<3>::new(0.05, [20, 20, 20], 3);
         let nb = Neighbours::build(&lat, 2.0 * 2f64.sqrt() * 0.05);
         let (f, rows) = check(&nb, "3D");
-        assert_eq!(f.stencil.len(), 92);
+        assert_eq!(f.stencil.len(), 80);
         assert!(rows > 2000, "3D: {rows} stencil rows of 8,000");
         assert!(
             f.bytes() * 4 < nb.bytes(),
@@ -304,7 +305,7 @@ mod tests {
                         let r2: f64 = (0..2)
                             .map(|a| (lat.pos[a][i] - lat.pos[a][k]).powi(2))
                             .sum();
-                        r2 <= s * s * (1.0 + 1e-12)
+                        r2 < s * s * (1.0 - 1e-9)
                     }
                 })
                 .map(|k| k as u32)

@@ -44,7 +44,7 @@ pub fn lattice_moment<const D: usize>(kernel: &Wendland, dp: f64) -> f64 {
             }
             r2 += x * x;
         }
-        if r2 > 0.0 && r2 <= kernel.support().powi(2) * (1.0 + 1e-12) {
+        if r2 > 0.0 && Wendland::interacts(r2, kernel.support()) {
             m -= vol * kernel.g(r2.sqrt()) * x0 * x0;
         }
     }
