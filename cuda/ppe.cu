@@ -190,3 +190,83 @@ extern "C" __global__ void split_fill(const long* row_start, const unsigned* col
         }
     }
 }
+
+// In-place assembly (`solver.assembly = in_place`): hypre's diag block is the exported
+// arrays themselves, rewritten in three passes.
+// 1. hypre's row offsets (n + 1 each) and offd block, from the rows as exported (global
+//    columns): split_fill without the diag block.
+extern "C" __global__ void split_offd_out(const long* row_start, const unsigned* col,
+                                          const double* val, long first, long last,
+                                          const int* diag_at, const int* offd_at,
+                                          const int* col_map, int m, int* di, int* oi,
+                                          int* oj, double* oa, long n) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i > n) return;
+    di[i] = diag_at[i];
+    oi[i] = offd_at[i];
+    if (i == n) return;
+    int o = offd_at[i];
+    for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
+        long c = col[k];
+        if (c >= first && c <= last) continue;
+        int lo = 0, hi = m - 1;
+        while (lo < hi) {
+            int mid = (lo + hi) / 2;
+            if (col_map[mid] < c) lo = mid + 1; else hi = mid;
+        }
+        oj[o] = lo;
+        oa[o++] = val[k];
+    }
+}
+
+// 2. Each row in its own segment: the diagonal first, then the row's other diag-block
+//    entries in their order with local columns (split_fill's order, so the same matrix
+//    to the bit); its offd entries (already copied out) are overwritten or left behind.
+extern "C" __global__ void diag_in_place(const long* row_start, unsigned* col, double* val,
+                                         long first, long last, long n) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const long s = row_start[i], e = row_start[i + 1];
+    long kd = s;
+    while (kd < e && (long)col[kd] != first + i) ++kd;
+    if (kd == e) return;  // split_count has reported the row
+    const double vd = val[kd];
+    for (long k = kd; k > s; --k) {
+        col[k] = col[k - 1];
+        val[k] = val[k - 1];
+    }
+    col[s] = (unsigned)i;
+    val[s] = vd;
+    long w = s + 1;
+    for (long k = s + 1; k < e; ++k) {
+        long c = col[k];
+        if (c >= first && c <= last) {
+            col[w] = (unsigned)(c - first);
+            val[w++] = val[k];
+        }
+    }
+}
+
+// 3. Rows [r0, r1) moved from their segments (at row_start) to their diag-block offsets
+//    (diag_at, never after row_start) by way of a scratch buffer: here into the scratch,
+//    at diag_at - diag_at[r0]; the caller copies it to diag_at[r0] after.
+extern "C" __global__ void diag_gather(const long* row_start, const int* diag_at,
+                                       const unsigned* col, const double* val, long r0,
+                                       long r1, unsigned* tcol, double* tval) {
+    long i = r0 + blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i >= r1) return;
+    const long base = diag_at[r0], s = row_start[i];
+    for (long k = diag_at[i]; k < diag_at[i + 1]; ++k) {
+        tcol[k - base] = col[s + (k - diag_at[i])];
+        tval[k - base] = val[s + (k - diag_at[i])];
+    }
+}
+
+// The scratch copied back (n entries).
+extern "C" __global__ void diag_scatter(const unsigned* tcol, const double* tval,
+                                        unsigned* col, double* val, long n) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    col[i] = tcol[i];
+    val[i] = tval[i];
+}

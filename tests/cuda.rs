@@ -189,11 +189,15 @@ fn cuda_hypre_solves_like_cpu_hypre() {
     // hypre's IJ assembly and eisph's direct ParCSR blocks: the same answers as the CPU
     // hypre, and the same matrix as each other (fields agree to rounding); the direct
     // blocks again with the workers' SPH buffers on the host during the set-up: the same
-    // run to the bit.
+    // run to the bit; and hypre's diag blocks lent from the exported arrays (in place).
     for n in [1, 2, 4] {
         let mut by = Vec::new();
-        for (assembly, during_setup) in [("ij", "device"), ("direct", "device"), ("direct", "host")]
-        {
+        for (assembly, during_setup) in [
+            ("ij", "device"),
+            ("direct", "device"),
+            ("direct", "host"),
+            ("in_place", "host"),
+        ] {
             let mut w = v.clone();
             w["name"] = format!("tgv2d-devsolve-{assembly}-{during_setup}").into();
             w["solver"]["location"] = "device".into();
@@ -229,6 +233,16 @@ fn cuda_hypre_solves_like_cpu_hypre() {
         assert!(
             du == 0.0 && dp == 0.0 && by[2].1 == by[1].1,
             "parked against not N = {n}: velocity {du:e}, pressure {dp:e}"
+        );
+        // The exported arrays rewritten in place are the direct blocks to the bit (with
+        // N > 1 the partitions' offd entries leave gaps, moved out in chunks).
+        let (du, dp) = common::field_diff(&by[3].0, &by[2].0);
+        eprintln!(
+            "CUDA hypre, the matrix in place against direct, N = {n}: velocity {du:.2e}, pressure {dp:.2e}"
+        );
+        assert!(
+            du == 0.0 && dp == 0.0 && by[3].1 == by[2].1,
+            "in place against direct N = {n}: velocity {du:e}, pressure {dp:e}"
         );
     }
 }

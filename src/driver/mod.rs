@@ -209,6 +209,15 @@ pub(crate) fn parks(p: &Profile, backend: BackendKind) -> bool {
         && p.solver.sph_state_during_setup == crate::profile::Residence::Host
 }
 
+/// Whether the solver ranks take the workers' exported columns and values as hypre's diag
+/// blocks (`solver.assembly = in_place` with the solve on the GPU): the workers then free
+/// only the row offsets at Free Original PPE and keep the rest, lent, to the run's end.
+pub(crate) fn lends_ppe(p: &Profile, backend: BackendKind) -> bool {
+    backend == BackendKind::Cuda
+        && p.solver.location == crate::profile::SolverLocation::Device
+        && p.solver.assembly == crate::profile::Assembly::InPlace
+}
+
 /// Relative L2 errors from the partitions' [`ErrorSums`](crate::backend::ErrorSums)
 /// (added over the partitions); with the means of p and p_exact removed where the pressure
 /// is defined only up to a constant (Σ(d − d̄)² = Σd² − m d̄², d = p − p_exact).

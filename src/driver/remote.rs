@@ -116,6 +116,7 @@ where
         }
         (SolverLocation::Device, Some(g)) => {
             let lib = crate::solver::HypreLibrary::init_on(Some(g.ordinal))?;
+            let io = StepIo::open(e, true)?;
             let solver = {
                 let _s = tracing::info_span!("Copy PPE to Solver").entered();
                 let (rows, csr) = match params.assembly {
@@ -123,8 +124,16 @@ where
                         let (r, csr) = device_rows(e, g)?;
                         (crate::solver::Rows::Device(r), csr)
                     }
-                    Assembly::Direct => {
-                        let (r, csr) = split_rows(e, g)?;
+                    Assembly::Direct | Assembly::InPlace => {
+                        let in_place = params.assembly == Assembly::InPlace;
+                        // hypre's vectors are made over the exported RHS and pressure.
+                        let lent = match &io {
+                            StepIo::Device { rhs, p, .. } => {
+                                Some((rhs.dptr() as *mut f64, p.dptr() as *mut f64))
+                            }
+                            _ => None,
+                        };
+                        let (r, csr) = split_rows(e, g, in_place, lent)?;
                         (crate::solver::Rows::Split(r), csr)
                     }
                 };
@@ -132,7 +141,7 @@ where
                 drop(csr);
                 s
             };
-            Ok((lib, solver, StepIo::open(e, true)?))
+            Ok((lib, solver, io))
         }
         (SolverLocation::Device, None) => Err(RunError::Usage(
             "solver.location = device needs the PPE on a GPU: run with --backend cuda".into(),
@@ -274,9 +283,18 @@ fn exclusive_scan(
 /// have any), sorted on the host into hypre's col_map_offd, and hypre's arrays filled by
 /// `split_fill` once hypre has allocated them. The matrix's values never leave the GPU.
 /// The second value holds the CSR mappings, as for [`device_rows`].
+///
+/// `lent_vectors`: the exported RHS and pressure (device), which hypre's vectors are made
+/// over. `in_place` (`solver.assembly = in_place`): hypre's diag block is the exported columns
+/// and values themselves, rewritten by `split_offd_out`, `diag_in_place` and (where a
+/// partition has offd entries, which leave gaps) `diag_gather` / `diag_scatter` in chunks
+/// of at most 1/64 of the entries; the column and value mappings then go with the
+/// solver (its `keep`) and only the row offsets' mapping is handed back.
 pub fn split_rows<'g>(
     e: &Exports,
     gpu: &'g Gpu,
+    in_place: bool,
+    lent_vectors: Option<(*mut f64, *mut f64)>,
 ) -> Result<(crate::solver::SplitRows<'g>, Box<dyn std::any::Any>), RunError> {
     let cuda = |err: device::CudaError| RunError::Usage(err.to_string());
     let (rs, col, val) = open_csr(e)?;
@@ -389,6 +407,135 @@ pub fn split_rows<'g>(
     }
     device::take_busy_seconds().map_err(cuda)?;
     let m = col_map_offd.len() as i32;
+    if in_place {
+        let chunks = if nnz_offd > 0 {
+            let mut rs_h = vec![0usize; n + 1];
+            rs.read(&mut rs_h).map_err(ipc_err)?;
+            let mut d_h = vec![0i32; n + 1];
+            diag_at.read(0, &mut d_h).map_err(cuda)?;
+            gap_chunks(&rs_h, &d_h, nnz_diag)
+        } else {
+            Vec::new()
+        };
+        let scratch = chunks.iter().map(|c| c.len).max().unwrap_or(0);
+        let fill = Box::new(
+            move |a: &crate::solver::ParCsrArrays| -> Result<(), String> {
+                let err = |e: device::CudaError| e.to_string();
+                let (mut d_at, mut o_at) = (diag_at.ptr(), offd_at.ptr());
+                let mut cm = a.col_map_offd as u64;
+                let mut m = m;
+                let mut di = a.diag_i as u64;
+                let (mut oi, mut oj, mut oa) =
+                    (a.offd_i as u64, a.offd_j as u64, a.offd_data as u64);
+                let (mut p_rs, mut p_col, mut p_val, mut f, mut l, mut nn) =
+                    (p_rs, p_col, p_val, f, l, nn);
+                // SAFETY: the CSR mappings and the scanned offsets are live, hypre's row
+                // offsets hold n + 1 entries and its offd block the counted entries; the
+                // diag block is the exported arrays (p_col, p_val), each row rewritten
+                // within its own segment.
+                unsafe {
+                    gpu.launch(
+                        &stream,
+                        "split_offd_out",
+                        n + 1,
+                        &mut [
+                            arg(&mut p_rs),
+                            arg(&mut p_col),
+                            arg(&mut p_val),
+                            arg(&mut f),
+                            arg(&mut l),
+                            arg(&mut d_at),
+                            arg(&mut o_at),
+                            arg(&mut cm),
+                            arg(&mut m),
+                            arg(&mut di),
+                            arg(&mut oi),
+                            arg(&mut oj),
+                            arg(&mut oa),
+                            arg(&mut nn),
+                        ],
+                    )
+                    .map_err(err)?;
+                    gpu.launch(
+                        &stream,
+                        "diag_in_place",
+                        n,
+                        &mut [
+                            arg(&mut p_rs),
+                            arg(&mut p_col),
+                            arg(&mut p_val),
+                            arg(&mut f),
+                            arg(&mut l),
+                            arg(&mut nn),
+                        ],
+                    )
+                    .map_err(err)?;
+                }
+                if !chunks.is_empty() {
+                    let tcol = device::DevBuf::<u32>::zeros(scratch).map_err(err)?;
+                    let tval = device::DevBuf::<f64>::zeros(scratch).map_err(err)?;
+                    for &GapChunk { r0, r1, at, len } in &chunks {
+                        let (mut r0l, mut r1l) = (r0 as i64, r1 as i64);
+                        let (mut tc, mut tv) = (tcol.ptr(), tval.ptr());
+                        let (mut dc, mut dv, mut ln) =
+                            (p_col + 4 * at as u64, p_val + 8 * at as u64, len as i64);
+                        // SAFETY: rows [r0, r1) hold `len` diag entries, gathered into the
+                        // scratch (`scratch` ≥ len) and written back to [at, at + len),
+                        // which ends before row r1's segment (the next chunk's source).
+                        unsafe {
+                            gpu.launch(
+                                &stream,
+                                "diag_gather",
+                                r1 - r0,
+                                &mut [
+                                    arg(&mut p_rs),
+                                    arg(&mut d_at),
+                                    arg(&mut p_col),
+                                    arg(&mut p_val),
+                                    arg(&mut r0l),
+                                    arg(&mut r1l),
+                                    arg(&mut tc),
+                                    arg(&mut tv),
+                                ],
+                            )
+                            .map_err(err)?;
+                            gpu.launch(
+                                &stream,
+                                "diag_scatter",
+                                len,
+                                &mut [
+                                    arg(&mut tc),
+                                    arg(&mut tv),
+                                    arg(&mut dc),
+                                    arg(&mut dv),
+                                    arg(&mut ln),
+                                ],
+                            )
+                            .map_err(err)?;
+                        }
+                    }
+                    stream.synchronize().map_err(err)?;
+                }
+                stream.synchronize().map_err(err)?;
+                device::take_busy_seconds().map_err(err)?;
+                drop((diag_at, offd_at));
+                Ok(())
+            },
+        );
+        let d = crate::solver::SplitRows {
+            first: e.first as usize,
+            n,
+            nnz_diag,
+            nnz_offd,
+            col_map_offd,
+            rows: rows.ptr() as *const i32,
+            lent_diag: Some((col.dptr() as *mut i32, val.dptr() as *mut f64)),
+            lent_vectors,
+            fill,
+            keep: Box::new((rows, col, val)),
+        };
+        return Ok((d, Box::new(rs)));
+    }
     let fill = Box::new(
         move |a: &crate::solver::ParCsrArrays| -> Result<(), String> {
             let (mut d_at, mut o_at) = (diag_at.ptr(), offd_at.ptr());
@@ -440,10 +587,52 @@ pub fn split_rows<'g>(
         nnz_offd,
         col_map_offd,
         rows: rows.ptr() as *const i32,
+        lent_diag: None,
+        lent_vectors,
         fill,
         keep: Box::new(rows),
     };
     Ok((d, Box::new((rs, col, val))))
+}
+
+/// Rows [r0, r1) that the in-place assembly moves, together, from their exported segments
+/// to their diag-block offsets: `at` is the first's offset, `len` their diag entries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct GapChunk {
+    pub r0: usize,
+    pub r1: usize,
+    pub at: usize,
+    pub len: usize,
+}
+
+/// The chunks of a partition whose rows have offd entries: every row from the first whose
+/// diag-block offset (`diag_at`, n + 1) falls behind its exported offset (`row_start`)
+/// moves, in order, in chunks of at most max(nnz_diag / 64, 2^16) entries (or one row),
+/// so the scratch of each move stays small. A chunk's destination ends at
+/// `diag_at[r1] ≤ row_start[r1]`, before the next chunk's source: moved in order, no chunk
+/// overwrites entries not yet moved.
+pub(crate) fn gap_chunks(row_start: &[usize], diag_at: &[i32], nnz_diag: usize) -> Vec<GapChunk> {
+    let n = row_start.len() - 1;
+    let cap = (nnz_diag / 64).max(1 << 16);
+    let d = |i: usize| diag_at[i] as usize;
+    let Some(mut r0) = (0..n).find(|&i| d(i) != row_start[i]) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    while r0 < n {
+        let mut r1 = r0 + 1;
+        while r1 < n && d(r1 + 1) - d(r0) <= cap {
+            r1 += 1;
+        }
+        out.push(GapChunk {
+            r0,
+            r1,
+            at: d(r0),
+            len: d(r1) - d(r0),
+        });
+        r0 = r1;
+    }
+    out
 }
 
 /// The right-hand side and pressure of a partition, for every step's solve.
@@ -539,5 +728,57 @@ impl StepIo {
                 Ok(info)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows with `offd[i]` of their `len[i]` entries outside the partition: the exported
+    /// offsets and the diag block's.
+    fn offsets(len: &[usize], offd: &[usize]) -> (Vec<usize>, Vec<i32>) {
+        let (mut rs, mut d) = (vec![0usize], vec![0i32]);
+        for (l, o) in len.iter().zip(offd) {
+            rs.push(rs.last().unwrap() + l);
+            d.push(d.last().unwrap() + (l - o) as i32);
+        }
+        (rs, d)
+    }
+
+    #[test]
+    fn gap_chunks_move_every_shifted_row_once_in_order_without_overtaking() {
+        // 300,000 rows of 9 entries; rows 10 and 150,000 have 3 and 2 outside.
+        let n = 300_000;
+        let len = vec![9usize; n];
+        let mut offd = vec![0usize; n];
+        offd[10] = 3;
+        offd[150_000] = 2;
+        let (rs, d) = offsets(&len, &offd);
+        let nnz_diag = *d.last().unwrap() as usize;
+        let c = gap_chunks(&rs, &d, nnz_diag);
+        assert_eq!(c[0].r0, 11, "the first row behind its segment");
+        assert_eq!(c.last().unwrap().r1, n);
+        let cap = (nnz_diag / 64).max(1 << 16);
+        for w in c.windows(2) {
+            assert_eq!(w[0].r1, w[1].r0, "contiguous");
+        }
+        for k in &c {
+            assert_eq!(k.at, d[k.r0] as usize);
+            assert_eq!(k.len, (d[k.r1] - d[k.r0]) as usize);
+            assert!(k.len <= cap || k.r1 == k.r0 + 1);
+            // The destination ends before the next chunk's source begins.
+            assert!(d[k.r1] as usize <= rs[k.r1]);
+        }
+        assert!(c.len() > 1, "more than one chunk at this size");
+    }
+
+    #[test]
+    fn gap_chunks_are_none_without_offd_entries() {
+        let (rs, d) = offsets(&[5, 7, 3], &[0, 0, 0]);
+        assert!(gap_chunks(&rs, &d, 15).is_empty());
+        // Only the last row has offd entries: nothing after it moves.
+        let (rs, d) = offsets(&[5, 7, 3], &[0, 0, 2]);
+        assert!(gap_chunks(&rs, &d, 13).is_empty());
     }
 }

@@ -279,15 +279,26 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
             if !wait_for(&w.commands, Command::FreePpe, "the main loop")? {
                 return Ok(());
             }
-            {
+            // With the matrix lent (`solver.assembly = in_place`) hypre's diag blocks are
+            // the exported columns and values: only the row offsets go now.
+            let lent = {
                 let _s = info_span!("Free Original PPE").entered();
-                let open = e_rs.opened() + e_col.opened() + e_val.opened();
-                if open > 0 {
-                    return Err(still_open(open).into());
+                if super::lends_ppe(p, w.backend) {
+                    if e_rs.opened() > 0 {
+                        return Err(still_open(e_rs.opened()).into());
+                    }
+                    drop((e_rs, row_start));
+                    Some((e_col, e_val, col, val))
+                } else {
+                    let open = e_rs.opened() + e_col.opened() + e_val.opened();
+                    if open > 0 {
+                        return Err(still_open(open).into());
+                    }
+                    drop((e_rs, e_col, e_val));
+                    drop((row_start, col, val));
+                    None
                 }
-                drop((e_rs, e_col, e_val));
-                drop((row_start, col, val));
-            }
+            };
             memory::checkpoint("Free Original PPE", gpu.used_bytes());
             if park {
                 send(Report::Parked)?;
@@ -310,8 +321,10 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
                 t_start,
                 w.profile.output.keep_last_good,
             );
-            // The right-hand side and pressure stay exported until the loop is over.
+            // The right-hand side and pressure (and a lent matrix) stay exported until the
+            // loop is over.
             drop((e_rhs, e_p));
+            drop(lent);
             r
         }
     }

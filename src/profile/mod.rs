@@ -277,9 +277,13 @@ pub struct SolverOptions {
     #[serde(default)]
     pub location: SolverLocation,
     /// How a CUDA hypre (`location = device`) gets its copy of the matrix: `ij` (hypre's
-    /// IJ interface, whose device assembly sorts a COO copy: a spike of several matrices)
-    /// or `direct` (eisph splits the exported rows into hypre's diag and offd blocks in the
-    /// arrays hypre allocates: one copy; needs hypre 2.32). Ignored on the host.
+    /// IJ interface, whose device assembly sorts a COO copy: a spike of several matrices),
+    /// `direct` (eisph splits the exported rows into hypre's diag and offd blocks in the
+    /// arrays hypre allocates: one copy; needs hypre 2.32) or `in_place` (as `direct`, but
+    /// hypre's diag block is the worker's exported columns and values themselves, rewritten
+    /// in place: no copy at all, so no window holding two matrices; they stay allocated,
+    /// lent to hypre, for the run; needs hypre 2.32 and a CUDA worker). Ignored on the
+    /// host.
     #[serde(default)]
     pub assembly: Assembly,
     /// When the workers free the PPE rows they exported: `before_setup` (once every
@@ -327,6 +331,7 @@ pub enum Assembly {
     Ij,
     #[default]
     Direct,
+    InPlace,
 }
 
 /// When the exported PPE is freed.
@@ -402,7 +407,8 @@ pub struct AmgOptions {
     /// default. 0 is the one for GPUs.
     #[serde(default)]
     pub relax_order: Option<u32>,
-    /// Keep the transposes of the interpolation operators (faster GPU solves, more memory).
+    /// Keep the transposes of the interpolation operators (faster GPU solves, more memory;
+    /// without them a CUDA hypre transposes each level's P for every restriction).
     #[serde(default)]
     pub keep_transpose: bool,
     /// Levels coarsened aggressively, from the finest (hypre's `AggNumLevels`); 0: none.

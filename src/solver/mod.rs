@@ -156,6 +156,13 @@ pub struct SplitRows<'a> {
     pub col_map_offd: Vec<i32>,
     /// Device array of the n global row indices (the vectors' values go by them).
     pub rows: *const i32,
+    /// Device arrays (at least nnz_diag columns and values) that hypre takes as its diag
+    /// block's instead of allocating its own (`solver.assembly = in_place`): hypre does
+    /// not free them; `keep` holds them for the solver's life.
+    pub lent_diag: Option<(*mut i32, *mut f64)>,
+    /// Device arrays of n doubles that hypre's right-hand side and solution vectors are
+    /// made over (the exported RHS and pressure: no copy in or out each solve), or none.
+    pub lent_vectors: Option<(*mut f64, *mut f64)>,
     pub fill: FillBlocks<'a>,
     /// Owns `rows` (and whatever else must live as long as the solver).
     pub keep: Box<dyn std::any::Any>,
@@ -232,6 +239,88 @@ impl Drop for IjVector {
             tracing::warn!("{e}");
         }
     }
+}
+
+/// A ParVector over a device array lent by the caller: hypre neither allocates nor frees
+/// its values (a CUDA hypre 2.32).
+struct LentVector(*mut sys::ParVectorHead);
+impl Drop for LentVector {
+    fn drop(&mut self) {
+        // SAFETY: created by hypre_ParVectorCreate (the GPU calls were loaded then) and
+        // destroyed only here; its values are not hypre's (owns_data 0), so not freed.
+        if let Ok(d) = sys::gpu_api() {
+            if let Err(e) = result::check("hypre_ParVectorDestroy", unsafe {
+                (d.hypre_ParVectorDestroy)(self.0)
+            }) {
+                tracing::warn!("{e}");
+            }
+        }
+    }
+}
+
+impl LentVector {
+    /// This rank's rows [first, last] of a vector of `global` rows, its values the device
+    /// array `data` (at least last − first + 1 doubles, alive as long as the vector).
+    fn new(
+        comm: sys::MPI_Comm,
+        global: i32,
+        first: i32,
+        last: i32,
+        data: *mut f64,
+    ) -> Result<Self, HypreError> {
+        let fail = HypreError::local;
+        let api = sys::gpu_api().map_err(|m| fail("loading hypre's ParVector calls", m))?;
+        let mut part = [first, last + 1];
+        // SAFETY: scalar sizes and a 2-element range (copied by hypre).
+        let v = unsafe { (api.hypre_ParVectorCreate)(comm, global, part.as_mut_ptr()) };
+        if v.is_null() {
+            return Err(fail("hypre_ParVectorCreate", "returned null".into()));
+        }
+        let v = LentVector(v);
+        // SAFETY: `v.0` is a live hypre_ParVector with its local vector, as Create made
+        // them; the mirrored heads must read back what was passed before anything is
+        // written through them.
+        unsafe {
+            let p = &*v.0;
+            let fits = p.global_size == global
+                && p.first_index == first
+                && p.last_index == last
+                && !p.local_vector.is_null()
+                && (*p.local_vector).size == last - first + 1
+                && (*p.local_vector).data.is_null();
+            if !fits {
+                return Err(fail(
+                    "hypre_ParVectorCreate",
+                    "the vector's fields are not where hypre 2.32 keeps them: use solver.assembly \
+                     = ij with this hypre"
+                        .into(),
+                ));
+            }
+            let lv = &mut *p.local_vector;
+            lv.data = data;
+            lv.owns_data = 0;
+            result::check(
+                "hypre_ParVectorInitialize_v2",
+                (api.hypre_ParVectorInitialize_v2)(v.0, sys::HYPRE_MEMORY_DEVICE),
+            )?;
+        }
+        Ok(v)
+    }
+}
+
+/// A solver's right-hand side and solution: IJ vectors (hypre's storage, loaded every
+/// solve), or ParVectors over the exported right-hand side and pressure themselves (a
+/// split matrix on the device: nothing copied, GMRES writes the pressure in place).
+enum Vectors {
+    Ij {
+        b: IjVector,
+        x: IjVector,
+    },
+    Lent {
+        b: LentVector,
+        x: LentVector,
+        at: (*const f64, *const f64),
+    },
 }
 
 /// Initialise a vector in host memory, or in device memory for a CUDA hypre.
@@ -327,8 +416,7 @@ pub struct PpeSolver {
     gmres: Gmres,
     amg: Amg,
     a: Matrix,
-    b: IjVector,
-    x: IjVector,
+    v: Vectors,
     _lib: Arc<HypreLibrary>,
     rank: i32,
     first: i32,
@@ -391,6 +479,10 @@ impl PpeSolver {
             })
             .map_err(h)?;
         }
+        let lent = match &rows {
+            Rows::Split(d) => d.lent_vectors,
+            _ => None,
+        };
         let (a, device) = match rows {
             Rows::Host(rows) => {
                 let a = ij()?;
@@ -435,7 +527,7 @@ impl PpeSolver {
                 (Matrix::Par(keep.0), Some(index))
             }
         };
-        Self::finish(lib, comm, a, first, last, device, params)
+        Self::finish(lib, comm, a, (first, last), device, lent, params)
     }
 
     /// A ParCSR matrix in device memory from rows split by the caller: hypre allocates
@@ -496,9 +588,17 @@ impl PpeSolver {
                     .into(),
             ));
         }
-        // SAFETY: `a.0` is live; hypre allocates the blocks in device memory and the host
-        // col_map_offd of m entries, written here before it is copied to the device.
+        // SAFETY: `a.0` is live; hypre allocates the blocks in device memory (but a lent
+        // diag block's columns and values, which it then neither allocates nor frees) and
+        // the host col_map_offd of m entries, written here before it is copied to the
+        // device.
         let arrays = unsafe {
+            if let Some((j, data)) = d.lent_diag {
+                let dg = &mut *(*a.0).diag;
+                dg.j = j;
+                dg.data = data;
+                dg.owns_data = 0;
+            }
             result::check(
                 "hypre_ParCSRMatrixInitialize_v2",
                 (api.hypre_ParCSRMatrixInitialize_v2)(a.0, sys::HYPRE_MEMORY_DEVICE),
@@ -591,9 +691,9 @@ impl PpeSolver {
         lib: Arc<HypreLibrary>,
         comm: &C,
         a: Matrix,
-        first: i32,
-        last: i32,
+        (first, last): (i32, i32),
         device: Option<DeviceIndex>,
+        lent: Option<(*mut f64, *mut f64)>,
         params: &SolverParams,
     ) -> Result<Self, SolverError> {
         let rank = comm.rank();
@@ -612,8 +712,27 @@ impl PpeSolver {
                 Ok(v)
             }
         };
-        let b = new_vector().map_err(h)?;
-        let x = new_vector().map_err(h)?;
+        let v = match lent {
+            Some((rb, rx)) => {
+                use mpi::collective::{CommunicatorCollectives, SystemOperation};
+                let mut global = 0i64;
+                comm.all_reduce_into(
+                    &i64::from(last - first + 1),
+                    &mut global,
+                    SystemOperation::sum(),
+                );
+                let global = global as i32;
+                Vectors::Lent {
+                    b: LentVector::new(raw, global, first, last, rb).map_err(h)?,
+                    x: LentVector::new(raw, global, first, last, rx).map_err(h)?,
+                    at: (rb.cast_const(), rx.cast_const()),
+                }
+            }
+            None => Vectors::Ij {
+                b: new_vector().map_err(h)?,
+                x: new_vector().map_err(h)?,
+            },
+        };
 
         let mut amg: sys::HYPRE_Solver = ptr::null_mut();
         let mut gmres: sys::HYPRE_Solver = ptr::null_mut();
@@ -639,9 +758,10 @@ impl PpeSolver {
             if let Some(o) = am.relax_order {
                 result::HYPRE_BoomerAMGSetRelaxOrder(amg.0, o as i32).map_err(h)?;
             }
-            if am.keep_transpose {
-                result::HYPRE_BoomerAMGSetKeepTranspose(amg.0, 1).map_err(h)?;
-            }
+            // Set either way: a CUDA hypre keeps them unless told not to (hypre 2.32's
+            // device default is 1), the CPU build does not.
+            result::HYPRE_BoomerAMGSetKeepTranspose(amg.0, i32::from(am.keep_transpose))
+                .map_err(h)?;
             if am.aggressive_levels > 0 {
                 result::HYPRE_BoomerAMGSetAggNumLevels(amg.0, am.aggressive_levels as i32)
                     .map_err(h)?;
@@ -671,8 +791,7 @@ impl PpeSolver {
             gmres,
             amg,
             a,
-            b,
-            x,
+            v,
             _lib: lib,
             rank,
             first,
@@ -743,8 +862,13 @@ impl PpeSolver {
                 Matrix::Ij(a) => result::HYPRE_IJMatrixGetObject(a.0, &mut pa)?,
                 Matrix::Par(a) => pa = a.0.cast(),
             }
-            result::HYPRE_IJVectorGetObject(self.b.0, &mut pb)?;
-            result::HYPRE_IJVectorGetObject(self.x.0, &mut px)?;
+            match &self.v {
+                Vectors::Ij { b, x } => {
+                    result::HYPRE_IJVectorGetObject(b.0, &mut pb)?;
+                    result::HYPRE_IJVectorGetObject(x.0, &mut px)?;
+                }
+                Vectors::Lent { b, x, .. } => (pb, px) = (b.0.cast(), x.0.cast()),
+            }
         }
         Ok((pa, pb, px))
     }
@@ -779,8 +903,19 @@ impl PpeSolver {
             .expect("solve_device on a solver built from device rows");
         let (n, idx) = (d.n as i32, d.rows);
         self.set_up()?;
-        // SAFETY: idx, b and x are device arrays of n entries (caller, DeviceRows).
-        unsafe { self.set_vectors(n, idx, b, x) }.map_err(h)?;
+        let lent = match self.v {
+            Vectors::Lent { at, .. } if at == (b, x.cast_const()) => true,
+            Vectors::Lent { .. } => return Err(h(HypreError::local(
+                "solve_device",
+                "the right-hand side and pressure are not the arrays the vectors were made over"
+                    .into(),
+            ))),
+            Vectors::Ij { .. } => false,
+        };
+        if !lent {
+            // SAFETY: idx, b and x are device arrays of n entries (caller, DeviceRows).
+            unsafe { self.set_vectors(n, idx, b, x) }.map_err(h)?;
+        }
         let (pa, pb, px) = self.objects().map_err(h)?;
         // The blow-up check of the host path, from global inner products (every rank gets
         // the same answer).
@@ -796,12 +931,25 @@ impl PpeSolver {
         // SAFETY: the objects belong to this solver's live IJ matrix and vectors.
         let solved = unsafe { result::HYPRE_ParCSRGMRESSolve(self.gmres.0, pa, pb, px) };
         let info = self.outcome(solved, step)?;
-        // SAFETY: idx and x hold n entries on the device.
-        unsafe { result::HYPRE_IJVectorGetValues(self.x.0, n, idx, x) }.map_err(h)?;
+        if let Vectors::Ij { x: xv, .. } = &self.v {
+            // SAFETY: idx and x hold n entries on the device.
+            unsafe { result::HYPRE_IJVectorGetValues(xv.0, n, idx, x) }.map_err(h)?;
+        }
         let mut xx = 0.0;
         // SAFETY: a live vector; writes one scalar.
         unsafe { result::HYPRE_ParVectorInnerProd(px, px, &mut xx) }.map_err(h)?;
         self.check_solution(info, xx.is_finite(), step)
+    }
+
+    /// The IJ vectors (a solver over lent arrays has none: an error).
+    fn ij(&self) -> Result<(&IjVector, &IjVector), HypreError> {
+        match &self.v {
+            Vectors::Ij { b, x } => Ok((b, x)),
+            Vectors::Lent { .. } => Err(HypreError::local(
+                "the solver's vectors",
+                "made over lent device arrays, not loaded from values".into(),
+            )),
+        }
     }
 
     /// Load the right-hand side and the guess into hypre's vectors, in the memory the
@@ -817,7 +965,8 @@ impl PpeSolver {
         x: *const f64,
     ) -> Result<(), HypreError> {
         let on_device = self.device.is_some();
-        for (v, values) in [(&self.b, b), (&self.x, x)] {
+        let (bv, xv) = self.ij()?;
+        for (v, values) in [(bv, b), (xv, x)] {
             // SAFETY: forwarded from the caller; the vectors span this rank's n rows.
             unsafe {
                 initialize(v, on_device)?;
@@ -919,15 +1068,11 @@ impl PpeSolver {
         // SAFETY: the objects belong to this solver's live IJ matrix and vectors.
         let solved = unsafe { result::HYPRE_ParCSRGMRESSolve(self.gmres.0, pa, pb, px) };
         let info = self.outcome(solved, step)?;
+        let (_, xv) = self.ij().map_err(h)?;
         // SAFETY: indices and x hold n entries.
         unsafe {
-            result::HYPRE_IJVectorGetValues(
-                self.x.0,
-                n as i32,
-                self.indices.as_ptr(),
-                x.as_mut_ptr(),
-            )
-            .map_err(h)?;
+            result::HYPRE_IJVectorGetValues(xv.0, n as i32, self.indices.as_ptr(), x.as_mut_ptr())
+                .map_err(h)?;
         }
         self.check_solution(info, x.iter().all(|v| v.is_finite()), step)
     }

@@ -312,7 +312,9 @@ hypre_api! {
 
 /// Calls only a CUDA hypre 2.32 is asked for, resolved on first use: the internal ParCSR
 /// calls that build a matrix from its diag and offd blocks directly (`solver.assembly =
-/// direct`; [`ParCsrHead`] is checked against what they write) and the SpGEMM choice.
+/// direct` or `in_place`; [`ParCsrHead`] is checked against what they write), the
+/// vectors over lent device arrays ([`ParVectorHead`], checked likewise) and the SpGEMM
+/// choice.
 pub struct GpuApi {
     pub HYPRE_SetSpGemmUseVendor: unsafe extern "C" fn(HYPRE_Int) -> HYPRE_Int,
     pub hypre_ParCSRMatrixCreate: unsafe extern "C" fn(
@@ -332,6 +334,33 @@ pub struct GpuApi {
     pub hypre_ParCSRMatrixSetDNumNonzeros: unsafe extern "C" fn(*mut ParCsrHead) -> HYPRE_Int,
     pub hypre_MatvecCommPkgCreate: unsafe extern "C" fn(*mut ParCsrHead) -> HYPRE_Int,
     pub hypre_ParCSRMatrixCopyColMapOffdToDevice: unsafe extern "C" fn(*mut ParCsrHead),
+    pub hypre_ParVectorCreate:
+        unsafe extern "C" fn(MPI_Comm, HYPRE_BigInt, *mut HYPRE_BigInt) -> *mut ParVectorHead,
+    pub hypre_ParVectorInitialize_v2:
+        unsafe extern "C" fn(*mut ParVectorHead, HYPRE_Int) -> HYPRE_Int,
+    pub hypre_ParVectorDestroy: unsafe extern "C" fn(*mut ParVectorHead) -> HYPRE_Int,
+}
+
+/// The leading fields of hypre 2.32's `hypre_ParVector` (parcsr_mv/par_vector.h); 32-bit
+/// `HYPRE_BigInt`.
+#[repr(C)]
+pub struct ParVectorHead {
+    pub comm: MPI_Comm,
+    pub global_size: HYPRE_BigInt,
+    pub first_index: HYPRE_BigInt,
+    pub last_index: HYPRE_BigInt,
+    pub partitioning: [HYPRE_BigInt; 2],
+    pub actual_local_size: HYPRE_Int,
+    pub local_vector: *mut VectorHead,
+}
+
+/// The leading fields of hypre 2.32's `hypre_Vector` (seq_mv/vector.h).
+#[repr(C)]
+pub struct VectorHead {
+    pub data: *mut HYPRE_Real,
+    pub size: HYPRE_Int,
+    pub component: HYPRE_Int,
+    pub owns_data: HYPRE_Int,
 }
 
 /// The leading fields of hypre 2.32's `hypre_ParCSRMatrix` (parcsr_mv/par_csr_matrix.h),
@@ -405,6 +434,9 @@ pub fn gpu_api() -> Result<&'static GpuApi, String> {
                 hypre_ParCSRMatrixCopyColMapOffdToDevice: get!(
                     hypre_ParCSRMatrixCopyColMapOffdToDevice
                 ),
+                hypre_ParVectorCreate: get!(hypre_ParVectorCreate),
+                hypre_ParVectorInitialize_v2: get!(hypre_ParVectorInitialize_v2),
+                hypre_ParVectorDestroy: get!(hypre_ParVectorDestroy),
             })
         })
         .as_ref()
