@@ -3,11 +3,10 @@
 
     alloc-report.py LOG PARTICLES [TITLE]
 
-The main loop is taken as the highest point from the first allocation made under a solve
-(a caller chain naming GMRESSolve, BoomerAMGSolve or ParCSRGMRESSolve) to the last
-allocation of the log (after it, only the tear-down's frees). Bytes a particle per caller,
-largest first; "below the log's threshold" is what the running total holds beyond the
-listed allocations.
+The main loop is taken as the live set after the log's last allocation: the solves
+allocate nothing above the threshold once the first has made its work buffers, and after
+it come only the tear-down's frees. Bytes a particle per caller, largest first; "below the
+log's threshold" is what the running total holds beyond the listed allocations.
 """
 import sys
 
@@ -51,11 +50,8 @@ def table(k, what):
     print(f"| below the log's threshold | {(total - listed) / 2**20:,.1f} | {(total - listed) / n:,.1f} |")
 
 
-solve = [i for i, e in enumerate(events) if e[0] == "a" and "Solve" in (e[4] or "")]
 last_a = max(i for i, e in enumerate(events) if e[0] == "a")
 peak = max(range(len(events)), key=lambda i: events[i][3])
 print(f"# {title}: {n:,} particles")
 table(peak, "At the highest point")
-if solve and solve[0] <= last_a:
-    main = max(range(solve[0], last_a + 1), key=lambda i: events[i][3])
-    table(main, "In the main loop (its highest point)")
+table(last_a, "In the main loop (after the last allocation)")

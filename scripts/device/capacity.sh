@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # Table 1 with the GPU solve: `eisph capacity` on one GPU, 2D and 3D Taylor–Green with
-# h/dp = √2 and every memory cut of memory-steps.sh (direct ParCSR, the exported PPE freed
-# before the AMG set-up, GMRES restart 10, no kept transposes, recomputed coefficients,
-# hypre's own SpGEMM, no
-# last good state kept),
+# h/dp = √2 and every memory cut of memory-steps.sh (the matrix in place, the exported PPE
+# freed before the AMG set-up, GMRES restart 10, recomputed coefficients, hypre's own
+# SpGEMM, no last good state kept; the transposes of P kept: a CUDA hypre without them
+# transposes P every restriction, 6x slower a step and no lower at the peak),
 # device memory within BUDGET GiB at peak. Repository root on the GPU machine, after
 # pack.sh with a CUDA hypre.
 #   scripts/device/capacity.sh [BUDGET_GIB] [DIMS (2, 3 or "2 3")]
 # The workers' SPH buffers wait on the host during the AMG set-up (memory-steps.sh's
 # "park"); PARK=0 keeps them on the device.
-# RESTART sets GMRES's restart (default 10).
+# RESTART sets GMRES's restart (default 10); ASSEMBLY the matrix's hand-over (default
+# in_place: hypre's diag block is the exported arrays; direct: hypre's own copy).
 # SUFFIX names the reports (cap<d>d$SUFFIX-capacity.*); CAP_TIMEOUT bounds each search (s).
 # AGGRESSIVE=1: the first AMG level coarsened aggressively as well (memory-steps.sh's
 # "aggressive"); the reports then go to $OUT/capacity/cap<d>d-aggressive-capacity.*.
@@ -21,22 +22,22 @@ out=${OUT:-/tmp}/capacity
 mkdir -p "$out"
 for d in $dims; do
   # The first probe near the answer (about 650 B a particle in 2D, 1,900 in 3D).
-  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" "${PARK:-1}" "${RESTART:-10}" <<'PY'
+  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" "${PARK:-1}" "${RESTART:-10}" "${ASSEMBLY:-in_place}" <<'PY'
 import json, sys
 d, budget, aggressive = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "1"
-park, restart = sys.argv[4] == "1", int(sys.argv[5])
+park, restart, assembly = sys.argv[4] == "1", int(sys.argv[5]), sys.argv[6]
 v = json.load(open(f"profiles/tgv{d}d.json"))
 v["name"] = f"cap{d}d"
 per = 650.0 if d == 2 else 1900.0
 v["particles"]["dp"] = 1.0 / int((0.85 * budget * 2**30 / per) ** (1.0 / d))
 amg = {"coarsening": "pmis", "interpolation": "extended_i", "smoother": "l1_jacobi",
-       "max_interp_elements": 4, "relax_order": 0, "keep_transpose": False}
+       "max_interp_elements": 4, "relax_order": 0, "keep_transpose": True}
 if d == 3:
     amg["strong_threshold"] = 0.5
 if aggressive:
     amg.update(aggressive_levels=1, aggressive_interpolation="two_stage_extended_mm")
 v["solver"] = {"location": "device", "tolerance": 1e-12, "restart": restart, "amg": amg,
-               "assembly": "direct", "free_exported": "before_setup", "spgemm": "hypre",
+               "assembly": assembly, "free_exported": "before_setup", "spgemm": "hypre",
                "sph_state_during_setup": "host" if park else "device"}
 v["operators"] = {"storage": "recomputed"}
 # No last good state kept on the device (3 doubles a particle in 2D, 4 in 3D).

@@ -6,8 +6,8 @@
 # CUDA hypre (EISPH_HYPRE_CUDA from env.sh).
 #   scripts/device/gpu-solve.sh [DP2D] [DP3D] [STEPS] [CPU_RANKS (0: none)] [MODES]
 # LEAN=1: the device runs with the memory-lean settings of capacity.sh (recomputed
-# coefficients and stencil neighbour lists, restart 10, no kept transposes, the SPH state on
-# the host during the set-up); names end in -lean.
+# coefficients and stencil neighbour lists, restart 10, the matrix in place, the SPH state
+# on the host during the set-up); names end in -lean.
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp2=${1:-0.00025} dp3=${2:-0.00641025641025641} steps=${3:-5} ranks=${4:-16}
@@ -32,8 +32,7 @@ if mode == "fixed8":
 else:
     s["tolerance"] = 1e-12
 if lean == "1" and loc == "device":
-    s["amg"]["keep_transpose"] = False
-    s.update(restart=10, sph_state_during_setup="host")
+    s.update(restart=10, sph_state_during_setup="host", assembly="in_place")
     v["operators"] = {"storage": "recomputed"}
 v["solver"] = s
 v["output"] = {"lines": False, "progress": "never", "keep_last_good": False}

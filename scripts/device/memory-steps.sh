@@ -17,13 +17,23 @@
 #   hypre-spgemm  the AMG set-up's sparse products by hypre's own kernels, not cuSPARSE
 #   park          the worker's SPH buffers on the host from the PPE's assembly to the end
 #                 of the AMG set-up (solver.sph_state_during_setup = host)
+#   in-place      hypre's diag block is the exported arrays rewritten in place (no copy:
+#                 solver.assembly = in_place), and P's transposes kept again (without
+#                 them a CUDA hypre transposes P every restriction: 6x slower a step, no
+#                 lower at the peak; until the seventh session eisph never told hypre
+#                 not to keep them, so "no-transpose" measured nothing before)
 #   aggressive    the first level coarsened aggressively (two-stage extended interpolation
 #                 from sparse products, hypre's AggInterpType 5)
 #   mm-interp     extended+i interpolation in matrix-matrix form (hypre's 17)
-# STEPS_LIST overrides the runs (e.g. "recomputed mm-interp").
+# STEPS_LIST overrides the runs (e.g. "recomputed mm-interp"); TRACE=1 records who holds
+# hypre's device memory (below).
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp2=${1:-0.0005} steps=${2:-3} dp3=${3:-0.01}
+here=$(cd "$(dirname "$0")" && pwd)
+# TRACE=1: each run under cuda-alloc-trace.so (built by pack.sh), and its hypre
+# allocations by caller at the peak and in the main loop ($out/<run>-alloc.<pid>.md).
+trace_so=$here/cuda-alloc-trace.so
 out=${OUT:-/tmp}/memory-steps
 mkdir -p "$out"
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
@@ -32,21 +42,21 @@ mk() { # name base dp step
 import json, sys
 name, base, dp, step, steps = sys.argv[1:6]
 order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
-         "hypre-spgemm", "park", "aggressive", "mm-interp"]
+         "hypre-spgemm", "park", "in-place", "aggressive", "mm-interp"]
 k = order.index(step)
 v = json.load(open(base))
 v["name"] = name
 v["particles"]["dp"] = float(dp)
-amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 9 else "extended_i",
+amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 10 else "extended_i",
        "smoother": "l1_jacobi", "max_interp_elements": 4, "relax_order": 0,
-       "keep_transpose": k < 4}
+       "keep_transpose": k < 4 or k >= 8}
 if v["dimensions"] == 3:
     amg["strong_threshold"] = 0.5
-if k >= 8:
+if k >= 9:
     amg.update(aggressive_levels=1, aggressive_interpolation="two_stage_extended_mm")
 v["solver"] = {"location": "device", "tolerance": 1e-12, "amg": amg,
                "free_exported": "before_setup" if k >= 1 else "after_setup",
-               "assembly": "direct" if k >= 2 else "ij",
+               "assembly": "in_place" if k >= 8 else "direct" if k >= 2 else "ij",
                "restart": 10 if k >= 3 else 30,
                "spgemm": "hypre" if k >= 6 else "cusparse",
                "sph_state_during_setup": "host" if k >= 7 else "device"}
@@ -57,10 +67,23 @@ json.dump(v, open(f"/tmp/{name}.json", "w"))
 PY
 }
 run() { # name
-  local name=$1
-  EISPH_HYPRE=$EISPH_HYPRE_CUDA timeout 120 eisph run "/tmp/$name.json" --backend cuda \
+  local name=$1 trace=()
+  if [ "${TRACE:-0}" = 1 ]; then
+    rm -f "$out/$name-alloc".*.log
+    trace=(env CUDA_ALLOC_TRACE="$out/$name-alloc" CUDA_ALLOC_TRACE_MIN=65536
+      LD_PRELOAD="$trace_so")
+  fi
+  EISPH_HYPRE=$EISPH_HYPRE_CUDA timeout 120 "${trace[@]}" eisph run "/tmp/$name.json" --backend cuda \
     --out "/tmp/$name" --force --quiet > "$out/$name.log" 2>&1
   echo "$name: rc $? $(tail -1 "$out/$name.log")"
+  if [ "${TRACE:-0}" = 1 ]; then
+    local n
+    n=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["particles"]["total"])' \
+      "/tmp/$name/metrics.json")
+    for log in "$out/$name-alloc".*.log; do
+      [ -s "$log" ] && python3 "$here/alloc-report.py" "$log" "$n" "$name" | tee "${log%.log}.md"
+    done
+  fi
   for f in memory.json metrics.json; do
     cp "/tmp/$name/$f" "$out/$name-$f" 2>/dev/null
   done
@@ -84,7 +107,7 @@ mib = lambda b: b / 1048576.0
 rows = []
 for d in ("mem2d", "mem3d"):
     for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
-                 "hypre-spgemm", "park", "aggressive", "mm-interp"]:
+                 "hypre-spgemm", "park", "in-place", "aggressive", "mm-interp"]:
         name = f"{d}-{step}"
         f = f"{out}/{name}-memory.json"
         if not os.path.exists(f):

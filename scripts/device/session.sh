@@ -21,6 +21,12 @@
 #                              (stencil lists) and .dist/bin/eisph-old (explicit), then the
 #                              GPU solve's speed with the memory-lean settings
 #   bash .dist/session.sh V    the GPU check (tests), then the memory-lean GPU solve's speed
+#   bash .dist/session.sh W    the device-solve test (the matrix in place), the memory
+#                              timeline with it (traced)
+#   bash .dist/session.sh Y    the memory timeline (in place, aggressive; traced), then X
+#   bash .dist/session.sh X    capacity with the matrix in place (8 GiB, restart 5)
+#   bash .dist/session.sh T    the GPU check, then the memory timeline (parked) with hypre's
+#                              allocations traced by caller (cuda-alloc-trace.c)
 #   bash .dist/session.sh G    the kernel bench small, then full (2D 16 M, 3D 4.3 M), then
 #                              3D capacity with hypre's SpGEMM (3 GiB)
 #   bash .dist/session.sh H    the 3D cavity's last steps from its checkpoint (carried as for
@@ -110,6 +116,31 @@ log=${OUT:-/tmp}/session-$part.log
       done
       echo "--- the GPU solve with the memory-lean settings, 8 iterations"
       LEAN=1 timeout 170 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 7 0 fixed8
+      ;;
+    T)
+      timeout 80 bash .dist/gpu-check.sh no-bench
+      echo "--- who holds hypre's device memory: the memory timeline with the allocation tracer"
+      TRACE=1 STEPS_LIST="park" timeout 150 bash .dist/memory-steps.sh 0.0005 3 0.01
+      ;;
+    W)
+      source .dist/env.sh
+      export EISPH_BIN=$PWD/.dist/bin/eisph EISPH_REPO=$PWD
+      timeout 80 bash scripts/mps-run.sh .dist/bin/test-cuda cuda_hypre --nocapture 2>&1 \
+        | grep -E "N = |test result|panicked" | tee /tmp/w-test.log
+      echo "--- the memory timeline, the matrix lent in place, hypre's allocations traced"
+      TRACE=1 STEPS_LIST="park in-place" timeout 170 bash .dist/memory-steps.sh 0.0005 3 0.01
+      ;;
+    Y)
+      echo "--- the memory timeline: lists without the zero pairs at 2h, transposes as asked, traced"
+      TRACE=1 STEPS_LIST="in-place aggressive" timeout 120 bash .dist/memory-steps.sh 0.0005 3 0.01
+      echo "--- capacity 8 GiB, restart 5, the matrix in place"
+      RESTART=5 SUFFIX=-8gib-inplace CAP_TIMEOUT=170 timeout 180 bash .dist/capacity.sh 8 3
+      RESTART=5 SUFFIX=-8gib-inplace CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 2
+      ;;
+    X)
+      echo "--- capacity 8 GiB, restart 5, the matrix in place"
+      RESTART=5 SUFFIX=-8gib-inplace CAP_TIMEOUT=170 timeout 180 bash .dist/capacity.sh 8 3
+      RESTART=5 SUFFIX=-8gib-inplace CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 2
       ;;
     V)
       timeout 80 bash .dist/gpu-check.sh no-bench
