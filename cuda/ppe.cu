@@ -153,6 +153,16 @@ extern "C" __global__ void offd_cols(const long* row_start, const unsigned* col,
     }
 }
 
+// The offd column of global column c: its index in the sorted col_map (m columns).
+__device__ inline int offd_slot(const int* col_map, int m, long c) {
+    int lo = 0, hi = m - 1;
+    while (lo < hi) {
+        int mid = (lo + hi) / 2;
+        if (col_map[mid] < c) lo = mid + 1; else hi = mid;
+    }
+    return lo;
+}
+
 // hypre's diag and offd arrays from the row offsets scanned above (n + 1 each) and the
 // sorted col_map_offd (m global columns).
 extern "C" __global__ void split_fill(const long* row_start, const unsigned* col,
@@ -180,12 +190,7 @@ extern "C" __global__ void split_fill(const long* row_start, const unsigned* col
             dj[d] = (int)(c - first);
             da[d++] = val[k];
         } else {
-            int lo = 0, hi = m - 1;
-            while (lo < hi) {
-                int mid = (lo + hi) / 2;
-                if (col_map[mid] < c) lo = mid + 1; else hi = mid;
-            }
-            oj[o] = lo;
+            oj[o] = offd_slot(col_map, m, c);
             oa[o++] = val[k];
         }
     }
@@ -209,12 +214,7 @@ extern "C" __global__ void split_offd_out(const long* row_start, const unsigned*
     for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
         long c = col[k];
         if (c >= first && c <= last) continue;
-        int lo = 0, hi = m - 1;
-        while (lo < hi) {
-            int mid = (lo + hi) / 2;
-            if (col_map[mid] < c) lo = mid + 1; else hi = mid;
-        }
-        oj[o] = lo;
+        oj[o] = offd_slot(col_map, m, c);
         oa[o++] = val[k];
     }
 }

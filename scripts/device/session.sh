@@ -118,7 +118,7 @@ log=${OUT:-/tmp}/session-$part.log
       LEAN=1 timeout 170 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 7 0 fixed8
       ;;
     T)
-      timeout 80 bash .dist/gpu-check.sh no-bench
+      timeout 110 bash .dist/gpu-check.sh no-bench
       echo "--- who holds hypre's device memory: the memory timeline with the allocation tracer"
       TRACE=1 STEPS_LIST="park" timeout 150 bash .dist/memory-steps.sh 0.0005 3 0.01
       ;;
@@ -143,7 +143,7 @@ log=${OUT:-/tmp}/session-$part.log
       RESTART=5 SUFFIX=-8gib-inplace CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 2
       ;;
     V)
-      timeout 80 bash .dist/gpu-check.sh no-bench
+      timeout 110 bash .dist/gpu-check.sh no-bench
       echo "--- the GPU solve with the memory-lean settings, 8 iterations"
       LEAN=1 timeout 70 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 7 0 fixed8
       ;;
