@@ -10,7 +10,8 @@
 # The workers' SPH buffers wait on the host during the AMG set-up (memory-steps.sh's
 # "park"); PARK=0 keeps them on the device.
 # RESTART sets GMRES's restart (default 10); ASSEMBLY the matrix's hand-over (default
-# in_place: hypre's diag block is the exported arrays; direct: hypre's own copy).
+# in_place: hypre's diag block is the exported arrays; direct: hypre's own copy); PMAX the
+# AMG's interpolation entries a row (default 4).
 # SUFFIX names the reports (cap<d>d$SUFFIX-capacity.*); CAP_TIMEOUT bounds each search (s).
 # AGGRESSIVE=1: the first AMG level coarsened aggressively as well (memory-steps.sh's
 # "aggressive"); the reports then go to $OUT/capacity/cap<d>d-aggressive-capacity.*.
@@ -22,16 +23,17 @@ out=${OUT:-/tmp}/capacity
 mkdir -p "$out"
 for d in $dims; do
   # The first probe near the answer (about 650 B a particle in 2D, 1,900 in 3D).
-  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" "${PARK:-1}" "${RESTART:-10}" "${ASSEMBLY:-in_place}" <<'PY'
+  python3 - "$d" "$budget" "${AGGRESSIVE:-0}" "${PARK:-1}" "${RESTART:-10}" "${ASSEMBLY:-in_place}" "${PMAX:-4}" <<'PY'
 import json, sys
 d, budget, aggressive = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "1"
 park, restart, assembly = sys.argv[4] == "1", int(sys.argv[5]), sys.argv[6]
+pmax = int(sys.argv[7])
 v = json.load(open(f"profiles/tgv{d}d.json"))
 v["name"] = f"cap{d}d"
 per = 650.0 if d == 2 else 1900.0
 v["particles"]["dp"] = 1.0 / int((0.85 * budget * 2**30 / per) ** (1.0 / d))
 amg = {"coarsening": "pmis", "interpolation": "extended_i", "smoother": "l1_jacobi",
-       "max_interp_elements": 4, "relax_order": 0, "keep_transpose": True}
+       "max_interp_elements": pmax, "relax_order": 0, "keep_transpose": True}
 if d == 3:
     amg["strong_threshold"] = 0.5
 if aggressive:

@@ -24,6 +24,7 @@
 #   bash .dist/session.sh W    the device-solve test (the matrix in place), the memory
 #                              timeline with it (traced)
 #   bash .dist/session.sh Y    the memory timeline (in place, aggressive; traced), then X
+#   bash .dist/session.sh Z    the GPU check, 3D capacity with Pmax 2 (8 GiB), 2D at 16 GiB
 #   bash .dist/session.sh X    capacity with the matrix in place (8 GiB, restart 5)
 #   bash .dist/session.sh T    the GPU check, then the memory timeline (parked) with hypre's
 #                              allocations traced by caller (cuda-alloc-trace.c)
@@ -136,6 +137,13 @@ log=${OUT:-/tmp}/session-$part.log
       echo "--- capacity 8 GiB, restart 5, the matrix in place"
       RESTART=5 SUFFIX=-8gib-inplace CAP_TIMEOUT=170 timeout 180 bash .dist/capacity.sh 8 3
       RESTART=5 SUFFIX=-8gib-inplace CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 2
+      ;;
+    Z)
+      timeout 110 bash .dist/gpu-check.sh no-bench
+      echo "--- capacity 3D 8 GiB, Pmax 2 (CPU: operator complexity 1.55 -> 1.37)"
+      PMAX=2 RESTART=5 SUFFIX=-8gib-pmax2 CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 3
+      echo "--- capacity 2D 16 GiB (the fixed context diluted)"
+      RESTART=5 SUFFIX=-16gib-inplace CAP_TIMEOUT=280 timeout 290 bash .dist/capacity.sh 16 2
       ;;
     X)
       echo "--- capacity 8 GiB, restart 5, the matrix in place"
