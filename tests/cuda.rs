@@ -226,23 +226,18 @@ fn cuda_hypre_solves_like_cpu_hypre() {
             "direct against ij N = {n}: velocity {du:e}, pressure {dp:e}"
         );
         eprintln!("  iterations direct {} ij {}", by[1].1, by[0].1);
-        let (du, dp) = common::field_diff(&by[2].0, &by[1].0);
-        eprintln!(
-            "CUDA hypre, SPH state parked on the host against not, N = {n}: velocity {du:.2e}, pressure {dp:.2e}"
-        );
-        assert!(
-            du == 0.0 && dp == 0.0 && by[2].1 == by[1].1,
-            "parked against not N = {n}: velocity {du:e}, pressure {dp:e}"
-        );
+        // Runs that must be the same to the bit: fields and iterations.
+        let bitwise = |a: usize, b: usize, what: &str| {
+            let (du, dp) = common::field_diff(&by[a].0, &by[b].0);
+            eprintln!("CUDA hypre, {what}, N = {n}: velocity {du:.2e}, pressure {dp:.2e}");
+            assert!(
+                du == 0.0 && dp == 0.0 && by[a].1 == by[b].1,
+                "{what} N = {n}: velocity {du:e}, pressure {dp:e}"
+            );
+        };
+        bitwise(2, 1, "SPH state parked on the host against not");
         // The exported arrays rewritten in place are the direct blocks to the bit (with
         // N > 1 the partitions' offd entries leave gaps, moved out in chunks).
-        let (du, dp) = common::field_diff(&by[3].0, &by[2].0);
-        eprintln!(
-            "CUDA hypre, the matrix in place against direct, N = {n}: velocity {du:.2e}, pressure {dp:.2e}"
-        );
-        assert!(
-            du == 0.0 && dp == 0.0 && by[3].1 == by[2].1,
-            "in place against direct N = {n}: velocity {du:e}, pressure {dp:e}"
-        );
+        bitwise(3, 2, "the matrix in place against direct");
     }
 }

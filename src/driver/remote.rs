@@ -406,7 +406,17 @@ pub fn split_rows<'g>(
         stream.synchronize().map_err(cuda)?;
     }
     device::take_busy_seconds().map_err(cuda)?;
-    let m = col_map_offd.len() as i32;
+    let split = SplitFill {
+        row_start: p_rs,
+        col: p_col,
+        val: p_val,
+        first: f,
+        last: l,
+        diag_at: diag_at.ptr(),
+        offd_at: offd_at.ptr(),
+        m: col_map_offd.len() as i32,
+        n: nn,
+    };
     if in_place {
         let chunks = if nnz_offd > 0 {
             let mut rs_h = vec![0usize; n + 1];
@@ -421,41 +431,15 @@ pub fn split_rows<'g>(
         let fill = Box::new(
             move |a: &crate::solver::ParCsrArrays| -> Result<(), String> {
                 let err = |e: device::CudaError| e.to_string();
-                let (mut d_at, mut o_at) = (diag_at.ptr(), offd_at.ptr());
-                let mut cm = a.col_map_offd as u64;
-                let mut m = m;
-                let mut di = a.diag_i as u64;
-                let (mut oi, mut oj, mut oa) =
-                    (a.offd_i as u64, a.offd_j as u64, a.offd_data as u64);
-                let (mut p_rs, mut p_col, mut p_val, mut f, mut l, mut nn) =
-                    (p_rs, p_col, p_val, f, l, nn);
+                let (mut p_rs, mut p_col, mut p_val, mut d_at) =
+                    (split.row_start, split.col, split.val, split.diag_at);
+                let (mut f, mut l, mut nn) = (split.first, split.last, split.n);
                 // SAFETY: the CSR mappings and the scanned offsets are live, hypre's row
                 // offsets hold n + 1 entries and its offd block the counted entries; the
                 // diag block is the exported arrays (p_col, p_val), each row rewritten
                 // within its own segment.
                 unsafe {
-                    gpu.launch(
-                        &stream,
-                        "split_offd_out",
-                        n + 1,
-                        &mut [
-                            arg(&mut p_rs),
-                            arg(&mut p_col),
-                            arg(&mut p_val),
-                            arg(&mut f),
-                            arg(&mut l),
-                            arg(&mut d_at),
-                            arg(&mut o_at),
-                            arg(&mut cm),
-                            arg(&mut m),
-                            arg(&mut di),
-                            arg(&mut oi),
-                            arg(&mut oj),
-                            arg(&mut oa),
-                            arg(&mut nn),
-                        ],
-                    )
-                    .map_err(err)?;
+                    split.launch(gpu, &stream, a, false).map_err(err)?;
                     gpu.launch(
                         &stream,
                         "diag_in_place",
@@ -514,7 +498,6 @@ pub fn split_rows<'g>(
                             .map_err(err)?;
                         }
                     }
-                    stream.synchronize().map_err(err)?;
                 }
                 stream.synchronize().map_err(err)?;
                 device::take_busy_seconds().map_err(err)?;
@@ -538,42 +521,10 @@ pub fn split_rows<'g>(
     }
     let fill = Box::new(
         move |a: &crate::solver::ParCsrArrays| -> Result<(), String> {
-            let (mut d_at, mut o_at) = (diag_at.ptr(), offd_at.ptr());
-            let mut cm = a.col_map_offd as u64;
-            let mut m = m;
-            let (mut di, mut dj, mut da) = (a.diag_i as u64, a.diag_j as u64, a.diag_data as u64);
-            let (mut oi, mut oj, mut oa) = (a.offd_i as u64, a.offd_j as u64, a.offd_data as u64);
-            let (mut p_rs, mut p_col, mut p_val, mut f, mut l, mut nn) =
-                (p_rs, p_col, p_val, f, l, nn);
             // SAFETY: the CSR mappings and the scanned offsets are live (moved in or held
             // by the caller), hypre's blocks hold n + 1 offsets and the counted entries,
             // col_map_offd m columns.
-            unsafe {
-                gpu.launch(
-                    &stream,
-                    "split_fill",
-                    n + 1,
-                    &mut [
-                        arg(&mut p_rs),
-                        arg(&mut p_col),
-                        arg(&mut p_val),
-                        arg(&mut f),
-                        arg(&mut l),
-                        arg(&mut d_at),
-                        arg(&mut o_at),
-                        arg(&mut cm),
-                        arg(&mut m),
-                        arg(&mut di),
-                        arg(&mut dj),
-                        arg(&mut da),
-                        arg(&mut oi),
-                        arg(&mut oj),
-                        arg(&mut oa),
-                        arg(&mut nn),
-                    ],
-                )
-                .map_err(|e| e.to_string())?;
-            }
+            unsafe { split.launch(gpu, &stream, a, true) }.map_err(|e| e.to_string())?;
             stream.synchronize().map_err(|e| e.to_string())?;
             device::take_busy_seconds().map_err(|e| e.to_string())?;
             drop((diag_at, offd_at));
@@ -593,6 +544,73 @@ pub fn split_rows<'g>(
         keep: Box::new(rows),
     };
     Ok((d, Box::new((rs, col, val))))
+}
+
+/// The exported rows and their scanned diag/offd offsets, as `split_fill` and
+/// `split_offd_out` (cuda/ppe.cu) read them.
+#[derive(Clone, Copy)]
+struct SplitFill {
+    row_start: u64,
+    col: u64,
+    val: u64,
+    first: i64,
+    last: i64,
+    diag_at: u64,
+    offd_at: u64,
+    m: i32,
+    n: i64,
+}
+
+impl SplitFill {
+    /// hypre's row offsets and offd block from the exported rows, and with `diag` its diag
+    /// block too (`split_fill`); without, the in-place assembly's first pass
+    /// (`split_offd_out`), the diag block being the exported arrays.
+    ///
+    /// # Safety
+    /// The exported rows and the offsets are live, `a`'s arrays hold n + 1 offsets and the
+    /// counted entries, its col_map_offd m columns.
+    unsafe fn launch(
+        self,
+        gpu: &Gpu,
+        stream: &device::Stream,
+        a: &crate::solver::ParCsrArrays,
+        diag: bool,
+    ) -> Result<(), device::CudaError> {
+        let SplitFill {
+            mut row_start,
+            mut col,
+            mut val,
+            mut first,
+            mut last,
+            mut diag_at,
+            mut offd_at,
+            mut m,
+            mut n,
+        } = self;
+        let mut cm = a.col_map_offd as u64;
+        let (mut di, mut dj, mut da) = (a.diag_i as u64, a.diag_j as u64, a.diag_data as u64);
+        let (mut oi, mut oj, mut oa) = (a.offd_i as u64, a.offd_j as u64, a.offd_data as u64);
+        let mut args = vec![
+            arg(&mut row_start),
+            arg(&mut col),
+            arg(&mut val),
+            arg(&mut first),
+            arg(&mut last),
+            arg(&mut diag_at),
+            arg(&mut offd_at),
+            arg(&mut cm),
+            arg(&mut m),
+            arg(&mut di),
+        ];
+        if diag {
+            args.extend([arg(&mut dj), arg(&mut da)]);
+        }
+        args.extend([arg(&mut oi), arg(&mut oj), arg(&mut oa), arg(&mut n)]);
+        let name = if diag { "split_fill" } else { "split_offd_out" };
+        // SAFETY: the arguments are the kernel's, in its order (cuda/ppe.cu); the arrays
+        // as the caller promises.
+        unsafe { gpu.launch(stream, name, (n + 1) as usize, &mut args) }
+    }
 }
 
 /// Rows [r0, r1) that the in-place assembly moves, together, from their exported segments

@@ -712,23 +712,19 @@ impl PpeSolver {
                 Ok(v)
             }
         };
-        let v = match lent {
-            Some((rb, rx)) => {
-                use mpi::collective::{CommunicatorCollectives, SystemOperation};
-                let mut global = 0i64;
-                comm.all_reduce_into(
-                    &i64::from(last - first + 1),
-                    &mut global,
-                    SystemOperation::sum(),
-                );
-                let global = global as i32;
+        let v = match (lent, &a) {
+            (Some((rb, rx)), Matrix::Par(m)) => {
+                // SAFETY: a live ParCSR matrix whose head direct_matrix checked; its global
+                // row count is the one direct_matrix summed over the ranks.
+                let global = unsafe { (*m.0).global_num_rows };
                 Vectors::Lent {
                     b: LentVector::new(raw, global, first, last, rb).map_err(h)?,
                     x: LentVector::new(raw, global, first, last, rx).map_err(h)?,
                     at: (rb.cast_const(), rx.cast_const()),
                 }
             }
-            None => Vectors::Ij {
+            // Vectors are lent only with a split matrix (Rows::Split → Matrix::Par).
+            _ => Vectors::Ij {
                 b: new_vector().map_err(h)?,
                 x: new_vector().map_err(h)?,
             },
