@@ -342,9 +342,36 @@ pub fn markdown(r: &Report) -> String {
     }
     o.push_str(
         "\nThe paper's Table 1 (particles per GB of V100 memory, h/dp = √2): 781,779 (2D) and \
-         255,779 (3D) on one GPU; 545,346 and 163,762 multi-GPU.\n",
+         255,779 (3D) on one GPU; 545,346 and 163,762 multi-GPU. Its GB is a GiB of the whole \
+         card: its single-GPU maximum, 24.8 M particles in 2D, is 31.7 of its 781,779, and a \
+         V100-SXM2-32GB has 31.75 GiB (34.09 GB of 10⁹ B).\n",
     );
+    if let Some(paper) = paper_single_gpu(r.dimensions, r.h_over_dp) {
+        for c in r.results.iter().filter(|c| c.partitions == 1) {
+            let per_gb = c.particles_per_gib * 1e9 / GIB;
+            let _ = writeln!(
+                o,
+                "\nN = 1 against the paper's {paper}: {:.3}× a GiB (its unit); {:.3}× with a GB \
+                 of 10⁹ B ({per_gb:.0} a GB).",
+                c.particles_per_gib / paper,
+                per_gb / paper
+            );
+        }
+    }
     o
+}
+
+/// The paper's single-GPU particles per GB (per GiB of device memory, see `markdown`) for
+/// h/dp = √2, the only smoothing length its Table 1 gives.
+fn paper_single_gpu(dimensions: usize, h_over_dp: f64) -> Option<f64> {
+    if (h_over_dp - std::f64::consts::SQRT_2).abs() > 1e-6 {
+        return None;
+    }
+    match dimensions {
+        2 => Some(781_779.0),
+        3 => Some(255_779.0),
+        _ => None,
+    }
 }
 
 impl Chart for Report {
@@ -432,5 +459,44 @@ mod tests {
         let k1 = model_cells(&probes[..1], 50_000_000.0, 2).unwrap();
         assert!(k1 < 200.0 && k1 > 150.0, "{k1}");
         assert!(model_cells(&[], 1.0, 2).is_none());
+    }
+
+    #[test]
+    fn the_report_compares_with_the_paper_per_gib() {
+        let probe = |cells, particles| Probe {
+            cells,
+            dp: 1.0 / cells as f64,
+            particles: Some(particles),
+            peak_bytes: Some(8 << 30),
+            main_loop_bytes: Some(8 << 30),
+            fits: true,
+            failure: None,
+        };
+        let parts = 12_952_801u64;
+        let c = Capacity {
+            partitions: 1,
+            largest: probe(3592, parts),
+            next: probe(3593, 12_960_000),
+            particles_per_gib: parts as f64 / 8.0,
+            particles_per_partition: parts as f64,
+            peak_over_main_loop: Some(1.0),
+            probes: Vec::new(),
+        };
+        let mut r = Report {
+            profile: "cap2d".into(),
+            dimensions: 2,
+            h_over_dp: std::f64::consts::SQRT_2,
+            backend: "cuda".into(),
+            memory: Memory::Device,
+            budget_bytes: 8 << 30,
+            results: vec![c],
+        };
+        // 1,619,100 a GiB = 2.071 × 781,779; a GB of 10⁹ B: 1,507,918 = 1.929 ×.
+        let md = markdown(&r);
+        assert!(md.contains("2.071× a GiB"), "{md}");
+        assert!(md.contains("1.929× with a GB"), "{md}");
+        // No paper figure for another smoothing length.
+        r.h_over_dp = 3f64.sqrt();
+        assert!(!markdown(&r).contains("× a GiB"));
     }
 }
