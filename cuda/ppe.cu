@@ -163,6 +163,20 @@ __device__ inline int offd_slot(const int* col_map, int m, long c) {
     return lo;
 }
 
+// Row i's entries outside the diag block, in the row's order, to hypre's offd block from
+// slot o (split_fill and split_offd_out).
+__device__ inline void offd_out_row(const long* row_start, const unsigned* col,
+                                    const double* val, long first, long last,
+                                    const int* col_map, int m, long i, int o, int* oj,
+                                    double* oa) {
+    for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
+        long c = col[k];
+        if (c >= first && c <= last) continue;
+        oj[o] = offd_slot(col_map, m, c);
+        oa[o++] = val[k];
+    }
+}
+
 // hypre's diag and offd arrays from the row offsets scanned above (n + 1 each) and the
 // sorted col_map_offd (m global columns).
 extern "C" __global__ void split_fill(const long* row_start, const unsigned* col,
@@ -175,7 +189,7 @@ extern "C" __global__ void split_fill(const long* row_start, const unsigned* col
     di[i] = diag_at[i];
     oi[i] = offd_at[i];
     if (i == n) return;
-    int d = diag_at[i], o = offd_at[i];
+    int d = diag_at[i];
     // The diagonal first (hypre's smoothers read it there), then the row's order.
     for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
         if ((long)col[k] == first + i) {
@@ -185,15 +199,11 @@ extern "C" __global__ void split_fill(const long* row_start, const unsigned* col
     }
     for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
         long c = col[k];
-        if (c == first + i) continue;
-        if (c >= first && c <= last) {
-            dj[d] = (int)(c - first);
-            da[d++] = val[k];
-        } else {
-            oj[o] = offd_slot(col_map, m, c);
-            oa[o++] = val[k];
-        }
+        if (c == first + i || c < first || c > last) continue;
+        dj[d] = (int)(c - first);
+        da[d++] = val[k];
     }
+    offd_out_row(row_start, col, val, first, last, col_map, m, i, offd_at[i], oj, oa);
 }
 
 // In-place assembly (`solver.assembly = in_place`): hypre's diag block is the exported
@@ -210,13 +220,7 @@ extern "C" __global__ void split_offd_out(const long* row_start, const unsigned*
     di[i] = diag_at[i];
     oi[i] = offd_at[i];
     if (i == n) return;
-    int o = offd_at[i];
-    for (long k = row_start[i]; k < row_start[i + 1]; ++k) {
-        long c = col[k];
-        if (c >= first && c <= last) continue;
-        oj[o] = offd_slot(col_map, m, c);
-        oa[o++] = val[k];
-    }
+    offd_out_row(row_start, col, val, first, last, col_map, m, i, offd_at[i], oj, oa);
 }
 
 // 2. Each row in its own segment: the diagonal first, then the row's other diag-block
