@@ -26,10 +26,12 @@
 #                 from sparse products, hypre's AggInterpType 5)
 #   mm-interp     extended+i interpolation in matrix-matrix form (hypre's 17)
 # STEPS_LIST overrides the runs (e.g. "recomputed mm-interp"); TRACE=1 records who holds
-# hypre's device memory (below).
+# hypre's device memory (below); PMAX sets the AMG's interpolation entries a row (default
+# 4) and tags the runs' names (mem3d-in-place-pmax2).
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp2=${1:-0.0005} steps=${2:-3} dp3=${3:-0.01}
+tag=${PMAX:+-pmax$PMAX}
 here=$(cd "$(dirname "$0")" && pwd)
 # TRACE=1: each run under cuda-alloc-trace.so (built by pack.sh), and its hypre
 # allocations by caller at the peak and in the main loop ($out/<run>-alloc.<pid>.md).
@@ -38,9 +40,9 @@ out=${OUT:-/tmp}/memory-steps
 mkdir -p "$out"
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 mk() { # name base dp step
-  python3 - "$@" "$steps" <<'PY'
+  python3 - "$@" "$steps" "${PMAX:-4}" <<'PY'
 import json, sys
-name, base, dp, step, steps = sys.argv[1:6]
+name, base, dp, step, steps, pmax = sys.argv[1:7]
 order = ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
          "hypre-spgemm", "park", "in-place", "aggressive", "mm-interp"]
 k = order.index(step)
@@ -48,7 +50,7 @@ v = json.load(open(base))
 v["name"] = name
 v["particles"]["dp"] = float(dp)
 amg = {"coarsening": "pmis", "interpolation": "mm_extended_i" if k >= 10 else "extended_i",
-       "smoother": "l1_jacobi", "max_interp_elements": 4, "relax_order": 0,
+       "smoother": "l1_jacobi", "max_interp_elements": int(pmax), "relax_order": 0,
        "keep_transpose": k < 4 or k >= 8}
 if v["dimensions"] == 3:
     amg["strong_threshold"] = 0.5
@@ -91,15 +93,15 @@ run() { # name
   cp /tmp/$name/{memory.md,memory.svg,timing.md} "/tmp/memory-steps-runs/$name/" 2>/dev/null
 }
 for step in ${STEPS_LIST:-before free-early direct restart10 no-transpose recomputed}; do
-  mk "mem2d-$step" profiles/tgv2d.json "$dp2" "$step"
-  run "mem2d-$step"
+  mk "mem2d-$step$tag" profiles/tgv2d.json "$dp2" "$step"
+  run "mem2d-$step$tag"
 done
 for step in ${STEPS_LIST:-before recomputed}; do
-  mk "mem3d-$step" profiles/tgv3d.json "$dp3" "$step"
-  run "mem3d-$step"
+  mk "mem3d-$step$tag" profiles/tgv3d.json "$dp3" "$step"
+  run "mem3d-$step$tag"
 done
 python3 - "$out" <<'PY' | tee "$out/memory-steps.md"
-import json, os, sys
+import glob, json, os, sys
 out = sys.argv[1]
 cps = ["Create Particles", "Create Neighbour List", "Build PPE", "Pass PPE to Solver",
        "Free Original PPE", "Set Up Solver", "Start Main Loop", "End Main Loop"]
@@ -108,8 +110,10 @@ rows = []
 for d in ("mem2d", "mem3d"):
     for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
                  "hypre-spgemm", "park", "in-place", "aggressive", "mm-interp"]:
-        name = f"{d}-{step}"
-        f = f"{out}/{name}-memory.json"
+      # Untagged first, then the PMAX-tagged runs of the step.
+      tagged = sorted(glob.glob(f"{out}/{d}-{step}-pmax*-memory.json"))
+      for f in [f"{out}/{d}-{step}-memory.json"] + tagged:
+        name = os.path.basename(f)[: -len("-memory.json")]
         if not os.path.exists(f):
             continue
         mem = json.load(open(f)); met = json.load(open(f"{out}/{name}-metrics.json"))
