@@ -19,6 +19,7 @@ const CASES: &[(&str, &str)] = &[
     ("wrong_type.json", "particles.dp"),
     ("unknown_smoother.json", "solver.amg.smoother"),
     ("device_solve_falgout.json", "solver.amg.coarsening"),
+    ("trunc_factor_one.json", "solver.amg.trunc_factor"),
     ("unknown_spgemm.json", "solver.spgemm"),
     (
         "device_aggressive_multipass.json",

@@ -197,3 +197,32 @@ fn amg_statistics_are_printed_when_asked() {
         }
     }
 }
+
+/// `solver.amg.trunc_factor` reaches hypre: dropping the small interpolation entries makes a
+/// sparser hierarchy (a lower operator complexity in hypre's statistics).
+#[test]
+fn interpolation_truncation_thins_the_hierarchy() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().unwrap();
+    let complexity = |trunc: f64| {
+        let v = common::profile_with("tgv2d", |v| {
+            v["name"] = format!("tgv2d-trunc-{trunc}").into();
+            v["time"]["end_time"] = 0.002.into();
+            v["solver"]["amg"]["print_statistics"] = true.into();
+            v["solver"]["amg"]["interpolation"] = "extended_i".into();
+            v["solver"]["amg"]["max_interp_elements"] = 0.into();
+            v["solver"]["amg"]["trunc_factor"] = trunc.into();
+        });
+        let (o, _) = common::run_profile_n(tmp.path(), &v, 1, &[]);
+        assert!(o.status.success(), "{}", common::text(&o));
+        let out = String::from_utf8_lossy(&o.stdout).to_string();
+        let x = out
+            .split("operator = ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|t| t.parse::<f64>().ok());
+        x.unwrap_or_else(|| panic!("no operator complexity in: {out}"))
+    };
+    let (full, cut) = (complexity(0.0), complexity(0.5));
+    assert!(cut < full - 1e-3, "trunc 0.5: {cut}, none: {full}");
+}

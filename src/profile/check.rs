@@ -207,6 +207,12 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             format!("must lie in (0, 1), got {}", a.strong_threshold),
         );
     }
+    if !(a.trunc_factor >= 0.0 && a.trunc_factor < 1.0) {
+        return err(
+            "solver.amg.trunc_factor",
+            format!("must lie in [0, 1), got {}", a.trunc_factor),
+        );
+    }
     if a.relax_order.is_some_and(|o| o > 1) {
         return err(
             "solver.amg.relax_order",

@@ -400,6 +400,10 @@ pub struct AmgOptions {
     /// Most interpolation entries a row (0: no limit).
     #[serde(default)]
     pub max_interp_elements: u32,
+    /// Interpolation truncation, in [0, 1): a row's entries smaller in size than this
+    /// fraction of its largest are dropped (hypre's `TruncFactor`); 0: none.
+    #[serde(default)]
+    pub trunc_factor: f64,
     /// Cycle shape.
     #[serde(default)]
     pub cycle: Cycle,
@@ -460,6 +464,7 @@ impl Default for AmgOptions {
             max_levels: levels_default(),
             strong_threshold: theta_default(),
             max_interp_elements: 0,
+            trunc_factor: 0.0,
             cycle: Cycle::default(),
             relax_order: None,
             keep_transpose: false,

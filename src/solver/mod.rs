@@ -745,6 +745,7 @@ impl PpeSolver {
             result::HYPRE_BoomerAMGSetMaxLevels(amg.0, am.max_levels as i32).map_err(h)?;
             result::HYPRE_BoomerAMGSetStrongThreshold(amg.0, am.strong_threshold).map_err(h)?;
             result::HYPRE_BoomerAMGSetPMaxElmts(amg.0, am.max_interp_elements as i32).map_err(h)?;
+            result::HYPRE_BoomerAMGSetTruncFactor(amg.0, am.trunc_factor).map_err(h)?;
             result::HYPRE_BoomerAMGSetCycleType(amg.0, cycle_code(am.cycle)).map_err(h)?;
             // As a preconditioner: one cycle, no tolerance.
             result::HYPRE_BoomerAMGSetMaxIter(amg.0, 1).map_err(h)?;

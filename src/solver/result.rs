@@ -117,6 +117,7 @@ checked! {
     HYPRE_BoomerAMGSetMaxLevels(s: Solver, v: Int);
     HYPRE_BoomerAMGSetStrongThreshold(s: Solver, v: Real);
     HYPRE_BoomerAMGSetPMaxElmts(s: Solver, v: Int);
+    HYPRE_BoomerAMGSetTruncFactor(s: Solver, v: Real);
     HYPRE_BoomerAMGSetCycleType(s: Solver, v: Int);
     HYPRE_BoomerAMGSetMaxIter(s: Solver, v: Int);
     HYPRE_BoomerAMGSetTol(s: Solver, v: Real);

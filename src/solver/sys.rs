@@ -268,6 +268,7 @@ hypre_api! {
     pub fn HYPRE_BoomerAMGSetMaxLevels(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetStrongThreshold(solver: HYPRE_Solver, v: HYPRE_Real) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetPMaxElmts(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
+    pub fn HYPRE_BoomerAMGSetTruncFactor(solver: HYPRE_Solver, v: HYPRE_Real) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetCycleType(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetMaxIter(solver: HYPRE_Solver, v: HYPRE_Int) -> HYPRE_Int;
     pub fn HYPRE_BoomerAMGSetTol(solver: HYPRE_Solver, v: HYPRE_Real) -> HYPRE_Int;
