@@ -25,8 +25,9 @@
 #                              timeline with it (traced)
 #   bash .dist/session.sh Y    the memory timeline (in place, aggressive; traced), then X
 #   bash .dist/session.sh Z    the GPU check, 3D capacity with Pmax 2 (8 GiB), 2D at 16 GiB
-#   bash .dist/session.sh Q    3D capacity with Pmax 2 (8 GiB), the GPU check, the memory
-#                              timeline traced (2D and 3D, in place, Pmax 2), 3D with Pmax 3
+#   bash .dist/session.sh Q    3D capacity with Pmax 2 (8 GiB), then the GPU check
+#   bash .dist/session.sh Q2   the memory timeline traced (2D and 3D, in place, Pmax 2), then
+#                              3D capacity with Pmax 3
 #   bash .dist/session.sh X    capacity with the matrix in place (8 GiB, restart 5)
 #   bash .dist/session.sh T    the GPU check, then the memory timeline (parked) with hypre's
 #                              allocations traced by caller (cuda-alloc-trace.c)
@@ -151,6 +152,8 @@ log=${OUT:-/tmp}/session-$part.log
       echo "--- capacity 3D 8 GiB, Pmax 2 (CPU: operator complexity 1.55 -> 1.37)"
       PMAX=2 RESTART=5 SUFFIX=-8gib-pmax2 CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 3
       timeout 110 bash .dist/gpu-check.sh no-bench
+      ;;
+    Q2)
       echo "--- the memory timeline with Pmax 2, hypre's allocations traced"
       PMAX=2 TRACE=1 STEPS_LIST="in-place" timeout 100 bash .dist/memory-steps.sh 0.0005 3 0.01 \
         | tail -30
