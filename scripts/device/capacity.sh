@@ -12,6 +12,7 @@
 # RESTART sets GMRES's restart (default 10); ASSEMBLY the matrix's hand-over (default
 # in_place: hypre's diag block is the exported arrays; direct: hypre's own copy); PMAX the
 # AMG's interpolation entries a row (default 4).
+# RAP_CHUNKS=K: the CUDA hypre with the Galerkin product in K row blocks (env.sh).
 # SUFFIX names the reports (cap<d>d$SUFFIX-capacity.*); CAP_TIMEOUT bounds each search (s).
 # AGGRESSIVE=1: the first AMG level coarsened aggressively as well (memory-steps.sh's
 # "aggressive"); the reports then go to $OUT/capacity/cap<d>d-aggressive-capacity.*.

@@ -27,11 +27,12 @@
 #   mm-interp     extended+i interpolation in matrix-matrix form (hypre's 17)
 # STEPS_LIST overrides the runs (e.g. "recomputed mm-interp"); TRACE=1 records who holds
 # hypre's device memory (below); PMAX sets the AMG's interpolation entries a row (default
-# 4) and tags the runs' names (mem3d-in-place-pmax2).
+# 4) and tags the runs' names (mem3d-in-place-pmax2); RAP_CHUNKS=K runs them with the
+# CUDA hypre whose Galerkin product is in K row blocks (env.sh), tagged -rapK.
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp2=${1:-0.0005} steps=${2:-3} dp3=${3:-0.01}
-tag=${PMAX:+-pmax$PMAX}
+tag=${PMAX:+-pmax$PMAX}${RAP_CHUNKS:+-rap$RAP_CHUNKS}
 here=$(cd "$(dirname "$0")" && pwd)
 # TRACE=1: each run under cuda-alloc-trace.so (built by pack.sh), and its hypre
 # allocations by caller at the peak and in the main loop ($out/<run>-alloc.<pid>.md).
@@ -110,8 +111,9 @@ rows = []
 for d in ("mem2d", "mem3d"):
     for step in ["before", "free-early", "direct", "restart10", "no-transpose", "recomputed",
                  "hypre-spgemm", "park", "in-place", "aggressive", "mm-interp"]:
-      # Untagged first, then the PMAX-tagged runs of the step.
-      tagged = sorted(glob.glob(f"{out}/{d}-{step}-pmax*-memory.json"))
+      # Untagged first, then the tagged runs of the step (PMAX, RAP_CHUNKS).
+      tagged = sorted(set(glob.glob(f"{out}/{d}-{step}-pmax*-memory.json") +
+                          glob.glob(f"{out}/{d}-{step}-rap*-memory.json")))
       for f in [f"{out}/{d}-{step}-memory.json"] + tagged:
         name = os.path.basename(f)[: -len("-memory.json")]
         if not os.path.exists(f):

@@ -38,3 +38,10 @@ if [ -f "$cuda_hypre" ]; then
   xz -T0 -6 -c "$cuda_hypre" > .dist/libHYPRE-cuda.so.xz
   du -sh .dist/libHYPRE-cuda.so.xz | sed 's/^/pack: /'
 fi
+# And the one with the Galerkin product in row blocks (build-rapchunks.sh), if made:
+# env.sh uses it when RAP_CHUNKS is set.
+rap_hypre=$(dirname "$cuda_hypre")/libHYPRE-cuda-rapchunks.so
+if [ -f "$rap_hypre" ]; then
+  xz -T0 -6 -c "$rap_hypre" > .dist/libHYPRE-cuda-rapchunks.so.xz
+  du -sh .dist/libHYPRE-cuda-rapchunks.so.xz | sed 's/^/pack: /'
+fi

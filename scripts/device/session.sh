@@ -28,6 +28,9 @@
 #   bash .dist/session.sh Q    3D capacity with Pmax 2 (8 GiB), then the GPU check
 #   bash .dist/session.sh Q2   the memory timeline traced (2D and 3D, in place, Pmax 2), then
 #                              3D capacity with Pmax 3
+#   bash .dist/session.sh K    the memory timeline (in place, traced) with stock hypre and
+#                              with the Galerkin product in 8 row blocks (rap-chunks.patch:
+#                              the same iterations expected), 3D capacity with it, the GPU check
 #   bash .dist/session.sh X    capacity with the matrix in place (8 GiB, restart 5)
 #   bash .dist/session.sh T    the GPU check, then the memory timeline (parked) with hypre's
 #                              allocations traced by caller (cuda-alloc-trace.c)
@@ -159,6 +162,15 @@ log=${OUT:-/tmp}/session-$part.log
         | tail -30
       echo "--- capacity 3D 8 GiB, Pmax 3"
       PMAX=3 RESTART=5 SUFFIX=-8gib-pmax3 CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 3
+      ;;
+    K)
+      echo "--- the timeline, stock hypre, then the Galerkin product in 8 row blocks (traced)"
+      TRACE=1 STEPS_LIST="in-place" timeout 90 bash .dist/memory-steps.sh 0.0005 3 0.01 | tail -8
+      RAP_CHUNKS=8 TRACE=1 STEPS_LIST="in-place" timeout 90 bash .dist/memory-steps.sh 0.0005 3 0.01 \
+        | tail -8
+      echo "--- capacity 3D 8 GiB, the Galerkin product in 8 row blocks"
+      RAP_CHUNKS=8 RESTART=5 SUFFIX=-8gib-rap8 CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 3
+      timeout 110 bash .dist/gpu-check.sh no-bench
       ;;
     X)
       echo "--- capacity 8 GiB, restart 5, the matrix in place"
