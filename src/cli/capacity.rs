@@ -491,7 +491,7 @@ mod tests {
             budget_bytes: 8 << 30,
             results: vec![c],
         };
-        // 1,619,100 a GiB = 2.071 × 781,779; a GB of 10⁹ B: 1,507,918 = 1.929 ×.
+        // 1,619,100 a GiB = 2.071 × 781,779; a GB of 10⁹ B: 1,507,904 = 1.929 ×.
         let md = markdown(&r);
         assert!(md.contains("2.071× a GiB"), "{md}");
         assert!(md.contains("1.929× with a GB"), "{md}");
