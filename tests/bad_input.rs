@@ -20,6 +20,7 @@ const CASES: &[(&str, &str)] = &[
     ("unknown_smoother.json", "solver.amg.smoother"),
     ("device_solve_falgout.json", "solver.amg.coarsening"),
     ("trunc_factor_one.json", "solver.amg.trunc_factor"),
+    ("galerkin_blocks_on_host.json", "solver.galerkin_row_blocks"),
     ("unknown_spgemm.json", "solver.spgemm"),
     (
         "device_aggressive_multipass.json",

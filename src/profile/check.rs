@@ -219,6 +219,12 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             "must be 0 (lexicographic) or 1 (C/F)",
         );
     }
+    if s.galerkin_row_blocks > 1 && s.location != crate::profile::SolverLocation::Device {
+        return err(
+            "solver.galerkin_row_blocks",
+            "the row-block Galerkin product is in the CUDA hypre's set-up: use solver.location = device (or 0)",
+        );
+    }
     if s.location == crate::profile::SolverLocation::Device {
         // What hypre's BoomerAMG runs on a GPU (hypre 2.32 manual, "GPU-supported options").
         use crate::profile::{AggressiveInterpolation, Coarsening, Interpolation, Smoother};

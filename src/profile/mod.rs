@@ -296,6 +296,12 @@ pub struct SolverOptions {
     /// with cuSPARSE, whose work buffers make a set-up spike). Ignored on the host.
     #[serde(default)]
     pub spgemm: SpGemm,
+    /// The AMG set-up's Galerkin products R·A·P in this many row blocks of R, each block's
+    /// product staged in host memory (`location = device` only): the fine level's A·P,
+    /// the largest array of a 3D set-up, is never formed. Needs the hypre of
+    /// `scripts/hypre-cuda/build-rapchunks.sh`; 0 or 1: hypre's own product.
+    #[serde(default)]
+    pub galerkin_row_blocks: u32,
     /// Where a CUDA worker keeps the SPH buffers it does not export (positions, neighbour
     /// lists, both velocities, stored coefficients) between the PPE's assembly and the
     /// end of the AMG set-up: `device`, or `host` (copied to host memory once the PPE is
@@ -374,6 +380,7 @@ impl Default for SolverOptions {
             assembly: Assembly::default(),
             free_exported: FreeExported::default(),
             spgemm: SpGemm::default(),
+            galerkin_row_blocks: 0,
             sph_state_during_setup: Residence::default(),
         }
     }

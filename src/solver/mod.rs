@@ -478,6 +478,15 @@ impl PpeSolver {
                 (api.HYPRE_SetSpGemmUseVendor)(vendor)
             })
             .map_err(h)?;
+            if params.galerkin_row_blocks > 1 {
+                let set = sys::rap_chunks_setter()
+                    .map_err(|m| h(HypreError::local("solver.galerkin_row_blocks", m)))?;
+                // SAFETY: a scalar setting the patched hypre reads in its Galerkin products.
+                result::check("eisph_HYPRE_SetRapChunks", unsafe {
+                    set(params.galerkin_row_blocks as i32)
+                })
+                .map_err(h)?;
+            }
         }
         let lent = match &rows {
             Rows::Split(d) => d.lent_vectors,

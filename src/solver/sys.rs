@@ -402,6 +402,27 @@ pub struct CsrHead {
     pub data: *mut HYPRE_Real,
 }
 
+/// `eisph_HYPRE_SetRapChunks` of a hypre built by `scripts/hypre-cuda/build-rapchunks.sh`
+/// (the Galerkin product in row blocks, `solver.galerkin_row_blocks`), or why the loaded
+/// hypre lacks it.
+pub fn rap_chunks_setter() -> Result<unsafe extern "C" fn(HYPRE_Int) -> HYPRE_Int, String> {
+    let a = api();
+    // SAFETY: rap-chunks.patch defines it as `HYPRE_Int (HYPRE_Int)` with C linkage; the
+    // library stays loaded (the `API` static).
+    unsafe {
+        a._lib
+            .get::<unsafe extern "C" fn(HYPRE_Int) -> HYPRE_Int>(b"eisph_HYPRE_SetRapChunks\0")
+    }
+    .map(|f| *f)
+    .map_err(|_| {
+        format!(
+            "{}: no eisph_HYPRE_SetRapChunks: solver.galerkin_row_blocks needs the hypre \
+                 of scripts/hypre-cuda/build-rapchunks.sh",
+            a.path
+        )
+    })
+}
+
 static GPU_API: std::sync::OnceLock<Result<GpuApi, String>> = std::sync::OnceLock::new();
 
 /// The GPU-only calls of the loaded hypre, or why it lacks them.
