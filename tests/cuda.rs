@@ -241,3 +241,92 @@ fn cuda_hypre_solves_like_cpu_hypre() {
         bitwise(3, 2, "the matrix in place against direct");
     }
 }
+
+/// The hypre of `scripts/hypre-cuda/build-rapchunks.sh` (`EISPH_HYPRE_CUDA_RAPCHUNKS`):
+/// without `solver.galerkin_row_blocks` it is the stock build to the bit; with 8 row
+/// blocks the same answers to the solver tolerance and the same iterations (±1 a step);
+/// and a stock hypre asked
+/// for row blocks is a clear error. Skipped without a GPU or without those builds.
+#[test]
+fn cuda_hypre_row_block_galerkin_product() {
+    let tmp = tempfile::tempdir().unwrap();
+    if !gpu_present(tmp.path()) {
+        return;
+    }
+    let (Ok(stock), Ok(patched)) = (
+        std::env::var("EISPH_HYPRE_CUDA"),
+        std::env::var("EISPH_HYPRE_CUDA_RAPCHUNKS"),
+    ) else {
+        eprintln!("skipped: EISPH_HYPRE_CUDA or EISPH_HYPRE_CUDA_RAPCHUNKS is not set");
+        return;
+    };
+    let v = common::profile_with("tgv3d", |v| {
+        v["name"] = "tgv3d-rapblocks".into();
+        v["particles"]["dp"] = (1.0 / 24.0).into();
+        v["time"]["end_time"] = 0.004.into();
+        v["output"] = serde_json::json!({ "fields": true, "lines": false });
+        v["solver"] = serde_json::json!({
+            "tolerance": 1e-10, "location": "device", "assembly": "in_place",
+            "sph_state_during_setup": "host",
+            "amg": { "coarsening": "pmis", "interpolation": "extended_i",
+                     "smoother": "l1_jacobi", "max_interp_elements": 4,
+                     "strong_threshold": 0.5, "relax_order": 0, "keep_transpose": true }
+        });
+    });
+    let run = |w: &serde_json::Value, n: usize, hypre: &str| {
+        common::run_profile_with(tmp.path(), w, n, &["--backend", "cuda"], |c| {
+            c.env("EISPH_HYPRE", hypre).env_remove("EISPH_RAP_CHUNKS");
+        })
+    };
+    for n in [1, 2] {
+        let mut out = Vec::new();
+        for (hypre, blocks) in [(&stock, 0), (&patched, 0), (&patched, 8)] {
+            let mut w = v.clone();
+            w["name"] = format!("tgv3d-rapblocks-{blocks}-{}", out.len()).into();
+            w["solver"]["galerkin_row_blocks"] = blocks.into();
+            let (o, dir) = run(&w, n, hypre);
+            assert!(
+                o.status.success(),
+                "N = {n}, {blocks} blocks: {}",
+                common::text(&o)
+            );
+            out.push((
+                common::read_fields(&dir),
+                metrics(&dir)["solver_iterations"].clone(),
+            ));
+        }
+        let (du, dp) = common::field_diff(&out[1].0, &out[0].0);
+        eprintln!("patched hypre without row blocks against stock, N = {n}: {du:.2e} {dp:.2e}");
+        assert!(du == 0.0 && dp == 0.0 && out[1].1 == out[0].1, "N = {n}");
+        let (du, dp) = common::field_diff(&out[2].0, &out[0].0);
+        eprintln!(
+            "8 row blocks against stock, N = {n}: velocity {du:.2e}, pressure {dp:.2e}; \
+             iterations {} (stock {})",
+            out[2].1, out[0].1
+        );
+        assert!(du <= 1e-8 && dp <= 1e-7, "N = {n}: {du:e} {dp:e}");
+        // Another association of the same sums: a step may end one iteration apart.
+        let its = |x: &serde_json::Value| -> Vec<i64> {
+            x.as_array()
+                .unwrap()
+                .iter()
+                .map(|i| i.as_i64().unwrap())
+                .collect()
+        };
+        let (a, b) = (its(&out[2].1), its(&out[0].1));
+        assert!(
+            a.len() == b.len() && a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 1),
+            "N = {n}: iterations {a:?} against {b:?}"
+        );
+    }
+    // A stock hypre asked for row blocks: a clear error, not a silent stock product.
+    let mut w = v.clone();
+    w["name"] = "tgv3d-rapblocks-stock".into();
+    w["solver"]["galerkin_row_blocks"] = 8.into();
+    let (o, _) = run(&w, 1, &stock);
+    let t = common::text(&o);
+    assert!(
+        !o.status.success() && t.contains("eisph_HYPRE_SetRapChunks"),
+        "{t}"
+    );
+}

@@ -22,13 +22,17 @@ if [ -f .dist/libHYPRE-cuda.so.xz ]; then
     [ -d "$d" ] && export LD_LIBRARY_PATH=$LD_LIBRARY_PATH:$d
   done
 fi
-# RAP_CHUNKS=K: the CUDA hypre with the Galerkin product in K row blocks
-# (scripts/hypre-cuda/rap-chunks.patch) in EISPH_HYPRE_CUDA's place, and K for it.
+# The CUDA hypre with the Galerkin product in row blocks (scripts/hypre-cuda/
+# rap-chunks.patch), when carried: EISPH_HYPRE_CUDA_RAPCHUNKS. RAP_CHUNKS=K puts it in
+# EISPH_HYPRE_CUDA's place, with K for it.
+if [ -f .dist/libHYPRE-cuda-rapchunks.so.xz ]; then
+  [ -f /tmp/eisph-lib/libHYPRE-cuda-rapchunks.so ] ||
+    xz -dc .dist/libHYPRE-cuda-rapchunks.so.xz > /tmp/eisph-lib/libHYPRE-cuda-rapchunks.so
+  export EISPH_HYPRE_CUDA_RAPCHUNKS=/tmp/eisph-lib/libHYPRE-cuda-rapchunks.so
+fi
 if [ -n "${RAP_CHUNKS:-}" ]; then
-  if [ -f .dist/libHYPRE-cuda-rapchunks.so.xz ]; then
-    [ -f /tmp/eisph-lib/libHYPRE-cuda-rapchunks.so ] ||
-      xz -dc .dist/libHYPRE-cuda-rapchunks.so.xz > /tmp/eisph-lib/libHYPRE-cuda-rapchunks.so
-    export EISPH_HYPRE_CUDA=/tmp/eisph-lib/libHYPRE-cuda-rapchunks.so EISPH_RAP_CHUNKS=$RAP_CHUNKS
+  if [ -n "${EISPH_HYPRE_CUDA_RAPCHUNKS:-}" ]; then
+    export EISPH_HYPRE_CUDA=$EISPH_HYPRE_CUDA_RAPCHUNKS EISPH_RAP_CHUNKS=$RAP_CHUNKS
   else
     echo "env: RAP_CHUNKS set but no .dist/libHYPRE-cuda-rapchunks.so.xz" >&2
   fi

@@ -170,7 +170,8 @@ log=${OUT:-/tmp}/session-$part.log
         | tail -8
       echo "--- capacity 3D 8 GiB, the Galerkin product in 8 row blocks"
       RAP_CHUNKS=8 RESTART=5 SUFFIX=-8gib-rap8 CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 3
-      timeout 110 bash .dist/gpu-check.sh no-bench
+      # With cuda_hypre_row_block_galerkin_product (3D, N = 1 and 2): a longer bound.
+      timeout 160 bash .dist/gpu-check.sh no-bench
       ;;
     X)
       echo "--- capacity 8 GiB, restart 5, the matrix in place"
