@@ -228,7 +228,7 @@ fn main() {
     let code = match execute(cli) {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("eisph: error: {e}");
+            say_error(&e);
             e.exit_code()
         }
     };
@@ -254,11 +254,20 @@ fn load_for_run(path: &std::path::Path, size: usize) -> Result<Profile, RunError
     Ok(p)
 }
 
+/// `eisph: error: …` on standard error in one write: mpirun's own abort message shares the
+/// stream and would otherwise land inside the line (a pipe keeps one write of under 4 KiB
+/// whole).
+fn say_error(e: &dyn std::fmt::Display) {
+    use std::io::Write;
+    let line = format!("eisph: error: {e}\n");
+    let _ = std::io::stderr().lock().write_all(line.as_bytes());
+}
+
 /// A rank-0 failure: with other ranks, say it and end the whole job (MPI_Abort: they may
 /// be asleep on their doorbells); alone, hand it back to `main`.
 fn fail(world: &mpi::topology::SimpleCommunicator, e: RunError) -> RunError {
     if world.size() > 1 {
-        eprintln!("eisph: error: {e}");
+        say_error(&e);
         world.abort(e.exit_code());
     }
     e
@@ -342,7 +351,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
                 // rank 0 before it spoke), and all finalise MPI on the way out.
                 Err(e) => {
                     if rank == 0 {
-                        eprintln!("eisph: error: {e}");
+                        say_error(&e);
                     }
                     mpi::collective::CommunicatorCollectives::barrier(&world);
                     drop(universe);
@@ -351,7 +360,7 @@ fn execute(cli: Cli) -> Result<(), RunError> {
             };
             if rank > 0 {
                 if let Err(e) = eisph::solver_rank::run(&p, &world, inject_failure) {
-                    eprintln!("eisph: error: rank {rank}: {e}");
+                    say_error(&format!("rank {rank}: {e}"));
                     world.abort(e.exit_code());
                 }
                 return Ok(());
