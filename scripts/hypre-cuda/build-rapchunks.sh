@@ -28,5 +28,6 @@ rm -f libHYPRE-rapchunks.so
 # The tree back to stock.
 cp /tmp/csr_matop_device.c.stock ../seq_mv/csr_matop_device.c
 (cd ../seq_mv && rm -f csr_matop_device.obj && make csr_matop_device.obj > /tmp/rapchunks-obj.log 2>&1)
-strings "$out/libHYPRE-cuda-rapchunks.so" | grep -q EISPH_RAP_CHUNKS
+# (grep -c reads all its input: grep -q would end nm early, and pipefail would fail here.)
+nm -D "$out/libHYPRE-cuda-rapchunks.so" | grep -c eisph_HYPRE_SetRapChunks > /dev/null
 ls -la "$out/libHYPRE-cuda-rapchunks.so"
