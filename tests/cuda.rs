@@ -245,8 +245,8 @@ fn cuda_hypre_solves_like_cpu_hypre() {
 /// The hypre of `scripts/hypre-cuda/build-rapchunks.sh` (`EISPH_HYPRE_CUDA_RAPCHUNKS`):
 /// without `solver.galerkin_row_blocks` it is the stock build to the bit; with 8 row
 /// blocks the same answers to the solver tolerance and the same iterations (±1 a step);
-/// and a stock hypre asked
-/// for row blocks is a clear error. Skipped without a GPU or without those builds.
+/// and a stock hypre asked for row blocks is a clear error. Skipped without a GPU or
+/// without those builds.
 #[test]
 fn cuda_hypre_row_block_galerkin_product() {
     let tmp = tempfile::tempdir().unwrap();

@@ -192,19 +192,25 @@ pub enum Rows<'a> {
     Split(SplitRows<'a>),
 }
 
+/// A Drop's destruction through one of hypre's GPU calls (loaded when the object was
+/// made): a failure is logged, never a panic.
+fn gpu_destroy(call: &'static str, destroy: impl FnOnce(&sys::GpuApi) -> sys::HYPRE_Int) {
+    if let Ok(d) = sys::gpu_api() {
+        if let Err(e) = result::check(call, destroy(d)) {
+            tracing::warn!("{e}");
+        }
+    }
+}
+
 /// A ParCSR matrix built directly ([`SplitRows`]), destroyed with hypre's own call.
 struct ParCsr(*mut sys::ParCsrHead);
 impl Drop for ParCsr {
     fn drop(&mut self) {
-        // SAFETY: created by hypre_ParCSRMatrixCreate (the direct API was loaded then) and
-        // destroyed only here.
-        if let Ok(d) = sys::gpu_api() {
-            if let Err(e) = result::check("hypre_ParCSRMatrixDestroy", unsafe {
-                (d.hypre_ParCSRMatrixDestroy)(self.0)
-            }) {
-                tracing::warn!("{e}");
-            }
-        }
+        gpu_destroy("hypre_ParCSRMatrixDestroy", |d| {
+            // SAFETY: created by hypre_ParCSRMatrixCreate (the direct API was loaded then)
+            // and destroyed only here.
+            unsafe { (d.hypre_ParCSRMatrixDestroy)(self.0) }
+        });
     }
 }
 
@@ -246,15 +252,11 @@ impl Drop for IjVector {
 struct LentVector(*mut sys::ParVectorHead);
 impl Drop for LentVector {
     fn drop(&mut self) {
-        // SAFETY: created by hypre_ParVectorCreate (the GPU calls were loaded then) and
-        // destroyed only here; its values are not hypre's (owns_data 0), so not freed.
-        if let Ok(d) = sys::gpu_api() {
-            if let Err(e) = result::check("hypre_ParVectorDestroy", unsafe {
-                (d.hypre_ParVectorDestroy)(self.0)
-            }) {
-                tracing::warn!("{e}");
-            }
-        }
+        gpu_destroy("hypre_ParVectorDestroy", |d| {
+            // SAFETY: created by hypre_ParVectorCreate (the GPU calls were loaded then) and
+            // destroyed only here; its values are not hypre's (owns_data 0), so not freed.
+            unsafe { (d.hypre_ParVectorDestroy)(self.0) }
+        });
     }
 }
 

@@ -97,22 +97,28 @@ macro_rules! hypre_api {
 }
 
 impl Api {
+    /// The loaded library's symbol `name` (NUL-terminated), or None where it has none.
+    ///
+    /// # Safety
+    /// `T` must be the symbol's type (a function pointer of its signature).
+    unsafe fn symbol<T: Copy>(&self, name: &[u8]) -> Option<T> {
+        // SAFETY: the caller vouches for `T`; the library stays loaded (the `API` static).
+        unsafe { self._lib.get::<T>(name) }.ok().map(|f| *f)
+    }
+
     /// `cudaSetDevice(device)` through the CUDA runtime this hypre links (found among the
     /// library's dependencies); an error naming the library when it links none: a CPU
     /// build, which cannot take device buffers.
     pub fn cuda_set_device(&self, device: i32) -> Result<(), String> {
         // SAFETY: cudaSetDevice has this signature in every CUDA runtime.
-        let f = unsafe {
-            self._lib
-                .get::<unsafe extern "C" fn(i32) -> i32>(b"cudaSetDevice\0")
-        }
-        .map_err(|_| {
-            format!(
-                "{} is a CPU build of hypre (it links no CUDA runtime); solver.location = \
+        let f = unsafe { self.symbol::<unsafe extern "C" fn(i32) -> i32>(b"cudaSetDevice\0") }
+            .ok_or_else(|| {
+                format!(
+                    "{} is a CPU build of hypre (it links no CUDA runtime); solver.location = \
                  device needs a CUDA build, named by EISPH_HYPRE",
-                self.path
-            )
-        })?;
+                    self.path
+                )
+            })?;
         // SAFETY: a plain runtime call with an ordinal.
         match unsafe { f(device) } {
             0 => Ok(()),
@@ -410,11 +416,9 @@ pub fn rap_chunks_setter() -> Result<unsafe extern "C" fn(HYPRE_Int) -> HYPRE_In
     // SAFETY: rap-chunks.patch defines it as `HYPRE_Int (HYPRE_Int)` with C linkage; the
     // library stays loaded (the `API` static).
     unsafe {
-        a._lib
-            .get::<unsafe extern "C" fn(HYPRE_Int) -> HYPRE_Int>(b"eisph_HYPRE_SetRapChunks\0")
+        a.symbol::<unsafe extern "C" fn(HYPRE_Int) -> HYPRE_Int>(b"eisph_HYPRE_SetRapChunks\0")
     }
-    .map(|f| *f)
-    .map_err(|_| {
+    .ok_or_else(|| {
         format!(
             "{}: no eisph_HYPRE_SetRapChunks: solver.galerkin_row_blocks needs the hypre \
                  of scripts/hypre-cuda/build-rapchunks.sh",
@@ -434,15 +438,15 @@ pub fn gpu_api() -> Result<&'static GpuApi, String> {
                 ($name:ident) => {{
                     // SAFETY: the symbol has the field's signature in hypre 2.32's headers
                     // (parcsr_mv/protos.h); the library stays loaded (the `API` static).
-                    let f = unsafe { a._lib.get(concat!(stringify!($name), "\0").as_bytes()) }
-                        .map_err(|_| {
+                    unsafe { a.symbol(concat!(stringify!($name), "\0").as_bytes()) }.ok_or_else(
+                        || {
                             format!(
                                 "{}: no {} (a CUDA build of hypre 2.32 has it)",
                                 a.path,
                                 stringify!($name)
                             )
-                        })?;
-                    *f
+                        },
+                    )?
                 }};
             }
             Ok(GpuApi {
