@@ -8,6 +8,8 @@
 # LEAN=1: the device runs with the memory-lean settings of capacity.sh (recomputed
 # coefficients and stencil neighbour lists, restart 10, the matrix in place, the SPH state
 # on the host during the set-up); names end in -lean.
+# RAP_CHUNKS=K: the CUDA hypre with the Galerkin product in K row blocks (env.sh); names
+# end in -rapK.
 set -uo pipefail
 source "$(dirname "$0")/env.sh"
 dp2=${1:-0.00025} dp3=${2:-0.00641025641025641} steps=${3:-5} ranks=${4:-16}
@@ -52,7 +54,7 @@ run() { # name np
   cp "/tmp/$name/timing.md" "$out/$name-timing.md" 2>/dev/null
   cp "/tmp/$name/memory.md" "$out/$name-memory.md" 2>/dev/null
 }
-lean=$([ "${LEAN:-0}" = 1 ] && echo -lean)
+lean=$([ "${LEAN:-0}" = 1 ] && echo -lean)${RAP_CHUNKS:+-rap$RAP_CHUNKS}
 for mode in $modes; do
   mk "tgv2d-dev-$mode$lean" profiles/tgv2d.json "$dp2" device "$mode"
   EISPH_HYPRE=$EISPH_HYPRE_CUDA run "tgv2d-dev-$mode$lean" 1

@@ -31,6 +31,8 @@
 #   bash .dist/session.sh K    the memory timeline (in place, traced) with stock hypre and
 #                              with the Galerkin product in 8 row blocks (rap-chunks.patch:
 #                              the same iterations expected), 3D capacity with it, the GPU check
+#   bash .dist/session.sh K2   the GPU check, 3D capacity with aggressive coarsening and 8 row
+#                              blocks, the memory-lean GPU solve's speed stock and with them
 #   bash .dist/session.sh X    capacity with the matrix in place (8 GiB, restart 5)
 #   bash .dist/session.sh T    the GPU check, then the memory timeline (parked) with hypre's
 #                              allocations traced by caller (cuda-alloc-trace.c)
@@ -172,6 +174,15 @@ log=${OUT:-/tmp}/session-$part.log
       RAP_CHUNKS=8 RESTART=5 SUFFIX=-8gib-rap8 CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 3
       # With cuda_hypre_row_block_galerkin_product (3D, N = 1 and 2): a longer bound.
       timeout 160 bash .dist/gpu-check.sh no-bench
+      ;;
+    K2)
+      timeout 170 bash .dist/gpu-check.sh no-bench
+      echo "--- capacity 3D 8 GiB, aggressive coarsening, the Galerkin product in 8 row blocks"
+      AGGRESSIVE=1 RAP_CHUNKS=8 RESTART=5 SUFFIX=-8gib-aggressive-rap8 CAP_TIMEOUT=150 \
+        timeout 160 bash .dist/capacity.sh 8 3
+      echo "--- the memory-lean GPU solve, 8 iterations: stock hypre, then 8 row blocks"
+      LEAN=1 timeout 80 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 7 0 fixed8
+      RAP_CHUNKS=8 LEAN=1 timeout 80 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 7 0 fixed8
       ;;
     X)
       echo "--- capacity 8 GiB, restart 5, the matrix in place"
