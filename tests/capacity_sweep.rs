@@ -142,6 +142,53 @@ fn sweep_runs_the_grid_and_marks_the_front() {
 }
 
 #[test]
+fn a_sweep_cut_short_keeps_the_points_it_measured() {
+    // The CPU points run first; the device-solve points cannot start without a CUDA
+    // hypre, which ends the sweep with an error: the CPU points must be on disk.
+    let tmp = tempfile::tempdir().unwrap();
+    let v = common::profile_with("tgv2d", |v| {
+        v["name"] = "cut".into();
+        v["time"]["end_time"] = 0.05.into();
+    });
+    let path = tmp.path().join("cut.json");
+    std::fs::write(&path, v.to_string()).unwrap();
+    let out = tmp.path().join("sweep");
+    let o = common::command(
+        1,
+        &[
+            "sweep",
+            path.to_str().unwrap(),
+            "--dp",
+            "0.05,0.025",
+            "--backend",
+            "cpu,cuda-hypre",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    )
+    .env_remove("EISPH_HYPRE_CUDA")
+    .current_dir(tmp.path())
+    .output()
+    .unwrap();
+    assert!(!o.status.success(), "{}", common::text(&o));
+    assert!(
+        common::text(&o).contains("EISPH_HYPRE_CUDA"),
+        "{}",
+        common::text(&o)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let pts = s["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 2, "{s}");
+    for p in pts {
+        assert_eq!(p["backend"], "cpu");
+        assert_eq!(p["status"], "completed", "{p}");
+    }
+    let md = std::fs::read_to_string(out.join("sweep.md")).unwrap();
+    assert!(md.contains("0.025"), "{md}");
+}
+
+#[test]
 fn bad_sweep_and_capacity_arguments_are_clear_errors() {
     let tmp = tempfile::tempdir().unwrap();
     let tgv = common::repo().join("profiles/tgv2d.json");

@@ -107,7 +107,14 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         indicatif::ProgressStyle::with_template("sweep {pos}/{len} [{elapsed}] {msg}")
             .expect("a valid template"),
     );
-    let mut points = Vec::new();
+    // The tables are written again after every point, so a sweep cut short (a time limit,
+    // a killed job) keeps what it measured; the chart is drawn once, at the end.
+    let mut s = Sweep {
+        profile: p.name.clone(),
+        error_kind: error_kind(p).into(),
+        partitions: g.partitions,
+        points: Vec::new(),
+    };
     for (backend, tol, h, dp) in combos {
         let mut q = p.clone();
         q.name = format!("{}-dp{dp}-h{h:.4}-tol{tol:e}-{backend}", p.name);
@@ -127,7 +134,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         });
         let peak_device_bytes = f.peak_device_bytes();
         let peak_host_bytes = f.peak_host_bytes();
-        points.push(Point {
+        s.points.push(Point {
             dp,
             h_over_dp: h,
             tolerance: tol,
@@ -151,15 +158,10 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
             front_time: false,
             front_memory: false,
         });
+        mark_fronts(&mut s.points);
+        write_tables(&s, out)?;
     }
     bar.finish_and_clear();
-    mark_fronts(&mut points);
-    let s = Sweep {
-        profile: p.name.clone(),
-        error_kind: error_kind(p).into(),
-        partitions: g.partitions,
-        points,
-    };
     write_all(&s, out)?;
     Ok(s)
 }
@@ -197,10 +199,15 @@ fn read(dir: &Path) -> Result<Sweep, RunError> {
 }
 
 fn write_all(s: &Sweep, out: &Path) -> Result<(), RunError> {
+    write_tables(s, out)?;
+    chart::write(s, out, "sweep")
+}
+
+/// `sweep.json`, `sweep.csv` and `sweep.md`: everything but the chart.
+fn write_tables(s: &Sweep, out: &Path) -> Result<(), RunError> {
     write_json_atomic(&out.join("sweep.json"), s)?;
     write_atomic(&out.join("sweep.csv"), csv(s).as_bytes())?;
-    write_atomic(&out.join("sweep.md"), markdown(s).as_bytes())?;
-    chart::write(s, out, "sweep")
+    write_atomic(&out.join("sweep.md"), markdown(s).as_bytes())
 }
 
 fn mark_fronts(points: &mut [Point]) {
