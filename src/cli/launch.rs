@@ -54,7 +54,8 @@ fn cuda_hypre() -> Result<String, RunError> {
 
 /// A profile's solve moved to the device: the location, and those AMG options that hypre
 /// does not run on a GPU replaced by the nearest that it does (PMIS, extended+i, ℓ1-Jacobi,
-/// relaxation order 0); the rest as the profile has them.
+/// relaxation order 0), the transposes of P kept unless the profile says not to; the rest
+/// as the profile has them.
 pub fn device_solve(q: &mut Profile) {
     use crate::profile::{Coarsening, Interpolation, Smoother, SolverLocation};
     let a = &mut q.solver.amg;
@@ -65,6 +66,7 @@ pub fn device_solve(q: &mut Profile) {
     }
     a.smoother = Smoother::L1Jacobi;
     a.relax_order = Some(0);
+    a.keep_transpose.get_or_insert(true);
 }
 
 impl Launch {
@@ -237,4 +239,33 @@ pub fn run(
         memory: read("memory.json"),
         dir,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tgv2d() -> Profile {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/profiles/tgv2d.json");
+        crate::profile::load(std::path::Path::new(path)).unwrap()
+    }
+
+    #[test]
+    fn the_device_solve_keeps_the_transposes_unless_told_not_to() {
+        let mut q = tgv2d();
+        assert_eq!(
+            q.solver.amg.keep_transpose, None,
+            "hypre's default when absent"
+        );
+        device_solve(&mut q);
+        assert_eq!(q.solver.amg.keep_transpose, Some(true));
+        let mut q = tgv2d();
+        q.solver.amg.keep_transpose = Some(false);
+        device_solve(&mut q);
+        assert_eq!(
+            q.solver.amg.keep_transpose,
+            Some(false),
+            "the profile's own choice"
+        );
+    }
 }

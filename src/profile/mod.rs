@@ -418,10 +418,12 @@ pub struct AmgOptions {
     /// default. 0 is the one for GPUs.
     #[serde(default)]
     pub relax_order: Option<u32>,
-    /// Keep the transposes of the interpolation operators (faster GPU solves, more memory;
-    /// without them a CUDA hypre transposes each level's P for every restriction).
+    /// Keep the transposes of the interpolation operators; absent: hypre's default, which
+    /// keeps them with a CUDA hypre and not on the CPU. `false` on the GPU makes hypre
+    /// transpose each level's P for every restriction: the same answers, a slower solve
+    /// (1.5–2.4× the wall time of the small GPU sweep points) and no lower peak.
     #[serde(default)]
-    pub keep_transpose: bool,
+    pub keep_transpose: Option<bool>,
     /// Levels coarsened aggressively, from the finest (hypre's `AggNumLevels`); 0: none.
     /// Fewer and smaller coarse levels: less memory in the set-up and the hierarchy, often
     /// more iterations.
@@ -474,7 +476,7 @@ impl Default for AmgOptions {
             trunc_factor: 0.0,
             cycle: Cycle::default(),
             relax_order: None,
-            keep_transpose: false,
+            keep_transpose: None,
             aggressive_levels: 0,
             aggressive_interpolation: AggressiveInterpolation::default(),
             print_statistics: false,

@@ -766,10 +766,12 @@ impl PpeSolver {
             if let Some(o) = am.relax_order {
                 result::HYPRE_BoomerAMGSetRelaxOrder(amg.0, o as i32).map_err(h)?;
             }
-            // Set either way: a CUDA hypre keeps them unless told not to (hypre 2.32's
-            // device default is 1), the CPU build does not.
-            result::HYPRE_BoomerAMGSetKeepTranspose(amg.0, i32::from(am.keep_transpose))
-                .map_err(h)?;
+            // Only where the profile says: hypre 2.32's default is 1 on the device, 0 on
+            // the CPU (until the ninth session `false` was passed by default and a device
+            // profile without the field transposed P every restriction).
+            if let Some(k) = am.keep_transpose {
+                result::HYPRE_BoomerAMGSetKeepTranspose(amg.0, i32::from(k)).map_err(h)?;
+            }
             if am.aggressive_levels > 0 {
                 result::HYPRE_BoomerAMGSetAggNumLevels(amg.0, am.aggressive_levels as i32)
                     .map_err(h)?;
