@@ -71,15 +71,21 @@ fn capacity_finds_the_largest_lattice_within_the_budget() {
     }
 }
 
+/// tgv2d to t = 0.05 (a sweep's points in a second or two), written as `dir/NAME.json`.
+fn short_tgv2d(dir: &std::path::Path, name: &str) -> std::path::PathBuf {
+    let v = common::profile_with("tgv2d", |v| {
+        v["name"] = name.into();
+        v["time"]["end_time"] = 0.05.into();
+    });
+    let path = dir.join(format!("{name}.json"));
+    std::fs::write(&path, v.to_string()).unwrap();
+    path
+}
+
 #[test]
 fn sweep_runs_the_grid_and_marks_the_front() {
     let tmp = tempfile::tempdir().unwrap();
-    let v = common::profile_with("tgv2d", |v| {
-        v["name"] = "sw".into();
-        v["time"]["end_time"] = 0.05.into();
-    });
-    let path = tmp.path().join("sw.json");
-    std::fs::write(&path, v.to_string()).unwrap();
+    let path = short_tgv2d(tmp.path(), "sw");
     let out = tmp.path().join("sweep");
     let o = common::run(
         &[
@@ -146,12 +152,7 @@ fn a_sweep_cut_short_keeps_the_points_it_measured() {
     // The CPU points run first; the device-solve points cannot start without a CUDA
     // hypre, which ends the sweep with an error: the CPU points must be on disk.
     let tmp = tempfile::tempdir().unwrap();
-    let v = common::profile_with("tgv2d", |v| {
-        v["name"] = "cut".into();
-        v["time"]["end_time"] = 0.05.into();
-    });
-    let path = tmp.path().join("cut.json");
-    std::fs::write(&path, v.to_string()).unwrap();
+    let path = short_tgv2d(tmp.path(), "cut");
     let out = tmp.path().join("sweep");
     let o = common::command(
         1,
