@@ -1,4 +1,5 @@
 # Small-problem GPU solve latency: tgv2d dp 0.0025 (165,649 particles), 1e-12, 200 steps,
+# Part of session.sh L; names its runs lat-<knob> in $OUT.
 # the sweep's device settings, one knob at a time.
 source .dist/env.sh
 nvidia-smi --query-gpu=name --format=csv,noheader

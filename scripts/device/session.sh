@@ -31,6 +31,8 @@
 #   bash .dist/session.sh K    the memory timeline (in place, traced) with stock hypre and
 #                              with the Galerkin product in 8 row blocks (rap-chunks.patch:
 #                              the same iterations expected), 3D capacity with it, the GPU check
+#   bash .dist/session.sh L    the small GPU solve per knob (latency.sh), then the GPU sweep
+#                              points again (the keep_transpose fix of the ninth session)
 #   bash .dist/session.sh K2   the GPU check, 3D capacity with aggressive coarsening and 8 row
 #                              blocks, the memory-lean GPU solve's speed stock and with them
 #   bash .dist/session.sh X    capacity with the matrix in place (8 GiB, restart 5)
@@ -174,6 +176,18 @@ log=${OUT:-/tmp}/session-$part.log
       RAP_CHUNKS=8 RESTART=5 SUFFIX=-8gib-rap8 CAP_TIMEOUT=150 timeout 160 bash .dist/capacity.sh 8 3
       # With cuda_hypre_row_block_galerkin_product (3D, N = 1 and 2): a longer bound.
       timeout 160 bash .dist/gpu-check.sh no-bench
+      ;;
+    L)
+      echo "--- the small GPU solve's time a step, one knob at a time (keep_transpose's default)"
+      timeout 100 bash .dist/latency.sh
+      source .dist/env.sh
+      echo "--- the sweep's GPU points again (the fifth session's: 10.2 s and 24.2 s at dp 0.0025)"
+      timeout 170 eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01,0.005,0.0025 \
+        --h-over-dp 1.4142135623730951 --tolerance 1e-6,1e-12 --backend cuda-hypre \
+        --out /tmp/sweep-gpu > "${OUT:-/tmp}/sweep-gpu.log" 2>&1
+      echo "sweep: rc $?"
+      mkdir -p "${OUT:-/tmp}/sweep-gpu" && cp /tmp/sweep-gpu/sweep.* "${OUT:-/tmp}/sweep-gpu/" 2>/dev/null
+      cat /tmp/sweep-gpu/sweep.md 2>/dev/null
       ;;
     K2)
       timeout 170 bash .dist/gpu-check.sh no-bench
