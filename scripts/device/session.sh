@@ -47,6 +47,18 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 [ -d .dist ] || cd ..
 part=${1:-A}
+# The speed-accuracy sweep of tgv2d with the GPU solve (h/dp = sqrt 2, 1e-6 and 1e-12):
+# gpu_sweep TIMEOUT_S DP_LIST; its log and files land in $OUT (the tables kept point by
+# point if the time runs out).
+gpu_sweep() {
+  ( source .dist/env.sh
+    timeout "$1" eisph sweep profiles/tgv2d.json --dp "$2" \
+      --h-over-dp 1.4142135623730951 --tolerance 1e-6,1e-12 --backend cuda-hypre \
+      --out /tmp/sweep-gpu > "${OUT:-/tmp}/sweep-gpu.log" 2>&1
+    echo "sweep: rc $?"; tail -3 "${OUT:-/tmp}/sweep-gpu.log"
+    mkdir -p "${OUT:-/tmp}/sweep-gpu" && cp /tmp/sweep-gpu/sweep.* "${OUT:-/tmp}/sweep-gpu/" 2>/dev/null
+    cat /tmp/sweep-gpu/sweep.md 2>/dev/null )
+}
 log=${OUT:-/tmp}/session-$part.log
 {
   date -u
@@ -180,14 +192,8 @@ log=${OUT:-/tmp}/session-$part.log
     L)
       echo "--- the small GPU solve's time a step, one knob at a time (keep_transpose's default)"
       timeout 100 bash .dist/latency.sh
-      source .dist/env.sh
       echo "--- the sweep's GPU points again (the fifth session's: 10.2 s and 24.2 s at dp 0.0025)"
-      timeout 170 eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01,0.005,0.0025 \
-        --h-over-dp 1.4142135623730951 --tolerance 1e-6,1e-12 --backend cuda-hypre \
-        --out /tmp/sweep-gpu > "${OUT:-/tmp}/sweep-gpu.log" 2>&1
-      echo "sweep: rc $?"
-      mkdir -p "${OUT:-/tmp}/sweep-gpu" && cp /tmp/sweep-gpu/sweep.* "${OUT:-/tmp}/sweep-gpu/" 2>/dev/null
-      cat /tmp/sweep-gpu/sweep.md 2>/dev/null
+      gpu_sweep 170 0.04,0.02,0.01,0.005,0.0025
       ;;
     K2)
       timeout 170 bash .dist/gpu-check.sh no-bench
@@ -225,26 +231,14 @@ log=${OUT:-/tmp}/session-$part.log
         timeout 90 bash .dist/cavity3d.sh 0.015625 1 30
       echo "--- solve speed"
       timeout 280 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 4 16 "fixed8 tol12"
-      source .dist/env.sh
       echo "--- sweep, the GPU solve (merged here with the CPU sweep of docs/figures/sweep-tgv2d)"
-      timeout 170 eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01,0.005,0.0025,0.00125 \
-        --h-over-dp 1.4142135623730951 --tolerance 1e-6,1e-12 --backend cuda-hypre \
-        --out /tmp/sweep-gpu > /tmp/sweep-gpu.log 2>&1
-      echo "sweep: rc $?"; tail -3 /tmp/sweep-gpu.log
-      mkdir -p "${OUT:-/tmp}/sweep-gpu" && cp /tmp/sweep-gpu/sweep.* "${OUT:-/tmp}/sweep-gpu/" 2>/dev/null
-      cat /tmp/sweep-gpu/sweep.md 2>/dev/null
+      gpu_sweep 170 0.04,0.02,0.01,0.005,0.0025,0.00125
       ;;
     I)
       echo "--- solve speed"
       timeout 270 bash .dist/gpu-solve.sh 0.00025 0.00641025641025641 4 16 "fixed8 tol12"
-      source .dist/env.sh
       echo "--- sweep, the GPU solve (merged here with the CPU sweep of docs/figures/sweep-tgv2d)"
-      timeout 130 eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01,0.005,0.0025 \
-        --h-over-dp 1.4142135623730951 --tolerance 1e-6,1e-12 --backend cuda-hypre \
-        --out /tmp/sweep-gpu > /tmp/sweep-gpu.log 2>&1
-      echo "sweep: rc $?"; tail -3 /tmp/sweep-gpu.log
-      mkdir -p "${OUT:-/tmp}/sweep-gpu" && cp /tmp/sweep-gpu/sweep.* "${OUT:-/tmp}/sweep-gpu/" 2>/dev/null
-      cat /tmp/sweep-gpu/sweep.md 2>/dev/null
+      gpu_sweep 130 0.04,0.02,0.01,0.005,0.0025
       ;;
     C)
       SOLVE=device LIMIT_S=560 timeout 580 bash .dist/cavity3d.sh 0.015625 1 30

@@ -240,32 +240,3 @@ pub fn run(
         dir,
     })
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn tgv2d() -> Profile {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/profiles/tgv2d.json");
-        crate::profile::load(std::path::Path::new(path)).unwrap()
-    }
-
-    #[test]
-    fn the_device_solve_keeps_the_transposes_unless_told_not_to() {
-        let mut q = tgv2d();
-        assert_eq!(
-            q.solver.amg.keep_transpose, None,
-            "hypre's default when absent"
-        );
-        device_solve(&mut q);
-        assert_eq!(q.solver.amg.keep_transpose, Some(true));
-        let mut q = tgv2d();
-        q.solver.amg.keep_transpose = Some(false);
-        device_solve(&mut q);
-        assert_eq!(
-            q.solver.amg.keep_transpose,
-            Some(false),
-            "the profile's own choice"
-        );
-    }
-}

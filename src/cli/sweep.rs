@@ -107,14 +107,16 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         indicatif::ProgressStyle::with_template("sweep {pos}/{len} [{elapsed}] {msg}")
             .expect("a valid template"),
     );
-    // The tables are written again after every point, so a sweep cut short (a time limit,
-    // a killed job) keeps what it measured; the chart is drawn once, at the end.
+    // The tables are written at the start and again after every point, so a sweep cut
+    // short (a time limit, a killed job) keeps what it measured; the chart is drawn once,
+    // at the end.
     let mut s = Sweep {
         profile: p.name.clone(),
         error_kind: error_kind(p).into(),
         partitions: g.partitions,
         points: Vec::new(),
     };
+    write_tables(&s, out)?;
     for (backend, tol, h, dp) in combos {
         let mut q = p.clone();
         q.name = format!("{}-dp{dp}-h{h:.4}-tol{tol:e}-{backend}", p.name);
@@ -162,7 +164,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         write_tables(&s, out)?;
     }
     bar.finish_and_clear();
-    write_all(&s, out)?;
+    chart::write(&s, out, "sweep")?;
     Ok(s)
 }
 
@@ -489,7 +491,8 @@ mod tests {
     }
 
     /// The shipped profiles (Falgout, classical, hybrid GS by default) become valid for a
-    /// device solve, keeping what the GPU runs as it was.
+    /// device solve, keeping what the GPU runs as it was; the transposes of P kept unless
+    /// the profile says not to.
     #[test]
     fn device_solve_makes_a_profile_gpu_capable() {
         for name in ["tgv2d", "ldc3d"] {
@@ -502,9 +505,19 @@ mod tests {
                 "{name}: default AMG on the GPU"
             );
             let theta = q.solver.amg.strong_threshold;
+            assert_eq!(q.solver.amg.keep_transpose, None, "{name}: hypre's default");
+            let mut told = q.clone();
             device_solve(&mut q);
             crate::profile::check(&q).unwrap();
             assert_eq!(q.solver.amg.strong_threshold, theta);
+            assert_eq!(q.solver.amg.keep_transpose, Some(true), "{name}");
+            told.solver.amg.keep_transpose = Some(false);
+            device_solve(&mut told);
+            assert_eq!(
+                told.solver.amg.keep_transpose,
+                Some(false),
+                "{name}: its own"
+            );
         }
     }
 

@@ -421,7 +421,7 @@ pub struct AmgOptions {
     /// Keep the transposes of the interpolation operators; absent: hypre's default, which
     /// keeps them with a CUDA hypre and not on the CPU. `false` on the GPU makes hypre
     /// transpose each level's P for every restriction: the same answers, a slower solve
-    /// (1.5–2.4× the wall time of the small GPU sweep points) and no lower peak.
+    /// (1.5–3.1× the wall time of the GPU sweep's points up to 165,649 particles) and no lower peak.
     #[serde(default)]
     pub keep_transpose: Option<bool>,
     /// Levels coarsened aggressively, from the finest (hypre's `AggNumLevels`); 0: none.
