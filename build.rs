@@ -4,6 +4,9 @@
 //! `nvidia-cuda-nvcc` (site-packages/nvidia/cu13/bin). Without nvcc the build goes on, CPU
 //! only, and says so once; with EISPH_REQUIRE_KERNELS=1 (CI) a missing nvcc is an error.
 //! A kernel that does not compile fails the build with nvcc's log.
+//! With or without nvcc, every kernel's parameter types are read from its declaration
+//! (`extern "C" __global__ void name(…)`) into `SIGNATURES`, against which each launch's
+//! arguments are checked (src/backend/cuda/device.rs).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -53,6 +56,7 @@ fn main() {
     sources.retain(|p| p.extension().is_some_and(|e| e == "cu"));
     sources.sort();
     let mut table = String::new();
+    let signatures = signatures(&sources);
     match find_nvcc() {
         Some(nvcc) => {
             for src in &sources {
@@ -71,7 +75,7 @@ fn main() {
                 out.join("kernels.rs"),
                 format!(
                     "/// (compute capability × 10, module, PTX) of every kernel file.\n\
-                     pub const PTX: &[(u32, &str, &str)] = &[\n{table}];\n"
+                     pub const PTX: &[(u32, &str, &str)] = &[\n{table}];\n{signatures}"
                 ),
             )
             .expect("write kernels.rs");
@@ -89,11 +93,46 @@ fn main() {
             );
             std::fs::write(
                 out.join("kernels.rs"),
-                "/// No kernels: this build found no nvcc.\npub const PTX: &[(u32, &str, &str)] = &[];\n",
+                format!(
+                    "/// No kernels: this build found no nvcc.\n\
+                     pub const PTX: &[(u32, &str, &str)] = &[];\n{signatures}"
+                ),
             )
             .expect("write kernels.rs");
         }
     }
+}
+
+/// `SIGNATURES`: (kernel, its parameters' C types) for every `extern "C" __global__`
+/// function of the sources, the types without `const` and without the parameter's name
+/// ("double*", "unsigned char*", "long", "Sph").
+fn signatures(sources: &[PathBuf]) -> String {
+    let mut rows = String::new();
+    for src in sources {
+        let text = std::fs::read_to_string(src).expect("read a kernel file");
+        let mut rest = text.as_str();
+        while let Some(at) = rest.find("__global__ void ") {
+            rest = &rest[at + "__global__ void ".len()..];
+            let open = rest.find('(').expect("a kernel's parameter list");
+            let close = rest.find(')').expect("a kernel's parameter list");
+            let name = rest[..open].trim();
+            let params: Vec<String> = rest[open + 1..close]
+                .split(',')
+                .map(|p| {
+                    let p = p.split_whitespace().collect::<Vec<_>>().join(" ");
+                    let p = p.strip_prefix("const ").unwrap_or(&p);
+                    let cut = p.rfind(['*', ' ']).expect("a typed parameter");
+                    p[..=cut].trim().replace(" *", "*")
+                })
+                .collect();
+            rows.push_str(&format!("    ({name:?}, &{params:?}),\n"));
+            rest = &rest[close..];
+        }
+    }
+    format!(
+        "/// (kernel, its parameters' C types) of every kernel file.\n\
+         pub const SIGNATURES: &[(&str, &[&str])] = &[\n{rows}];\n"
+    )
 }
 
 fn compile(nvcc: &Path, src: &Path, ptx: &Path, arch: u32) {

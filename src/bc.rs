@@ -19,7 +19,7 @@
 //! (`dummy_velocity: "exact"` in the profile's case); eq. 11 is the default, as in the
 //! paper. Both converge at second order on the 3D Antuono flow (pressure L2 at t = 0.05,
 //! dp 0.1 → 0.05: 0.242 → 0.050 with eq. 11, 0.221 → 0.046 exact), once the steps to the
-//! end time are equal (see [`crate::parallel::time_step`]; a shortened last step had made
+//! end time are equal (see the run plan's `time_step`; a shortened last step had made
 //! eq. 11 look inconsistent).
 
 use crate::flows::{Flow, FlowKind};

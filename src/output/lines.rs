@@ -42,7 +42,7 @@ pub fn cavity_reference(dims: usize, reynolds: f64) -> Option<(&'static str, Ref
         3 if re(1000.0) => Some((
             "albensoeder2005",
             table_rows(ALBENSOEDER_CSV)
-                .filter_map(|(name, v)| Some((name.to_string(), *v.first()?, *v.get(1)?)))
+                .filter_map(|(name, v)| Some((name, *v.first()?, *v.get(1)?)))
                 .collect(),
         )),
         _ => None,
@@ -52,21 +52,19 @@ pub fn cavity_reference(dims: usize, reynolds: f64) -> Option<(&'static str, Ref
 /// One line of Ghia's table: (line name, coordinate, value at Re 100, value at Re 1000).
 pub fn ghia() -> Vec<(String, f64, f64, f64)> {
     table_rows(GHIA_CSV)
-        .filter_map(|(name, v)| Some((name.to_string(), *v.first()?, *v.get(1)?, *v.get(2)?)))
+        .filter_map(|(name, v)| Some((name, *v.first()?, *v.get(1)?, *v.get(2)?)))
         .collect()
 }
 
 /// The data rows of an embedded reference table (`#` comments and the `line,…` header
-/// skipped): the line name, then the numeric fields.
-fn table_rows(csv: &'static str) -> impl Iterator<Item = (&'static str, Vec<f64>)> {
-    csv.lines()
-        .filter(|l| !l.starts_with('#') && !l.starts_with("line"))
-        .filter_map(|l| {
-            let mut f = l.split(',');
-            let name = f.next()?;
-            let v: Vec<f64> = f.map(|x| x.parse().ok()).collect::<Option<_>>()?;
-            Some((name, v))
-        })
+/// skipped): the line name, then the numeric fields. A row that does not parse is left
+/// out (the tables are this crate's own, checked by the tests).
+fn table_rows(text: &'static str) -> impl Iterator<Item = (String, Vec<f64>)> {
+    csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes())
+        .into_deserialize::<(String, Vec<f64>)>()
+        .filter_map(Result::ok)
 }
 
 /// A comparison with a reference table: its source name, the max |computed − reference|
@@ -225,20 +223,15 @@ pub fn compare_saved(
         let Ok(text) = std::fs::read_to_string(&path) else {
             return Ok(None);
         };
-        let samples: Vec<(f64, f64)> = text
-            .lines()
-            .skip(1)
-            .map(|l| {
-                let mut f = l.split(',').map(str::parse::<f64>);
-                match (f.next(), f.next()) {
-                    (Some(Ok(c)), Some(Ok(v))) => Ok((c, v)),
-                    _ => Err(RunError::Usage(format!(
-                        "{}: not a line of (coordinate, value): {l:?}",
-                        path.display()
-                    ))),
-                }
-            })
-            .collect::<Result<_, _>>()?;
+        let samples: Vec<(f64, f64)> = csv::Reader::from_reader(text.as_bytes())
+            .into_deserialize::<(f64, f64)>()
+            .collect::<Result<_, _>>()
+            .map_err(|e| {
+                RunError::Usage(format!(
+                    "{}: not a table of (coordinate, value): {e}",
+                    path.display()
+                ))
+            })?;
         if samples.len() < 2 {
             return Err(RunError::Usage(format!(
                 "{}: fewer than two samples",
@@ -286,6 +279,22 @@ pub fn fields_csv<const D: usize>(lat: &Lattice<D>, u: &[Vec<f64>; D], p: &[f64]
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every row of the embedded tables is read: Ghia's 17 points on each of its two lines
+    /// with both Reynolds numbers, Albensoeder & Kuhlmann's 17 on each of theirs.
+    #[test]
+    fn the_reference_tables_are_read_whole() {
+        let g = ghia();
+        for line in ["u_x0.5", "v_y0.5"] {
+            assert_eq!(g.iter().filter(|r| r.0 == line).count(), 17, "{line}");
+        }
+        assert_eq!(g[1], ("u_x0.5".to_string(), 0.9766, 0.84123, 0.65928));
+        let (_, a) = cavity_reference(3, 1000.0).unwrap();
+        for line in ["u_x0.5_y0.5", "w_y0.5_z0.5"] {
+            assert_eq!(a.iter().filter(|r| r.0 == line).count(), 17, "{line}");
+        }
+        assert_eq!(cavity_reference(2, 100.0).unwrap().1.len(), 34);
+    }
 
     /// A 3D cavity at Re 1000 is compared with Albensoeder & Kuhlmann whatever its lid: a
     /// field equal to the reference's linear interpolant along the lines would differ by

@@ -5,7 +5,7 @@
 //! cuda/ppe.cu; nothing crosses to the host.
 
 use super::protocol::Exports;
-use crate::backend::cuda::device::{self, Gpu, arg};
+use crate::backend::cuda::device::{self, Args, Gpu};
 use crate::error::RunError;
 use ipc::cuda::CudaMapping;
 
@@ -40,31 +40,15 @@ pub fn device_rows(
     let rows = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
     let index = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
     let stream = device::Stream::new().map_err(cuda)?;
-    let (mut a, mut f, mut c, mut r, mut x, mut m) = (
-        rs.dptr(),
-        e.first as i32,
-        ncols.ptr(),
-        rows.ptr(),
-        index.ptr(),
-        n as i64,
-    );
+    let args = Args::new()
+        .ptr::<usize>(rs.dptr())
+        .val(e.first as i32)
+        .buf(&ncols)
+        .buf(&rows)
+        .buf(&index)
+        .val(n as i64);
     // SAFETY: row_start holds n + 1 offsets; the three outputs n ints each.
-    unsafe {
-        gpu.launch(
-            &stream,
-            "hypre_rows",
-            n,
-            &mut [
-                arg(&mut a),
-                arg(&mut f),
-                arg(&mut c),
-                arg(&mut r),
-                arg(&mut x),
-                arg(&mut m),
-            ],
-        )
-        .map_err(cuda)?
-    };
+    unsafe { gpu.launch(&stream, "hypre_rows", n, args).map_err(cuda)? };
     device::take_busy_seconds().map_err(cuda)?;
     let d = crate::solver::DeviceRows {
         first: e.first as usize,
@@ -92,34 +76,30 @@ fn exclusive_scan(
     let chunk = device::BLOCK as usize * PER;
     let blocks = len.div_ceil(chunk);
     let sums = device::DevBuf::<i32>::zeros(blocks.max(1))?;
-    let (mut a, mut n, mut s, mut per, mut c) = (
-        a,
-        len as i64,
-        if blocks > 1 { sums.ptr() } else { 0u64 },
-        PER as i64,
-        chunk as i64,
-    );
+    let s = if blocks > 1 { sums.ptr() } else { 0 };
+    let args = Args::new()
+        .ptr::<i32>(a)
+        .val(len as i64)
+        .ptr::<i32>(s)
+        .val(PER as i64);
     // SAFETY: `a` holds len ints, `sums` one per chunk (or is null for one chunk).
     unsafe {
         gpu.launch(
             stream,
             "scan_chunks",
             blocks.max(1) * device::BLOCK as usize,
-            &mut [arg(&mut a), arg(&mut n), arg(&mut s), arg(&mut per)],
+            args,
         )?;
     }
     if blocks > 1 {
         exclusive_scan(gpu, stream, sums.ptr(), blocks)?;
-        let mut s = sums.ptr();
+        let args = Args::new()
+            .ptr::<i32>(a)
+            .val(len as i64)
+            .buf(&sums)
+            .val(chunk as i64);
         // SAFETY: as above; sums holds the scanned chunk offsets.
-        unsafe {
-            gpu.launch(
-                stream,
-                "scan_add",
-                len,
-                &mut [arg(&mut a), arg(&mut n), arg(&mut s), arg(&mut c)],
-            )?;
-        }
+        unsafe { gpu.launch(stream, "scan_add", len, args)? };
     }
     // `sums` is freed on return: wait for the kernels that read it.
     stream.synchronize()
@@ -154,29 +134,19 @@ pub fn split_rows<'g>(
     let missing = device::DevBuf::<i32>::zeros(1).map_err(cuda)?;
     let rows = device::DevBuf::<i32>::zeros(n).map_err(cuda)?;
     let (first, last) = (e.first as i64, e.first as i64 + n as i64 - 1);
-    let (mut p_rs, mut p_col, p_val) = (rs.dptr(), col.dptr(), val.dptr());
-    let (mut f, mut l, mut nn) = (first, last, n as i64);
-    let (mut p_d, mut p_o, mut p_m) = (diag_at.ptr(), offd_at.ptr(), missing.ptr());
+    let (p_rs, p_col, p_val) = (rs.dptr(), col.dptr(), val.dptr());
+    let args = Args::new()
+        .ptr::<usize>(p_rs)
+        .ptr::<u32>(p_col)
+        .val(first)
+        .val(last)
+        .buf(&diag_at)
+        .buf(&offd_at)
+        .buf(&missing)
+        .val(n as i64);
     // SAFETY: row_start holds n + 1 offsets and col their entries; the outputs n ints
     // each (and one for `missing`).
-    unsafe {
-        gpu.launch(
-            &stream,
-            "split_count",
-            n,
-            &mut [
-                arg(&mut p_rs),
-                arg(&mut p_col),
-                arg(&mut f),
-                arg(&mut l),
-                arg(&mut p_d),
-                arg(&mut p_o),
-                arg(&mut p_m),
-                arg(&mut nn),
-            ],
-        )
-        .map_err(cuda)?;
-    }
+    unsafe { gpu.launch(&stream, "split_count", n, args).map_err(cuda)? };
     exclusive_scan(gpu, &stream, diag_at.ptr(), n + 1).map_err(cuda)?;
     exclusive_scan(gpu, &stream, offd_at.ptr(), n + 1).map_err(cuda)?;
     let mut one = [0i32];
@@ -200,25 +170,16 @@ pub fn split_rows<'g>(
     // The offd block's global columns, sorted and unique: hypre's col_map_offd.
     let col_map_offd = {
         let cols = device::DevBuf::<i32>::zeros(nnz_offd.max(1)).map_err(cuda)?;
-        let mut p_c = cols.ptr();
+        let args = Args::new()
+            .ptr::<usize>(p_rs)
+            .ptr::<u32>(p_col)
+            .val(first)
+            .val(last)
+            .buf(&offd_at)
+            .buf(&cols)
+            .val(n as i64);
         // SAFETY: offd_at holds each row's offd offset, cols nnz_offd ints.
-        unsafe {
-            gpu.launch(
-                &stream,
-                "offd_cols",
-                n,
-                &mut [
-                    arg(&mut p_rs),
-                    arg(&mut p_col),
-                    arg(&mut f),
-                    arg(&mut l),
-                    arg(&mut p_o),
-                    arg(&mut p_c),
-                    arg(&mut nn),
-                ],
-            )
-            .map_err(cuda)?;
-        }
+        unsafe { gpu.launch(&stream, "offd_cols", n, args).map_err(cuda)? };
         let mut h = vec![0i32; nnz_offd];
         stream.synchronize().map_err(cuda)?;
         cols.read(0, &mut h).map_err(cuda)?;
@@ -229,29 +190,15 @@ pub fn split_rows<'g>(
     // The row indices the vectors use (hypre_rows writes them with two arrays not kept).
     {
         let scratch = device::DevBuf::<i32>::zeros(2 * n).map_err(cuda)?;
-        let (mut fi, mut c, mut r, mut x) = (
-            e.first as i32,
-            scratch.ptr(),
-            rows.ptr(),
-            scratch.ptr() + 4 * n as u64,
-        );
+        let args = Args::new()
+            .ptr::<usize>(p_rs)
+            .val(e.first as i32)
+            .buf(&scratch)
+            .buf(&rows)
+            .buf_at(&scratch, n)
+            .val(n as i64);
         // SAFETY: row_start holds n + 1 offsets; the three outputs n ints each.
-        unsafe {
-            gpu.launch(
-                &stream,
-                "hypre_rows",
-                n,
-                &mut [
-                    arg(&mut p_rs),
-                    arg(&mut fi),
-                    arg(&mut c),
-                    arg(&mut r),
-                    arg(&mut x),
-                    arg(&mut nn),
-                ],
-            )
-            .map_err(cuda)?;
-        }
+        unsafe { gpu.launch(&stream, "hypre_rows", n, args).map_err(cuda)? };
         stream.synchronize().map_err(cuda)?;
     }
     device::take_busy_seconds().map_err(cuda)?;
@@ -259,12 +206,12 @@ pub fn split_rows<'g>(
         row_start: p_rs,
         col: p_col,
         val: p_val,
-        first: f,
-        last: l,
+        first,
+        last,
         diag_at: diag_at.ptr(),
         offd_at: offd_at.ptr(),
         m: col_map_offd.len() as i32,
-        n: nn,
+        n: n as i64,
     };
     if in_place {
         let chunks = if nnz_offd > 0 {
@@ -280,71 +227,48 @@ pub fn split_rows<'g>(
         let fill = Box::new(
             move |a: &crate::solver::ParCsrArrays| -> Result<(), String> {
                 let err = |e: device::CudaError| e.to_string();
-                let (mut p_rs, mut p_col, mut p_val, mut d_at) =
-                    (split.row_start, split.col, split.val, split.diag_at);
-                let (mut f, mut l, mut nn) = (split.first, split.last, split.n);
                 // SAFETY: the CSR mappings and the scanned offsets are live, hypre's row
                 // offsets hold n + 1 entries and its offd block the counted entries; the
                 // diag block is the exported arrays (p_col, p_val), each row rewritten
                 // within its own segment.
                 unsafe {
                     split.launch(gpu, &stream, a, false).map_err(err)?;
-                    gpu.launch(
-                        &stream,
-                        "diag_in_place",
-                        n,
-                        &mut [
-                            arg(&mut p_rs),
-                            arg(&mut p_col),
-                            arg(&mut p_val),
-                            arg(&mut f),
-                            arg(&mut l),
-                            arg(&mut nn),
-                        ],
-                    )
-                    .map_err(err)?;
+                    let args = Args::new()
+                        .ptr::<usize>(split.row_start)
+                        .ptr::<u32>(split.col)
+                        .ptr::<f64>(split.val)
+                        .val(split.first)
+                        .val(split.last)
+                        .val(split.n);
+                    gpu.launch(&stream, "diag_in_place", n, args).map_err(err)?;
                 }
                 if !chunks.is_empty() {
                     let tcol = device::DevBuf::<u32>::zeros(scratch).map_err(err)?;
                     let tval = device::DevBuf::<f64>::zeros(scratch).map_err(err)?;
                     for &GapChunk { r0, r1, at, len } in &chunks {
-                        let (mut r0l, mut r1l) = (r0 as i64, r1 as i64);
-                        let (mut tc, mut tv) = (tcol.ptr(), tval.ptr());
-                        let (mut dc, mut dv, mut ln) =
-                            (p_col + 4 * at as u64, p_val + 8 * at as u64, len as i64);
+                        let gather = Args::new()
+                            .ptr::<usize>(split.row_start)
+                            .ptr::<i32>(split.diag_at)
+                            .ptr::<u32>(split.col)
+                            .ptr::<f64>(split.val)
+                            .val(r0 as i64)
+                            .val(r1 as i64)
+                            .buf(&tcol)
+                            .buf(&tval);
+                        let scatter = Args::new()
+                            .buf(&tcol)
+                            .buf(&tval)
+                            .ptr::<u32>(split.col + 4 * at as u64)
+                            .ptr::<f64>(split.val + 8 * at as u64)
+                            .val(len as i64);
                         // SAFETY: rows [r0, r1) hold `len` diag entries, gathered into the
                         // scratch (`scratch` ≥ len) and written back to [at, at + len),
                         // which ends before row r1's segment (the next chunk's source).
                         unsafe {
-                            gpu.launch(
-                                &stream,
-                                "diag_gather",
-                                r1 - r0,
-                                &mut [
-                                    arg(&mut p_rs),
-                                    arg(&mut d_at),
-                                    arg(&mut p_col),
-                                    arg(&mut p_val),
-                                    arg(&mut r0l),
-                                    arg(&mut r1l),
-                                    arg(&mut tc),
-                                    arg(&mut tv),
-                                ],
-                            )
-                            .map_err(err)?;
-                            gpu.launch(
-                                &stream,
-                                "diag_scatter",
-                                len,
-                                &mut [
-                                    arg(&mut tc),
-                                    arg(&mut tv),
-                                    arg(&mut dc),
-                                    arg(&mut dv),
-                                    arg(&mut ln),
-                                ],
-                            )
-                            .map_err(err)?;
+                            gpu.launch(&stream, "diag_gather", r1 - r0, gather)
+                                .map_err(err)?;
+                            gpu.launch(&stream, "diag_scatter", len, scatter)
+                                .map_err(err)?;
                         }
                     }
                 }
@@ -425,40 +349,31 @@ impl SplitFill {
         a: &crate::solver::ParCsrArrays,
         diag: bool,
     ) -> Result<(), device::CudaError> {
-        let SplitFill {
-            mut row_start,
-            mut col,
-            mut val,
-            mut first,
-            mut last,
-            mut diag_at,
-            mut offd_at,
-            mut m,
-            mut n,
-        } = self;
-        let mut cm = a.col_map_offd as u64;
-        let (mut di, mut dj, mut da) = (a.diag_i as u64, a.diag_j as u64, a.diag_data as u64);
-        let (mut oi, mut oj, mut oa) = (a.offd_i as u64, a.offd_j as u64, a.offd_data as u64);
-        let mut args = vec![
-            arg(&mut row_start),
-            arg(&mut col),
-            arg(&mut val),
-            arg(&mut first),
-            arg(&mut last),
-            arg(&mut diag_at),
-            arg(&mut offd_at),
-            arg(&mut cm),
-            arg(&mut m),
-            arg(&mut di),
-        ];
+        let mut args = Args::new()
+            .ptr::<usize>(self.row_start)
+            .ptr::<u32>(self.col)
+            .ptr::<f64>(self.val)
+            .val(self.first)
+            .val(self.last)
+            .ptr::<i32>(self.diag_at)
+            .ptr::<i32>(self.offd_at)
+            .ptr::<i32>(a.col_map_offd as u64)
+            .val(self.m)
+            .ptr::<i32>(a.diag_i as u64);
         if diag {
-            args.extend([arg(&mut dj), arg(&mut da)]);
+            args = args
+                .ptr::<i32>(a.diag_j as u64)
+                .ptr::<f64>(a.diag_data as u64);
         }
-        args.extend([arg(&mut oi), arg(&mut oj), arg(&mut oa), arg(&mut n)]);
+        let args = args
+            .ptr::<i32>(a.offd_i as u64)
+            .ptr::<i32>(a.offd_j as u64)
+            .ptr::<f64>(a.offd_data as u64)
+            .val(self.n);
         let name = if diag { "split_fill" } else { "split_offd_out" };
         // SAFETY: the arguments are the kernel's, in its order (cuda/ppe.cu); the arrays
         // as the caller promises.
-        unsafe { gpu.launch(stream, name, (n + 1) as usize, &mut args) }
+        unsafe { gpu.launch(stream, name, (self.n + 1) as usize, args) }
     }
 }
 

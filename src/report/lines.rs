@@ -27,15 +27,12 @@ struct Table {
 }
 
 fn read_csv(p: &Path) -> Option<Table> {
-    let text = std::fs::read_to_string(p).ok()?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next()?.split(',').map(str::to_string).collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|f| f.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
+    let mut r = csv::Reader::from_path(p).ok()?;
+    let header = r.headers().ok()?.iter().map(str::to_string).collect();
+    let rows = r
+        .records()
+        .map_while(Result::ok)
+        .map(|rec| rec.iter().map(|f| f.parse().unwrap_or(f64::NAN)).collect())
         .collect();
     Some(Table { header, rows })
 }

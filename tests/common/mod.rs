@@ -150,14 +150,12 @@ pub fn run_profile_with(
 
 /// `fields.csv` of a run: (velocity components, pressure), global numbering.
 pub fn read_fields(run_dir: &Path) -> (Vec<Vec<f64>>, Vec<f64>) {
-    let text = std::fs::read_to_string(run_dir.join("fields.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let d = (header.len() - 3) / 2;
+    let mut r = csv::Reader::from_path(run_dir.join("fields.csv")).unwrap();
+    let d = (r.headers().unwrap().len() - 3) / 2;
     let mut u = vec![Vec::new(); d];
     let mut p = Vec::new();
-    for l in lines {
-        let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+    for rec in r.deserialize::<Vec<f64>>() {
+        let c = rec.unwrap();
         for a in 0..d {
             u[a].push(c[2 + d + a]);
         }

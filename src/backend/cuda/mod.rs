@@ -61,6 +61,12 @@ struct Vec3Arg {
     c: [u64; 3],
 }
 
+// SAFETY: the layouts of `struct Vec3` and `struct CVec3` (cuda/common.cuh), checked by
+// the test the_structs_passed_by_value_have_their_c_layout.
+unsafe impl device::KernelArg for Vec3Arg {
+    const C_TYPES: &'static [&'static str] = &["Vec3", "CVec3"];
+}
+
 fn vec3<const D: usize>(b: &[DevBuf<f64>; D]) -> Vec3Arg {
     let mut c = [0u64; 3];
     for a in 0..D {
@@ -84,6 +90,17 @@ struct ExactArg {
     psi: f64,
     nu: f64,
     rho: f64,
+}
+
+// SAFETY: the layout of `struct Sph` (cuda/common.cuh), checked by the test
+// the_kernel_structs_have_the_rust_layouts.
+unsafe impl device::KernelArg for SphArg {
+    const C_TYPES: &'static [&'static str] = &["Sph"];
+}
+
+// SAFETY: the layout of `struct Exact` (cuda/errors.cu), checked by the same test.
+unsafe impl device::KernelArg for ExactArg {
+    const C_TYPES: &'static [&'static str] = &["Exact"];
 }
 
 /// The PPE's CSR arrays in device memory (the matrix the solver ranks open).
@@ -563,6 +580,36 @@ mod contracts {
             }
         }
         (offsets, at.div_ceil(align) * align)
+    }
+
+    /// Every kernel the host code launches by name is declared in cuda/*.cu (its
+    /// arguments are then checked against the declaration at each launch).
+    #[test]
+    fn every_launched_kernel_is_declared() {
+        let declared = device::kernel_names();
+        let mut launched = 0;
+        for file in [
+            "src/backend/cuda/steps.rs",
+            "src/backend/cuda/ppe.rs",
+            "src/parallel/split.rs",
+        ] {
+            let text = source(file);
+            for call in text
+                .split("launch(")
+                .skip(1)
+                .chain(text.split("by_dim::<D>(").skip(1))
+            {
+                let head = &call[..call.find(')').unwrap_or(call.len())];
+                for name in head.split('"').skip(1).step_by(2) {
+                    launched += 1;
+                    assert!(
+                        declared.contains(&name),
+                        "{file}: kernel {name} is not declared"
+                    );
+                }
+            }
+        }
+        assert!(launched >= 20, "{launched} kernel names found");
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! The PPE assembled on the GPU (cuda/ppe.cu): the host keeps the rows' layout and their
 //! boundary entries, the kernel the Laplace rows; the matrix never exists on the host.
 
-use super::device::{CudaError, DevBuf, arg as p};
+use super::device::{Args, CudaError, DevBuf};
 use super::{CudaBackend, DevicePpe, by_dim};
 use crate::ppe::{FixedEntries, Ppe};
 
@@ -25,64 +25,35 @@ impl<const D: usize> CudaBackend<'_, D> {
             Some(DevBuf::from_slice(&self.lat.global[..self.lat.len()])?)
         };
         let name = by_dim::<D>("ppe_laplace_2d", "ppe_laplace_3d");
-        let (mut sp, mut rk, mut gl, mut rs, mut c, mut v, mut val) = (
-            self.sph(),
-            self.row_kind.ptr(),
-            global.as_ref().map_or(0, |g| g.ptr()),
-            out.row_start.ptr(),
-            out.col.ptr(),
-            out.val.ptr(),
-            self.value.ptr(),
-        );
-        let (mut tr, mut n) = (2.0 / self.flow.rho, self.lat.owned as i64);
+        let args = Args::new()
+            .val(self.sph())
+            .buf(&self.row_kind)
+            .ptr::<u32>(global.as_ref().map_or(0, |g| g.ptr()))
+            .buf(&out.row_start)
+            .buf(&out.col)
+            .buf(&out.val)
+            .buf(&self.value)
+            .val(2.0 / self.flow.rho)
+            .val(self.lat.owned as i64);
         // SAFETY: row_start holds owned + 1 offsets into col/val (nnz each), sized by the
         // layout of these very rows; value and row_kind hold every owned row.
-        unsafe {
-            self.gpu.launch(
-                &self.s,
-                name,
-                self.lat.owned,
-                &mut [
-                    p(&mut sp),
-                    p(&mut rk),
-                    p(&mut gl),
-                    p(&mut rs),
-                    p(&mut c),
-                    p(&mut v),
-                    p(&mut val),
-                    p(&mut tr),
-                    p(&mut n),
-                ],
-            )?
-        };
+        unsafe { self.gpu.launch(&self.s, name, self.lat.owned, args)? };
         let (at, fc, fv) = (
             DevBuf::from_slice(&fixed.at)?,
             DevBuf::from_slice(&fixed.col)?,
             DevBuf::from_slice(&fixed.val)?,
         );
-        let (mut c, mut v, mut a, mut fc_, mut fv_, mut m) = (
-            out.col.ptr(),
-            out.val.ptr(),
-            at.ptr(),
-            fc.ptr(),
-            fv.ptr(),
-            fixed.at.len() as i64,
-        );
+        let args = Args::new()
+            .buf(&out.col)
+            .buf(&out.val)
+            .buf(&at)
+            .buf(&fc)
+            .buf(&fv)
+            .val(fixed.at.len() as i64);
         // SAFETY: every `at` index lies below nnz (the layout's boundary rows).
         unsafe {
-            self.gpu.launch(
-                &self.s,
-                "scatter_entries",
-                fixed.at.len(),
-                &mut [
-                    p(&mut c),
-                    p(&mut v),
-                    p(&mut a),
-                    p(&mut fc_),
-                    p(&mut fv_),
-                    p(&mut m),
-                ],
-            )?
+            self.gpu
+                .launch(&self.s, "scatter_entries", fixed.at.len(), args)?
         };
         // The temporaries above go when this returns: the kernels must be done. Their GPU
         // time stays pending for the caller's Build PPE stage.

@@ -3,7 +3,7 @@
 //! the reductions of max |u| and of the velocity change, the kept last good state and the
 //! error sums (cuda/reduce.cu, errors.cu).
 
-use super::device::{CudaError, DevBuf, arg as p};
+use super::device::{Args, CudaError, DevBuf};
 use super::{CudaBackend, ExactArg, FLOW_ANTUONO, FLOW_TAYLOR_GREEN, Vec3Arg, by_dim, vec3};
 use crate::backend::{ErrorSums, Velocity};
 use crate::flows::FlowKind;
@@ -14,32 +14,18 @@ impl<const D: usize> CudaBackend<'_, D> {
         // The walls' and exact dummies' t = 0 velocities times one factor: no host work
         // and no copy a call.
         let factor = self.flow.velocity_decay(t);
-        let mut f = self.field(which);
-        let mut d = D as i32;
+        let f = self.field(which);
         self.scatter_scaled(f, &self.walls, &self.wall_vals0, factor)?;
         let ne = self.ext[0].len();
-        let (mut a0, mut a1, mut a2, mut m) = (
-            self.ext[0].ptr(),
-            self.ext[1].ptr(),
-            self.ext[2].ptr(),
-            ne as i64,
-        );
+        let args = Args::new()
+            .val(f)
+            .val(D as i32)
+            .buf(&self.ext[0])
+            .buf(&self.ext[1])
+            .buf(&self.ext[2])
+            .val(ne as i64);
         // SAFETY: the dummy, wall and interpolation indices are local particles.
-        unsafe {
-            self.gpu.launch(
-                &self.s,
-                "extrapolate_dummies",
-                ne,
-                &mut [
-                    p(&mut f),
-                    p(&mut d),
-                    p(&mut a0),
-                    p(&mut a1),
-                    p(&mut a2),
-                    p(&mut m),
-                ],
-            )?
-        };
+        unsafe { self.gpu.launch(&self.s, "extrapolate_dummies", ne, args)? };
         self.scatter_scaled(f, &self.exact_idx, &self.exact_vals0, factor)
     }
 
@@ -47,33 +33,25 @@ impl<const D: usize> CudaBackend<'_, D> {
     /// `factor`, on the compute stream.
     pub(super) fn scatter_scaled(
         &self,
-        mut f: Vec3Arg,
+        f: Vec3Arg,
         idx: &DevBuf<u32>,
         vals0: &DevBuf<f64>,
-        mut factor: f64,
+        factor: f64,
     ) -> Result<(), CudaError> {
         let n = idx.len();
         if n == 0 {
             return Ok(());
         }
-        let (mut d, mut i, mut v, mut m) = (D as i32, idx.ptr(), vals0.ptr(), n as i64);
+        let args = Args::new()
+            .val(f)
+            .val(D as i32)
+            .buf(idx)
+            .buf(vals0)
+            .val(factor)
+            .val(n as i64);
         // SAFETY: f's components hold every local particle; idx holds n local particles and
         // vals0 D·n values.
-        unsafe {
-            self.gpu.launch(
-                &self.s,
-                "scatter_scaled_values",
-                n,
-                &mut [
-                    p(&mut f),
-                    p(&mut d),
-                    p(&mut i),
-                    p(&mut v),
-                    p(&mut factor),
-                    p(&mut m),
-                ],
-            )
-        }
+        unsafe { self.gpu.launch(&self.s, "scatter_scaled_values", n, args) }
     }
 
     pub(super) fn try_intermediate(
@@ -82,32 +60,17 @@ impl<const D: usize> CudaBackend<'_, D> {
         rows: Range<usize>,
     ) -> Result<(), CudaError> {
         let name = by_dim::<D>("intermediate_velocity_2d", "intermediate_velocity_3d");
-        let (mut s, mut k, mut u, mut us) = (
-            self.sph(),
-            self.kind.ptr(),
-            vec3(&self.u),
-            vec3(&self.ustar),
-        );
-        let (mut nu, mut dtt, mut b, mut e) =
-            (self.flow.nu, dt, rows.start as i64, rows.end as i64);
+        let args = Args::new()
+            .val(self.sph())
+            .buf(&self.kind)
+            .val(vec3(&self.u))
+            .val(vec3(&self.ustar))
+            .val(self.flow.nu)
+            .val(dt)
+            .val(rows.start as i64)
+            .val(rows.end as i64);
         // SAFETY: rows lie in the owned particles; every array spans the local particles.
-        unsafe {
-            self.gpu.launch(
-                &self.s,
-                name,
-                rows.len(),
-                &mut [
-                    p(&mut s),
-                    p(&mut k),
-                    p(&mut u),
-                    p(&mut us),
-                    p(&mut nu),
-                    p(&mut dtt),
-                    p(&mut b),
-                    p(&mut e),
-                ],
-            )
-        }
+        unsafe { self.gpu.launch(&self.s, name, rows.len(), args) }
     }
 
     pub(super) fn try_set_rhs(
@@ -117,32 +80,17 @@ impl<const D: usize> CudaBackend<'_, D> {
         rows: Range<usize>,
     ) -> Result<(), CudaError> {
         let name = by_dim::<D>("set_rhs_2d", "set_rhs_3d");
-        let (mut s, mut rk, mut v, mut us, mut out) = (
-            self.sph(),
-            self.row_kind.ptr(),
-            self.value.ptr(),
-            vec3(&self.ustar),
-            self.rhs.ptr(),
-        );
-        let (mut dtt, mut b, mut e) = (dt, rows.start as i64, rows.end as i64);
+        let args = Args::new()
+            .val(self.sph())
+            .buf(&self.row_kind)
+            .buf(&self.value)
+            .val(vec3(&self.ustar))
+            .buf(&self.rhs)
+            .val(dt)
+            .val(rows.start as i64)
+            .val(rows.end as i64);
         // SAFETY: rows lie in the owned rows; rhs holds every owned row.
-        unsafe {
-            self.gpu.launch(
-                &self.s,
-                name,
-                rows.len(),
-                &mut [
-                    p(&mut s),
-                    p(&mut rk),
-                    p(&mut v),
-                    p(&mut us),
-                    p(&mut out),
-                    p(&mut dtt),
-                    p(&mut b),
-                    p(&mut e),
-                ],
-            )?
-        };
+        unsafe { self.gpu.launch(&self.s, name, rows.len(), args)? };
         // Dirichlet walls in these rows: p_exact(x_W, t^{n+1}) from the host.
         let lo = self
             .dir_rows
@@ -151,22 +99,14 @@ impl<const D: usize> CudaBackend<'_, D> {
         if hi > lo
             && let (Some(p0), Some(f)) = (&self.dir_p0, self.flow.pressure_decay(t_next))
         {
-            let (mut o, mut i, mut v, mut fac, mut n) = (
-                self.rhs.ptr(),
-                self.dir_idx.ptr() + 4 * lo as u64,
-                p0.ptr() + 8 * lo as u64,
-                f,
-                (hi - lo) as i64,
-            );
+            let args = Args::new()
+                .buf(&self.rhs)
+                .buf_at(&self.dir_idx, lo)
+                .buf_at(p0, lo)
+                .val(f)
+                .val((hi - lo) as i64);
             // SAFETY: the index and value ranges [lo, hi) lie in their buffers.
-            unsafe {
-                self.gpu.launch(
-                    &self.s,
-                    "scatter_scaled",
-                    hi - lo,
-                    &mut [p(&mut o), p(&mut i), p(&mut v), p(&mut fac), p(&mut n)],
-                )?
-            };
+            unsafe { self.gpu.launch(&self.s, "scatter_scaled", hi - lo, args)? };
         } else if hi > lo {
             let vals: Vec<f64> = self.dir_rows[lo..hi]
                 .iter()
@@ -177,21 +117,13 @@ impl<const D: usize> CudaBackend<'_, D> {
                 })
                 .collect();
             self.dir_vals.write(lo, &vals)?;
-            let (mut o, mut i, mut vv, mut n) = (
-                self.rhs.ptr(),
-                self.dir_idx.ptr() + 4 * lo as u64,
-                self.dir_vals.ptr() + 8 * lo as u64,
-                (hi - lo) as i64,
-            );
+            let args = Args::new()
+                .buf(&self.rhs)
+                .buf_at(&self.dir_idx, lo)
+                .buf_at(&self.dir_vals, lo)
+                .val((hi - lo) as i64);
             // SAFETY: the index and value ranges [lo, hi) lie in their buffers.
-            unsafe {
-                self.gpu.launch(
-                    &self.s,
-                    "scatter_scalar",
-                    hi - lo,
-                    &mut [p(&mut o), p(&mut i), p(&mut vv), p(&mut n)],
-                )?
-            };
+            unsafe { self.gpu.launch(&self.s, "scatter_scalar", hi - lo, args)? };
         }
         Ok(())
     }
@@ -199,39 +131,22 @@ impl<const D: usize> CudaBackend<'_, D> {
     pub(super) fn try_project(&mut self, dt: f64, rows: Range<usize>) -> Result<(), CudaError> {
         let name = by_dim::<D>("project_velocity_2d", "project_velocity_3d");
         let g = |a: usize| if a < D { self.g[a] } else { 0.0 };
-        let (mut s, mut k, mut pp, mut us, mut u) = (
-            self.sph(),
-            self.kind.ptr(),
-            self.p.ptr(),
-            vec3(&self.ustar),
-            vec3(&self.u),
-        );
-        let (mut rho, mut g0, mut g1, mut g2) = (self.flow.rho, g(0), g(1), g(2));
-        let (mut dtt, mut b, mut e, mut c) =
-            (dt, rows.start as i64, rows.end as i64, self.change.ptr());
+        let args = Args::new()
+            .val(self.sph())
+            .buf(&self.kind)
+            .buf(&self.p)
+            .val(vec3(&self.ustar))
+            .val(vec3(&self.u))
+            .val(self.flow.rho)
+            .val(g(0))
+            .val(g(1))
+            .val(g(2))
+            .val(dt)
+            .val(rows.start as i64)
+            .val(rows.end as i64)
+            .buf(&self.change);
         // SAFETY: rows lie in the owned particles; change holds one double.
-        unsafe {
-            self.gpu.launch(
-                &self.s,
-                name,
-                rows.len(),
-                &mut [
-                    p(&mut s),
-                    p(&mut k),
-                    p(&mut pp),
-                    p(&mut us),
-                    p(&mut u),
-                    p(&mut rho),
-                    p(&mut g0),
-                    p(&mut g1),
-                    p(&mut g2),
-                    p(&mut dtt),
-                    p(&mut b),
-                    p(&mut e),
-                    p(&mut c),
-                ],
-            )?
-        };
+        unsafe { self.gpu.launch(&self.s, name, rows.len(), args)? };
         Ok(())
     }
 
@@ -244,21 +159,16 @@ impl<const D: usize> CudaBackend<'_, D> {
 
     pub(super) fn try_max_speed(&self) -> Result<f64, CudaError> {
         self.scratch.write(0, &[0.0])?;
-        let (mut k, mut u, mut d, mut n, mut o) = (
-            self.kind.ptr(),
-            vec3(&self.u),
-            D as i32,
-            self.lat.owned as i64,
-            self.scratch.ptr(),
-        );
+        let args = Args::new()
+            .buf(&self.kind)
+            .val(vec3(&self.u))
+            .val(D as i32)
+            .val(self.lat.owned as i64)
+            .buf(&self.scratch);
         // SAFETY: kind and u span the owned particles; scratch holds one double.
         unsafe {
-            self.gpu.launch(
-                &self.s,
-                "max_speed",
-                self.lat.owned,
-                &mut [p(&mut k), p(&mut u), p(&mut d), p(&mut n), p(&mut o)],
-            )?
+            self.gpu
+                .launch(&self.s, "max_speed", self.lat.owned, args)?
         };
         let mut out = [0.0];
         self.scratch.read(0, &mut out)?;
@@ -291,7 +201,7 @@ impl<const D: usize> CudaBackend<'_, D> {
             FlowKind::Cavity { .. } => return Ok([0.0; 7]),
         };
         let (nu, rho) = (self.flow.nu, self.flow.rho);
-        let mut f = ExactArg {
+        let f = ExactArg {
             kind,
             k,
             theta,
@@ -302,33 +212,17 @@ impl<const D: usize> CudaBackend<'_, D> {
         };
         self.sums.write(0, &[0.0; 7])?;
         let name = by_dim::<D>("error_sums_2d", "error_sums_3d");
-        let (mut sp, mut k, mut u, mut pp, mut tt, mut n, mut o) = (
-            self.sph(),
-            self.kind.ptr(),
-            vec3(&self.u),
-            self.p.ptr(),
-            t,
-            self.lat.owned as i64,
-            self.sums.ptr(),
-        );
+        let args = Args::new()
+            .val(self.sph())
+            .buf(&self.kind)
+            .val(vec3(&self.u))
+            .buf(&self.p)
+            .val(f)
+            .val(t)
+            .val(self.lat.owned as i64)
+            .buf(&self.sums);
         // SAFETY: kind, u and p span the owned particles; sums holds seven doubles.
-        unsafe {
-            self.gpu.launch(
-                &self.s,
-                name,
-                self.lat.owned,
-                &mut [
-                    p(&mut sp),
-                    p(&mut k),
-                    p(&mut u),
-                    p(&mut pp),
-                    p(&mut f),
-                    p(&mut tt),
-                    p(&mut n),
-                    p(&mut o),
-                ],
-            )?
-        };
+        unsafe { self.gpu.launch(&self.s, name, self.lat.owned, args)? };
         let mut out = [0.0; 7];
         self.sums.read(0, &mut out)?;
         Ok(out)
