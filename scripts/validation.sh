@@ -1,29 +1,41 @@
 #!/usr/bin/env bash
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
-# tgv antuono cavity hdp unpinned (or all). Runs go to runs/validation/, reports and
-# figures to docs/validation/. Times on the 2-core dev machine: tgv 50 min (dp 0.0025 is
-# 43 of them), antuono 12 min, cavity 12 min, hdp 1 min, unpinned 2 min.
+# tgv tgv-fine antuono cavity hdp unpinned stability (or all). Runs go to runs/validation/,
+# reports and figures to docs/validation/. Each case runs the paper's operators
+# (operators.gradient_correction = none) and the lattice-consistent ones (lattice). Times
+# on the 2-core dev machine: tgv 10 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min,
+# cavity 25 min, hdp 1 min, unpinned 2 min, stability 3 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+mkdir -p runs/validation
 E=${EISPH:-target/release/eisph}
 [ -x "$E" ] || cargo build --release
 R2=1.4142135623730951 R3=1.7320508075688772
 run_case() {
   case "$1" in
-  tgv)  # Fig. 7 and 8: 2D Taylor-Green, Re 1000, t = 1, dp 0.04 ... 0.0025
-    $E sweep profiles/validation/tgv2d-t1.json --dp 0.04,0.02,0.01,0.005,0.0025 \
-      --out runs/validation/tgv2d-t1
+  tgv)  # Fig. 7 and 8: 2D Taylor-Green, Re 1000, t = 1, dp 0.04 ... 0.005
+    $E sweep profiles/validation/tgv2d-t1.json --dp 0.04,0.02,0.01,0.005 \
+      --operators none,lattice --out runs/validation/tgv2d-t1
     $E report runs/validation/tgv2d-t1/*/ --out docs/validation/tgv2d-t1 ;;
+  tgv-fine)  # the same at dp = 0.0025 (165,649 particles, 8,000 steps a run)
+    $E sweep profiles/validation/tgv2d-t1.json --dp 0.0025 --operators none,lattice \
+      --out runs/validation/tgv2d-t1-fine
+    $E report runs/validation/tgv2d-t1-fine/*/ --out docs/validation/tgv2d-t1-fine ;;
   antuono)  # Fig. 10: 3D Antuono, Re 50, t = 1, h/dp = sqrt 2 against sqrt 3
     $E sweep profiles/validation/antuono-t1.json --dp 0.05,0.04,0.03125,0.025 \
-      --h-over-dp $R2,$R3 --out runs/validation/antuono-t1
+      --h-over-dp $R2,$R3 --operators none,lattice --out runs/validation/antuono-t1
     $E report runs/validation/antuono-t1/*/ --out docs/validation/antuono-t1 ;;
   cavity)  # 2D cavity, Re 100 and 1000, dp 1/64, against Ghia et al. (1982)
     for re in 100 1000; do
       $E run profiles/validation/ldc2d-re$re.json --out runs/validation/ldc2d/re$re --force --quiet
+      python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] += "-lattice"
+v["operators"] = {"gradient_correction": "lattice"}; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+        profiles/validation/ldc2d-re$re.json runs/validation/ldc2d-re$re-lattice.json
+      $E run runs/validation/ldc2d-re$re-lattice.json --out runs/validation/ldc2d/re$re-lattice \
+        --force --quiet
     done
-    $E report runs/validation/ldc2d/re100 runs/validation/ldc2d/re1000 --out docs/validation/ldc2d ;;
+    $E report runs/validation/ldc2d/re{100,1000}{,-lattice} --out docs/validation/ldc2d ;;
   hdp)  # below h/dp = sqrt 2: errors of 2D Taylor-Green (t = 0.2) from h/dp 1 to sqrt 2
     $E sweep profiles/tgv2d.json --dp 0.02,0.01 --h-over-dp 1.0,1.1,1.2,1.3,$R2 \
       --out runs/validation/hdp
@@ -57,8 +69,25 @@ open("docs/validation/unpinned/unpinned.md", "w").write("\n".join(rows) + "\n")
 print("\n".join(rows))
 PY
     ;;
-  *) echo "validation: unknown case $1 (tgv antuono cavity hdp unpinned all)" >&2; exit 2 ;;
+  stability)  # where each operator set fails: 2D Taylor-Green (dp 0.04) and cavity (1/32)
+    python3 -c 'import json; v = json.load(open("profiles/tgv2d.json")); v["name"] = "tgv2d"
+v["particles"]["dp"] = 0.04; v["time"]["viscous_dt_factor"] = 10.0
+json.dump(v, open("runs/validation/stab-tgv2d.json", "w"), indent=2)
+v = json.load(open("profiles/ldc2d.json")); v["name"] = "ldc2d"; v["particles"]["dp"] = 0.03125
+v["time"]["viscous_dt_factor"] = 10.0; v["time"].pop("steady_tolerance")
+json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
+    $E stability runs/validation/stab-tgv2d.json --dt-factors 20,5,2,1,0.5 \
+      --reynolds 10,1000,100000 --flow-times 3 --operators none,lattice \
+      --out runs/validation/stability-tgv2d
+    $E stability runs/validation/stab-ldc2d.json --dt-factors 20,10,5,2,1 \
+      --reynolds 10,100,1000,10000 --flow-times 5 --operators none,lattice \
+      --out runs/validation/stability-ldc2d
+    for m in tgv2d ldc2d; do
+      cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
+      cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
+    done ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fine antuono cavity hdp unpinned stability all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv antuono cavity hdp unpinned)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fine antuono cavity hdp unpinned stability)
 for c in "${cases[@]}"; do run_case "$c"; done

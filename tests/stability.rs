@@ -1,5 +1,6 @@
 //! `eisph stability`: a small grid where the method is stable at low Re and small Δt and
-//! blows up at high Re with a large Δt; each run classified from its own outcome.
+//! blows up at high Re with a large Δt; each run classified from its own outcome, every run
+//! to the map's horizon (the profile's end time replaced), one panel per operator set.
 
 mod common;
 
@@ -9,7 +10,7 @@ fn stability_map_classifies_runs() {
     let v = common::profile_with("tgv2d", |v| {
         v["name"] = "stab".into();
         v["particles"]["dp"] = 0.04.into();
-        v["time"]["end_time"] = 3.0.into();
+        v["time"]["end_time"] = 0.1.into();
         v["time"]["viscous_dt_factor"] = 10.0.into();
     });
     let path = tmp.path().join("stab.json");
@@ -23,6 +24,8 @@ fn stability_map_classifies_runs() {
             "20,0.5",
             "--reynolds",
             "10,1000",
+            "--operators",
+            "none,lattice",
             "--out",
             out.to_str().unwrap(),
         ],
@@ -32,28 +35,37 @@ fn stability_map_classifies_runs() {
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("stability.json")).unwrap())
             .unwrap();
-    let at = |c: f64, re: f64| {
+    // The default horizon, two flow times L/u_ref = 1, not the profile's end time.
+    assert_eq!(m["end_time"], 2.0);
+    assert_eq!(m["cells"].as_array().unwrap().len(), 8);
+    let at = |ops: &str, c: f64, re: f64| {
         m["cells"]
             .as_array()
             .unwrap()
             .iter()
-            .find(|x| x["dt_factor"] == c && x["reynolds"] == re)
+            .find(|x| x["operators"] == ops && x["dt_factor"] == c && x["reynolds"] == re)
             .unwrap()
             .clone()
     };
-    assert_eq!(at(20.0, 10.0)["outcome"], "stable");
-    let bad = at(0.5, 1000.0);
+    for ops in ["none", "lattice"] {
+        let good = at(ops, 20.0, 10.0);
+        assert_eq!(good["outcome"], "stable", "{good}");
+        assert!(good["steps"].as_u64().is_some_and(|s| s > 0), "{good}");
+    }
+    let bad = at("none", 0.5, 1000.0);
     assert_eq!(bad["outcome"], "unstable", "{bad}");
     assert!(bad["message"].as_str().unwrap().contains("blow-up"));
     assert!(
         bad["steps"].as_u64().is_some_and(|s| s > 0),
         "the step it blew up at"
     );
+    let md = std::fs::read_to_string(out.join("stability.md")).unwrap();
+    assert!(md.contains("| 1000 |"), "{md}");
     assert!(
-        std::fs::read_to_string(out.join("stability.md"))
-            .unwrap()
-            .contains("| 1000 |")
+        md.contains("gradient_correction = \"none\" (the paper's operators)"),
+        "{md}"
     );
+    assert!(md.contains("gradient_correction = \"lattice\""), "{md}");
     assert!(
         std::fs::read_to_string(out.join("stability.svg"))
             .unwrap()

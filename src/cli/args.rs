@@ -17,6 +17,7 @@ Examples:
                                                       four partitions (one GPU each, or MPS)
   eisph run --resume runs/tgv2d                       go on from the last checkpoint
   eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01 --tolerance 1e-6,1e-12
+  eisph stability profiles/tgv2d.json --operators none,lattice   both operator sets' maps
   eisph report runs/tgv2d runs/tgv3d --out report     report.md over finished runs";
 
 #[derive(Debug, Parser)]
@@ -134,6 +135,14 @@ pub enum Command {
         /// Reynolds numbers.
         #[arg(long, value_delimiter = ',', default_value = "10,100,1000,10000")]
         reynolds: Vec<f64>,
+        /// Every run's horizon in flow times L_ref/u_ref (the profile's end time is
+        /// replaced, its step limit lifted): long enough for an unstable cell to show itself.
+        #[arg(long, default_value_t = 2.0)]
+        flow_times: f64,
+        /// Operator sets (operators.gradient_correction), one map panel each; default: the
+        /// profile's.
+        #[arg(long, value_enum, value_delimiter = ',')]
+        operators: Vec<crate::profile::GradientCorrection>,
         /// Partitions (MPI ranks) of every run.
         #[arg(long, default_value_t = 1)]
         partitions: usize,
@@ -193,6 +202,9 @@ pub enum Command {
         /// GMRES relative tolerances (default: the profile's).
         #[arg(long, value_delimiter = ',')]
         tolerance: Vec<f64>,
+        /// Operator sets, operators.gradient_correction (default: the profile's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        operators: Vec<crate::profile::GradientCorrection>,
         /// Backends, e.g. cpu or cpu,cuda (cuda: the SPH steps on a GPU, the solve in GPU
         /// memory where the CUDA hypre is found; auto: cuda where there is a GPU).
         #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu")]

@@ -118,6 +118,8 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             profile,
             dt_factors,
             reynolds,
+            flow_times,
+            operators,
             partitions,
             h_over_dp,
             unpinned,
@@ -143,9 +145,25 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
                     "--dt-factors and --reynolds: positive numbers".into(),
                 ));
             }
+            if !(flow_times.is_finite() && flow_times > 0.0) {
+                return Err(RunError::Usage(format!(
+                    "--flow-times: a positive number, not {flow_times}"
+                )));
+            }
+            let operators = if operators.is_empty() {
+                vec![p.operators.gradient_correction]
+            } else {
+                operators
+            };
+            let grid = study::stability::Grid {
+                dt_factors: &dt_factors,
+                reynolds: &reynolds,
+                operators: &operators,
+                flow_times,
+            };
             let out = default_out(out, "stability-", &p);
-            let m = study::stability::run(&p, &dt_factors, &reynolds, partitions, backend, &out)?;
-            print!("{}", study::stability::markdown(&m, &dt_factors, &reynolds));
+            let m = study::stability::run(&p, &grid, partitions, backend, &out)?;
+            print!("{}", study::stability::markdown(&m, &grid));
             eprintln!(
                 "eisph: stability.json, stability.md and stability.svg in {}",
                 out.display()
@@ -163,6 +181,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             dp,
             h_over_dp,
             tolerance,
+            operators,
             backend,
             partitions,
             out,
@@ -174,6 +193,11 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
                 dp: or(dp, p.particles.dp),
                 h_over_dp: or(h_over_dp, p.particles.h_over_dp),
                 tolerance: or(tolerance, p.solver.tolerance),
+                operators: if operators.is_empty() {
+                    vec![p.operators.gradient_correction]
+                } else {
+                    operators
+                },
                 backend,
                 partitions,
             };

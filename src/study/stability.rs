@@ -5,11 +5,18 @@
 //! `time.max_speed_growth` in one step), solver failure (GMRES did not
 //! converge or gave a non-finite pressure), or error (anything else). Writes
 //! `stability.json`, `stability.md` and the map `stability.svg`.
+//!
+//! Every run goes to the same horizon, stated in the map: `flow_times` × L_ref/u_ref (the
+//! domain's first length over the reference speed), whatever the profile's end time, with
+//! no step limit, so that an unstable cell has the steps to show itself (an instability at
+//! C = 2 on the 2D Taylor–Green flow at Re 1000 grows for ~140 steps, t ≈ 0.6 at dp 0.04,
+//! before it is caught). With several operator sets (`operators.gradient_correction`) the
+//! map has one panel each, side by side.
 
 use super::launch::{self, Launch};
 use crate::error::RunError;
 use crate::output::rundir::{write_atomic, write_json_atomic};
-use crate::profile::Profile;
+use crate::profile::{GradientCorrection, Profile};
 use serde::Serialize;
 use std::path::Path;
 
@@ -24,6 +31,7 @@ pub enum Outcome {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Cell {
+    pub operators: GradientCorrection,
     pub dt_factor: f64,
     pub reynolds: f64,
     pub outcome: Outcome,
@@ -41,7 +49,15 @@ pub struct Map {
     /// Whether the profile pins the pressure (an all-Neumann PPE is singular unpinned).
     pub pinned: bool,
     pub h_over_dp: f64,
+    /// Every run's end time (L_ref/u_ref) and the flow times it is.
+    pub end_time: f64,
+    pub flow_times: f64,
     pub cells: Vec<Cell>,
+}
+
+/// The end time of `flow_times` flow times L_ref/u_ref of the profile's flow.
+pub fn horizon(p: &Profile, flow_times: f64) -> f64 {
+    flow_times * p.domain.length[0] / p.u_ref()
 }
 
 /// Classify a finished run from its exit status and its metrics' error text.
@@ -56,41 +72,37 @@ pub fn classify(success: bool, error: Option<&str>) -> Outcome {
     }
 }
 
+/// The grid of one study: C values, Reynolds numbers, operator sets, horizon.
+pub struct Grid<'a> {
+    pub dt_factors: &'a [f64],
+    pub reynolds: &'a [f64],
+    pub operators: &'a [GradientCorrection],
+    pub flow_times: f64,
+}
+
+fn op_name(g: GradientCorrection) -> &'static str {
+    match g {
+        GradientCorrection::None => "none",
+        GradientCorrection::Lattice => "lattice",
+    }
+}
+
 /// Run the grid with `partitions` ranks a run (through mpirun for more than one).
 pub fn run(
     p: &Profile,
-    cs: &[f64],
-    res: &[f64],
+    grid: &Grid,
     partitions: usize,
     backend: crate::backend::BackendChoice,
     out: &Path,
 ) -> Result<Map, RunError> {
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
+    let end_time = horizon(p, grid.flow_times);
     let mut cells = Vec::new();
-    for &re in res {
-        for &c in cs {
-            let mut q = p.clone();
-            q.name = format!("{}-C{c}-Re{re}", p.name);
-            q.time.dt_factor = c;
-            q.fluid.reynolds = re;
-            q.output.lines = false;
-            q.output.progress = crate::profile::ProgressMode::Never;
-            let mut l = Launch::new(partitions, backend);
-            l.oversubscribe = true;
-            let f = launch::run(&q, out, None, &l)?;
-            let error = f.error();
-            let m = f.metrics.as_ref();
-            cells.push(Cell {
-                dt_factor: c,
-                reynolds: re,
-                outcome: classify(f.success, error.as_deref()),
-                steps: m.and_then(|m| match f.completed() {
-                    Some(done) => Some(done.steps),
-                    None => m.failed_at_step(),
-                }),
-                mean_iterations: f.mean_iterations(),
-                message: error,
-            });
+    for &ops in grid.operators {
+        for &re in grid.reynolds {
+            for &c in grid.dt_factors {
+                cells.push(run_cell(p, ops, re, c, end_time, partitions, backend, out)?);
+            }
         }
     }
     let map = Map {
@@ -98,15 +110,58 @@ pub fn run(
         partitions,
         pinned: p.pressure.pin.is_some(),
         h_over_dp: p.particles.h_over_dp,
+        end_time,
+        flow_times: grid.flow_times,
         cells,
     };
     write_json_atomic(&out.join("stability.json"), &map)?;
-    write_atomic(
-        &out.join("stability.md"),
-        markdown(&map, cs, res).as_bytes(),
-    )?;
-    write_atomic(&out.join("stability.svg"), svg(&map).as_bytes())?;
+    write_atomic(&out.join("stability.md"), markdown(&map, grid).as_bytes())?;
+    write_atomic(&out.join("stability.svg"), svg(&map, grid).as_bytes())?;
     Ok(map)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_cell(
+    p: &Profile,
+    ops: GradientCorrection,
+    re: f64,
+    c: f64,
+    end_time: f64,
+    partitions: usize,
+    backend: crate::backend::BackendChoice,
+    out: &Path,
+) -> Result<Cell, RunError> {
+    let mut q = p.clone();
+    q.name = if ops == p.operators.gradient_correction {
+        format!("{}-C{c}-Re{re}", p.name)
+    } else {
+        format!("{}-{}-C{c}-Re{re}", p.name, op_name(ops))
+    };
+    q.operators.gradient_correction = ops;
+    q.time.end_time = end_time;
+    q.time.max_steps = Some(u64::MAX);
+    q.time.steady_tolerance = None;
+    q.time.dt_factor = c;
+    q.fluid.reynolds = re;
+    q.output.lines = false;
+    q.output.progress = crate::profile::ProgressMode::Never;
+    let mut l = Launch::new(partitions, backend);
+    l.oversubscribe = true;
+    let f = launch::run(&q, out, None, &l)?;
+    let error = f.error();
+    let m = f.metrics.as_ref();
+    Ok(Cell {
+        operators: ops,
+        dt_factor: c,
+        reynolds: re,
+        outcome: classify(f.success, error.as_deref()),
+        steps: m.and_then(|m| match f.completed() {
+            Some(done) => Some(done.steps),
+            None => m.failed_at_step(),
+        }),
+        mean_iterations: f.mean_iterations(),
+        message: error,
+    })
 }
 
 fn word(o: Outcome) -> &'static str {
@@ -118,9 +173,10 @@ fn word(o: Outcome) -> &'static str {
     }
 }
 
-pub fn markdown(m: &Map, cs: &[f64], res: &[f64]) -> String {
+pub fn markdown(m: &Map, grid: &Grid) -> String {
     let mut s = format!(
-        "Stability of {} (N = {}, h/dp = {:.4}{}; rows Re, columns C in Δt = dp/(C u_max))\n\n",
+        "Stability of {} (N = {}, h/dp = {:.4}{}; every run to t = {} ({} flow times L/u_ref); \
+         rows Re, columns C in Δt = dp/(C u_max))\n",
         m.profile,
         m.partitions,
         m.h_over_dp,
@@ -128,38 +184,57 @@ pub fn markdown(m: &Map, cs: &[f64], res: &[f64]) -> String {
             ""
         } else {
             ", pressure not pinned"
+        },
+        m.end_time,
+        m.flow_times,
+    );
+    for &ops in grid.operators {
+        s.push_str(&format!(
+            "\noperators.gradient_correction = \"{}\"{}\n\n",
+            op_name(ops),
+            if ops == GradientCorrection::None {
+                " (the paper's operators)"
+            } else {
+                ""
+            }
+        ));
+        let mut t = crate::table::Table::new(
+            std::iter::once("Re \\ C".to_string())
+                .chain(grid.dt_factors.iter().map(|c| c.to_string())),
+        );
+        for &re in grid.reynolds {
+            t.row(
+                std::iter::once(re.to_string()).chain(grid.dt_factors.iter().map(|&c| {
+                    m.cells
+                        .iter()
+                        .find(|x| x.operators == ops && x.reynolds == re && x.dt_factor == c)
+                        .map_or("–".to_string(), |x| {
+                            match (x.outcome, x.mean_iterations) {
+                                (Outcome::Stable, Some(i)) => format!("stable ({i:.1} its)"),
+                                (o, _) => match x.steps {
+                                    Some(k) if o != Outcome::Stable => {
+                                        format!("{} (step {k})", word(o))
+                                    }
+                                    _ => word(o).to_string(),
+                                },
+                            }
+                        })
+                })),
+            );
         }
-    );
-    let mut t = crate::table::Table::new(
-        std::iter::once("Re \\ C".to_string()).chain(cs.iter().map(|c| c.to_string())),
-    );
-    for &re in res {
-        t.row(std::iter::once(re.to_string()).chain(cs.iter().map(|&c| {
-            m.cells
-                .iter()
-                .find(|x| x.reynolds == re && x.dt_factor == c)
-                .map_or("–".to_string(), |x| {
-                    match (x.outcome, x.mean_iterations) {
-                        (Outcome::Stable, Some(i)) => format!("stable ({i:.1} its)"),
-                        (o, _) => match x.steps {
-                            Some(k) if o != Outcome::Stable => format!("{} (step {k})", word(o)),
-                            _ => word(o).to_string(),
-                        },
-                    }
-                })
-        })));
+        s.push_str(&t.render());
     }
-    s.push_str(&t.render());
     s
 }
 
 /// The map: C on a log axis, Re on a log axis, one coloured mark per run.
-pub fn svg(m: &Map) -> String {
+pub fn svg(m: &Map, grid: &Grid) -> String {
     use plotters::prelude::*;
     crate::plot::register_font();
+    let k = grid.operators.len().max(1);
     let mut out = String::new();
     {
-        let root = SVGBackend::with_string(&mut out, (720, 500)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut out, (720 * k as u32, 500)).into_drawing_area();
         let _ = root.fill(&WHITE);
         let (c0, c1) = m.cells.iter().fold((f64::MAX, 0.0f64), |(a, b), x| {
             (a.min(x.dt_factor), b.max(x.dt_factor))
@@ -167,51 +242,59 @@ pub fn svg(m: &Map) -> String {
         let (r0, r1) = m.cells.iter().fold((f64::MAX, 0.0f64), |(a, b), x| {
             (a.min(x.reynolds), b.max(x.reynolds))
         });
-        let Ok(mut ch) = ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "Stability map, {} (N = {}, h/dp = {:.3})",
-                    m.profile, m.partitions, m.h_over_dp
-                ),
-                ("sans-serif", 20),
-            )
-            .margin(15)
-            .x_label_area_size(50)
-            .y_label_area_size(70)
-            .build_cartesian_2d(
-                // Room on the right for the legend.
-                (c0 / 1.6..c1 * 6.0).log_scale(),
-                (r0 / 2.0..r1 * 2.0).log_scale(),
-            )
-        else {
-            return String::new();
-        };
-        let _ = ch
-            .configure_mesh()
-            .x_desc("C in Δt = dp / (C u_max)")
-            .y_desc("Reynolds number")
-            .draw();
-        for (o, color) in [
-            (Outcome::Stable, GREEN),
-            (Outcome::Unstable, RED),
-            (Outcome::SolverFailure, MAGENTA),
-            (Outcome::Error, BLACK),
-        ] {
-            let pts: Vec<(f64, f64)> = m
-                .cells
-                .iter()
-                .filter(|x| x.outcome == o)
-                .map(|x| (x.dt_factor, x.reynolds))
-                .collect();
-            if pts.is_empty() {
-                continue;
+        for (panel, &ops) in root.split_evenly((1, k)).iter().zip(grid.operators) {
+            let Ok(mut ch) = ChartBuilder::on(panel)
+                .caption(
+                    format!(
+                        "{}, gradient_correction {} (N = {}, h/dp = {:.3}, t = {})",
+                        m.profile,
+                        op_name(ops),
+                        m.partitions,
+                        m.h_over_dp,
+                        m.end_time
+                    ),
+                    ("sans-serif", 18),
+                )
+                .margin(15)
+                .x_label_area_size(50)
+                .y_label_area_size(70)
+                .build_cartesian_2d(
+                    // Room on the right for the legend.
+                    (c0 / 1.6..c1 * 6.0).log_scale(),
+                    (r0 / 2.0..r1 * 2.0).log_scale(),
+                )
+            else {
+                return String::new();
+            };
+            let _ = ch
+                .configure_mesh()
+                .x_desc("C in Δt = dp / (C u_max)")
+                .y_desc("Reynolds number")
+                .draw();
+            for (o, color) in [
+                (Outcome::Stable, GREEN),
+                (Outcome::Unstable, RED),
+                (Outcome::SolverFailure, MAGENTA),
+                (Outcome::Error, BLACK),
+            ] {
+                let pts: Vec<(f64, f64)> = m
+                    .cells
+                    .iter()
+                    .filter(|x| x.operators == ops && x.outcome == o)
+                    .map(|x| (x.dt_factor, x.reynolds))
+                    .collect();
+                if pts.is_empty() {
+                    continue;
+                }
+                if let Ok(a) =
+                    ch.draw_series(pts.iter().map(|&q| Circle::new(q, 7, color.filled())))
+                {
+                    a.label(word(o))
+                        .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
+                }
             }
-            if let Ok(a) = ch.draw_series(pts.iter().map(|&q| Circle::new(q, 7, color.filled()))) {
-                a.label(word(o))
-                    .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
-            }
+            let _ = crate::plot::legend(&mut ch, SeriesLabelPosition::UpperRight);
         }
-        let _ = crate::plot::legend(&mut ch, SeriesLabelPosition::UpperRight);
         let _ = root.present();
     }
     out
@@ -244,6 +327,7 @@ mod tests {
     #[test]
     fn the_table_gives_the_step_an_unstable_run_stopped_at() {
         let cell = |c: f64, outcome, steps, its| Cell {
+            operators: GradientCorrection::None,
             dt_factor: c,
             reynolds: 10.0,
             outcome,
@@ -256,13 +340,25 @@ mod tests {
             partitions: 1,
             pinned: true,
             h_over_dp: 1.5,
+            end_time: 2.0,
+            flow_times: 2.0,
             cells: vec![
                 cell(20.0, Outcome::Stable, Some(100), Some(6.04)),
                 cell(5.0, Outcome::Unstable, Some(23), None),
                 cell(1.0, Outcome::Error, None, None),
             ],
         };
-        let t = markdown(&m, &[20.0, 5.0, 1.0], &[10.0]);
+        let grid = Grid {
+            dt_factors: &[20.0, 5.0, 1.0],
+            reynolds: &[10.0],
+            operators: &[GradientCorrection::None],
+            flow_times: 2.0,
+        };
+        let t = markdown(&m, &grid);
+        assert!(
+            t.contains("every run to t = 2 (2 flow times L/u_ref)"),
+            "{t}"
+        );
         assert!(
             t.contains("| 10 | stable (6.0 its) | unstable (step 23) | error |"),
             "{t}"

@@ -1,4 +1,5 @@
-//! `eisph sweep PROFILE --dp … --h-over-dp … --tolerance … [--backend …]`: one run per
+//! `eisph sweep PROFILE --dp … --h-over-dp … --tolerance … [--operators …] [--backend …]`:
+//! one run per
 //! combination, each point's error against its wall time and against its peak memory, and
 //! the Pareto front of each pair (the points no other point beats on both): `sweep.csv`,
 //! `sweep.json`, `sweep.md` and the chart `sweep.svg` / `sweep.png`.
@@ -12,7 +13,7 @@ use super::launch::{self, Launch};
 use crate::error::RunError;
 use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::plot::{self as chart, Chart};
-use crate::profile::Profile;
+use crate::profile::{GradientCorrection, Profile};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -24,6 +25,8 @@ pub struct Grid {
     pub dp: Vec<f64>,
     pub h_over_dp: Vec<f64>,
     pub tolerance: Vec<f64>,
+    /// `operators.gradient_correction` of the runs.
+    pub operators: Vec<GradientCorrection>,
     pub backend: Vec<crate::backend::BackendChoice>,
     pub partitions: usize,
 }
@@ -34,6 +37,9 @@ pub struct Point {
     pub dp: f64,
     pub h_over_dp: f64,
     pub tolerance: f64,
+    /// `operators.gradient_correction`: "none" (the paper's operators) or "lattice".
+    #[serde(default = "paper_operators")]
+    pub operators: String,
     /// What ran: `cpu`, `cuda` (the SPH steps on a GPU, the solve on the host) or
     /// `cuda-device` (the solve in GPU memory too).
     pub backend: String,
@@ -68,6 +74,17 @@ pub struct Sweep {
     pub points: Vec<Point>,
 }
 
+fn paper_operators() -> String {
+    "none".into()
+}
+
+fn op_name(g: GradientCorrection) -> &'static str {
+    match g {
+        GradientCorrection::None => "none",
+        GradientCorrection::Lattice => "lattice",
+    }
+}
+
 /// Which of the points (x, y), both to be small, no other point beats: another point
 /// dominates one when it is no worse in both and better in one. NaN points are never on it.
 pub fn pareto(pts: &[(f64, f64)]) -> Vec<bool> {
@@ -95,10 +112,12 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
     let mut combos = Vec::new();
     for b in &g.backend {
-        for &tol in &g.tolerance {
-            for &h in &g.h_over_dp {
-                for &dp in &g.dp {
-                    combos.push((*b, tol, h, dp));
+        for &ops in &g.operators {
+            for &tol in &g.tolerance {
+                for &h in &g.h_over_dp {
+                    for &dp in &g.dp {
+                        combos.push((*b, ops, tol, h, dp));
+                    }
                 }
             }
         }
@@ -117,9 +136,19 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         points: Vec::new(),
     };
     write_tables(&s, out)?;
-    for (backend, tol, h, dp) in combos {
+    for (backend, ops, tol, h, dp) in combos {
         let mut q = p.clone();
-        q.name = format!("{}-dp{dp}-h{h:.4}-tol{tol:e}-{}", p.name, backend.name());
+        let tag = if ops == p.operators.gradient_correction {
+            String::new()
+        } else {
+            format!("-{}", op_name(ops))
+        };
+        q.name = format!(
+            "{}-dp{dp}-h{h:.4}-tol{tol:e}{tag}-{}",
+            p.name,
+            backend.name()
+        );
+        q.operators.gradient_correction = ops;
         q.particles.dp = dp;
         q.particles.h_over_dp = h;
         q.solver.tolerance = tol;
@@ -149,6 +178,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
             dp,
             h_over_dp: h,
             tolerance: tol,
+            operators: op_name(ops).into(),
             status: if f.success { "completed" } else { "failed" }.into(),
             error: f.error(),
             particles: done.map(|m| m.particles.total as u64),
@@ -251,7 +281,7 @@ pub fn csv(s: &Sweep) -> String {
     let mut o = String::from(
         "dp,h_over_dp,tolerance,backend,status,particles,steps,wall_seconds,main_loop_seconds,\
          mean_iterations,peak_host_bytes,peak_device_bytes,peak_memory_bytes,velocity_error,\
-         pressure_error,front_time,front_memory\n",
+         pressure_error,front_time,front_memory,operators\n",
     );
     for p in &s.points {
         let row = [
@@ -272,6 +302,7 @@ pub fn csv(s: &Sweep) -> String {
             opt(&p.pressure_error),
             p.front_time.to_string(),
             p.front_memory.to_string(),
+            p.operators.clone(),
         ];
         o.push_str(&row.join(","));
         o.push('\n');
@@ -292,6 +323,7 @@ pub fn markdown(s: &Sweep) -> String {
         "dp",
         "h/dp",
         "tol",
+        "operators",
         "backend",
         "particles",
         "wall (s)",
@@ -314,6 +346,7 @@ pub fn markdown(s: &Sweep) -> String {
             p.dp.to_string(),
             format!("{:.4}", p.h_over_dp),
             format!("{:e}", p.tolerance),
+            p.operators.clone(),
             p.backend.clone(),
             p.particles.map_or("–".into(), |x| x.to_string()),
             f(p.wall_seconds, 2),
@@ -333,13 +366,20 @@ pub fn markdown(s: &Sweep) -> String {
 }
 
 impl Sweep {
-    /// The groups of points drawn as one series: same h/dp, tolerance and backend.
+    /// The groups of points drawn as one series: same h/dp, tolerance, backend and operators.
     fn groups(&self) -> Vec<(String, Vec<&Point>)> {
         let mut g: Vec<(String, Vec<&Point>)> = Vec::new();
         for p in self.points.iter().filter(|p| p.velocity_error.is_some()) {
             let key = format!(
-                "h/dp {:.3}, tol {:.0e}, {}",
-                p.h_over_dp, p.tolerance, p.backend
+                "h/dp {:.3}, tol {:.0e}, {}{}",
+                p.h_over_dp,
+                p.tolerance,
+                p.backend,
+                if p.operators == "none" {
+                    String::new()
+                } else {
+                    format!(", {}", p.operators)
+                }
             );
             match g.iter_mut().find(|(k, _)| *k == key) {
                 Some((_, v)) => v.push(p),
@@ -514,6 +554,7 @@ mod tests {
             dp: 0.01,
             h_over_dp: 1.5,
             tolerance: 1e-6,
+            operators: "none".into(),
             backend: backend.into(),
             status: "completed".into(),
             error: None,
