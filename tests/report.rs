@@ -1,5 +1,6 @@
-//! `eisph report`: two Taylor–Green runs at two spacings give one report with both runs,
-//! their Table 2 and memory, the observed orders, and the convergence chart.
+//! `eisph report`: Taylor–Green runs at two spacings, with the paper's operators and the
+//! lattice-consistent ones, give one report with every run, their Table 2 and memory, the
+//! observed orders of each operator set apart, and the convergence charts.
 
 mod common;
 
@@ -7,9 +8,20 @@ mod common;
 fn report_of_two_spacings() {
     let tmp = tempfile::tempdir().unwrap();
     let mut dirs = Vec::new();
-    for dp in [0.04, 0.02] {
+    for (ops, dp) in [
+        ("none", 0.04),
+        ("none", 0.02),
+        ("lattice", 0.04),
+        ("lattice", 0.02),
+    ] {
         let v = common::profile_with("tgv2d", |v| {
-            v["name"] = format!("rep-{dp}").into();
+            v["name"] = if ops == "none" {
+                format!("rep-{dp}")
+            } else {
+                format!("rep-{ops}-{dp}")
+            }
+            .into();
+            v["operators"] = serde_json::json!({ "gradient_correction": ops });
             v["particles"]["dp"] = dp.into();
             v["time"]["end_time"] = 0.05.into();
             v["output"] = serde_json::json!({ "lines": true });
@@ -29,7 +41,9 @@ fn report_of_two_spacings() {
     for want in [
         "| rep-0.04 |",
         "| rep-0.02 |",
-        "## Convergence: taylor_green-2d, h-dp 1.414",
+        "## Convergence: taylor_green-2d, h-dp 1.414\n",
+        "## Convergence: taylor_green-2d, h-dp 1.414, lattice\n",
+        "| rep-lattice-0.02 |",
         "## Line profiles: taylor_green-2d Re 1000",
         "line-taylor_green-2d_Re_1000-y0.5-speed.svg",
         "| Solve PPE (%) |",
@@ -37,10 +51,14 @@ fn report_of_two_spacings() {
     ] {
         assert!(md.contains(want), "no {want:?} in the report:\n{md}");
     }
-    // The order row: velocity error falls at about second order between the two spacings.
-    let row = md.lines().find(|l| l.starts_with("| 0.02 |")).unwrap();
-    let order: f64 = row.split('|').nth(3).unwrap().trim().parse().unwrap();
-    assert!(order > 1.5, "{row}");
+    // The order rows, one a set: velocity error falls at about second order or faster
+    // between the two spacings (an order from a mixed series would be infinite).
+    let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| 0.02 |")).collect();
+    assert_eq!(rows.len(), 2, "{md}");
+    for row in rows {
+        let order: f64 = row.split('|').nth(3).unwrap().trim().parse().unwrap();
+        assert!(order > 1.5 && order < 6.0, "{row}");
+    }
     assert!(
         std::fs::read_to_string(out.join("convergence-taylor_green-2d__h-dp_1.414.svg"))
             .unwrap()
@@ -49,6 +67,10 @@ fn report_of_two_spacings() {
     // The line chart: both runs and the exact profile, as SVG and PNG.
     let svg = std::fs::read_to_string(out.join("line-taylor_green-2d_Re_1000-y0.5-p.svg")).unwrap();
     assert!(svg.contains("exact") && svg.contains("dp 0.04") && svg.contains("dp 0.02"));
+    assert!(
+        svg.contains("dp 0.02, h/dp 1.414, lattice"),
+        "the lattice runs named"
+    );
     assert!(
         out.join("line-taylor_green-2d_Re_1000-y0.5-p.png")
             .is_file()

@@ -198,6 +198,8 @@ pub(super) struct Kept {
 pub(super) struct Solve0 {
     pub(super) solver: PpeSolver,
     pub(super) io: Option<StepIo>,
+    /// The history of partition 0's solutions (device buffers on `gpu`).
+    pub(super) guess: super::guess::Guess,
     pub(super) owned: usize,
     pub(super) controls: Vec<SharedBuf<u32>>,
     pub(super) _lib: Arc<HypreLibrary>,
@@ -341,6 +343,7 @@ impl<const D: usize> Coordinator<'_, D> {
             Solve0 {
                 solver,
                 io: Some(io),
+                guess: super::guess::Guess::new(p.solver.initial_guess, gpu.clone()),
                 owned,
                 controls,
                 _lib: lib,

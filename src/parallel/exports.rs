@@ -216,16 +216,20 @@ impl StepIo {
         }
     }
 
-    /// Solve this partition's rows: the pressure in place is the initial guess and gets
-    /// the solution.
+    /// Solve this partition's rows: the pressure in place, made into the initial guess by
+    /// `guess`, gets the solution.
     pub fn solve(
         &mut self,
         solver: &mut PpeSolver,
         owned: usize,
         step: u64,
+        guess: &mut super::guess::Guess,
     ) -> Result<SolveInfo, RunError> {
         match self {
-            StepIo::Host { rhs, p } => Ok(solver.solve(rhs, &mut p[..owned], step)?),
+            StepIo::Host { rhs, p } => {
+                guess.host(&mut p[..owned]);
+                Ok(solver.solve(rhs, &mut p[..owned], step)?)
+            }
             StepIo::Cuda {
                 rhs,
                 p,
@@ -235,12 +239,17 @@ impl StepIo {
             } => {
                 rhs_ready.synchronize()?;
                 rhs.read(rhs_h)?;
+                guess.host(p_h);
                 let info = solver.solve(rhs_h, p_h, step)?;
                 p.write(p_h)?;
                 Ok(info)
             }
             StepIo::Device { rhs, p, rhs_ready } => {
                 rhs_ready.synchronize()?;
+                // SAFETY: p holds this rank's owned rows (and its halo) on hypre's GPU; the
+                // worker does not write them while the solve is pending.
+                unsafe { guess.device(p.dptr(), owned) }
+                    .map_err(|e| RunError::Internal(e.to_string()))?;
                 // SAFETY: rhs holds the owned rows and p every local particle, on the GPU
                 // hypre runs on; the worker waits (PressureReady) while hypre writes.
                 let info = unsafe {

@@ -180,7 +180,7 @@ impl<const D: usize> Coordinator<'_, D> {
                     "partition 0's solver buffers are closed".into(),
                 ))
             })?;
-            match io.solve(&mut solve.solver, solve.owned, step) {
+            match io.solve(&mut solve.solver, solve.owned, step, &mut solve.guess) {
                 Ok(info) => info,
                 Err(e @ RunError::Solver(_)) => return Err((e, true)),
                 Err(e) => return Err(plain(e)),

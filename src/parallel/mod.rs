@@ -7,6 +7,7 @@ pub mod blowup;
 pub mod coordinator;
 pub mod exports;
 mod finish;
+pub mod guess;
 pub mod halo;
 mod main_loop;
 pub mod partition;

@@ -90,6 +90,7 @@ pub fn run(
         _gpu.as_deref()
             .and_then(crate::backend::cuda::device::Gpu::used_bytes),
     );
+    let mut guess = crate::parallel::guess::Guess::new(p.solver.initial_guess, _gpu.clone());
     let mut seen = 0u32;
     let main_loop = info_span!(stage::MAIN_LOOP).entered();
     loop {
@@ -111,7 +112,7 @@ pub fn run(
                 }
                 let solved = {
                     let _s = info_span!(stage::SOLVE_PPE).entered();
-                    io.solve(&mut solver, owned, step)
+                    io.solve(&mut solver, owned, step, &mut guess)
                 };
                 match solved {
                     Ok(_) => {}

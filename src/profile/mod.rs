@@ -321,6 +321,13 @@ pub struct SolverOptions {
     /// studies), 1 ..= [`MAX_ITERATIONS`]; `tolerance` is then not enforced.
     #[serde(default)]
     pub fixed_iterations: Option<u32>,
+    /// GMRES's initial guess each step: `previous` (the last step's pressure), `linear`
+    /// (2pⁿ − pⁿ⁻¹) or `quadratic` (3pⁿ − 3pⁿ⁻¹ + pⁿ⁻²), extrapolated from the last
+    /// solutions (one or two more pressure vectors a solver rank; the first steps of a run,
+    /// and of a resumed one, use what history there is). The converged pressure does not
+    /// depend on it beyond the tolerance; the iterations do.
+    #[serde(default)]
+    pub initial_guess: InitialGuess,
     /// The BoomerAMG preconditioner.
     #[serde(default)]
     pub amg: AmgOptions,
@@ -405,6 +412,32 @@ pub enum Assembly {
     InPlace,
 }
 
+/// GMRES's initial guess (`solver.initial_guess`).
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialGuess {
+    /// The last step's pressure.
+    #[default]
+    Previous,
+    /// 2pⁿ − pⁿ⁻¹: exact for a pressure linear in time.
+    Linear,
+    /// 3pⁿ − 3pⁿ⁻¹ + pⁿ⁻²: exact for a pressure quadratic in time.
+    Quadratic,
+}
+
+impl InitialGuess {
+    /// The solutions before this one the guess is made from, beyond the last.
+    pub fn order(self) -> usize {
+        match self {
+            InitialGuess::Previous => 0,
+            InitialGuess::Linear => 1,
+            InitialGuess::Quadratic => 2,
+        }
+    }
+}
+
 /// When the exported PPE is freed.
 #[derive(
     Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
@@ -444,6 +477,7 @@ impl Default for SolverOptions {
             tolerance: tol_default(),
             max_iterations: maxit_default(),
             fixed_iterations: None,
+            initial_guess: InitialGuess::default(),
             amg: AmgOptions::default(),
             location: None,
             assembly: Assembly::default(),

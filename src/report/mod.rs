@@ -19,6 +19,9 @@ struct Run {
     h_over_dp: f64,
     reynolds: f64,
     case: String,
+    /// ", lattice" for runs with `operators.gradient_correction = lattice`, empty for the
+    /// paper's operators: series of the two sets are kept apart.
+    operators: String,
     metrics: MetricsFile,
     /// A cavity run without a reference comparison in its metrics: the comparison made
     /// here from its saved lines (`output::lines::compare_saved`).
@@ -60,6 +63,10 @@ fn load(dir: &Path) -> Result<Run, RunError> {
             .as_f64()
             .unwrap_or(f64::NAN),
         reynolds: profile["fluid"]["reynolds"].as_f64().unwrap_or(f64::NAN),
+        operators: match profile["operators"]["gradient_correction"].as_str() {
+            None | Some("none") => String::new(),
+            Some(o) => format!(", {o}"),
+        },
         case: format!(
             "{}-{}d",
             profile["case"]["type"].as_str().unwrap_or("?"),
@@ -140,7 +147,7 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
             .iter()
             .map(|r| lines::RunLines {
                 dir: r.dir.clone(),
-                label: format!("dp {}, h/dp {:.3}", r.dp, r.h_over_dp),
+                label: format!("dp {}, h/dp {:.3}{}", r.dp, r.h_over_dp, r.operators),
                 // One chart a flow: runs of one case and Reynolds number (the reference
                 // data of a cavity depend on Re).
                 group: format!("{} Re {}", r.case, r.reynolds),
@@ -196,11 +203,11 @@ fn errors(r: &Run) -> Option<&crate::output::Errors> {
 /// Runs of one case with analytic errors, by spacing: the errors, observed orders and a
 /// log–log chart.
 fn convergence(runs: &[Run], s: &mut String, out: &Path) -> Result<(), RunError> {
-    // Runs of one case and one h/dp: a series in dp.
+    // Runs of one case, one h/dp and one operator set: a series in dp.
     let mut groups: std::collections::BTreeMap<String, Vec<&Run>> = Default::default();
     for r in runs {
         if errors(r).is_some() && r.dp.is_finite() {
-            let key = format!("{}, h-dp {:.3}", r.case, r.h_over_dp);
+            let key = format!("{}, h-dp {:.3}{}", r.case, r.h_over_dp, r.operators);
             groups.entry(key).or_default().push(r);
         }
     }
