@@ -216,9 +216,9 @@ fn class_resume(tmp: &Path) -> Vec<Check> {
             v["pressure"]["pin"] = serde_json::json!([0.5, 0.5])
         }),
         (
-            "the corrected operators",
+            "the paper's operators",
             "operators.gradient_correction",
-            |v| v["operators"]["gradient_correction"] = "lattice".into(),
+            |v| v["operators"]["gradient_correction"] = "paper".into(),
         ),
         (
             "an end time before the checkpoint's",

@@ -38,7 +38,6 @@ use mpi::topology::{Communicator, SimpleCommunicator};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
-use tracing::info_span;
 
 /// Options of `eisph run` that are not in the profile.
 #[derive(Debug, Clone, Default)]
@@ -89,12 +88,7 @@ fn run_dim<const D: usize>(
     let n = world.size() as usize;
     let backend = opts.backend.resolve()?;
     let plan = RunPlan::<D>::new(p, backend);
-    let lat = {
-        let _s = info_span!(stage::CREATE_PARTICLES).entered();
-        let cells: [usize; D] = std::array::from_fn(|a| p.cells()[a]);
-        Lattice::<D>::try_new(p.particles.dp, cells, p.dummy_layers())
-            .map_err(|e| RunError::Profile(ProfileError::new("particles.dp", e)))?
-    };
+    let lat = super::plan::lattice::<D>(p)?;
     memory::checkpoint(stage::CREATE_PARTICLES, None);
     let dec = Decomposition::new(&lat, 2.0 * p.h(), n)
         .map_err(|e| RunError::Profile(ProfileError::new("partitions", e.0)))?;

@@ -54,6 +54,15 @@ impl<const D: usize> RunPlan<D> {
     }
 }
 
+/// The profile's lattice (the Create Particles stage); an error naming `particles.dp`
+/// where it cannot be allocated.
+pub fn lattice<const D: usize>(p: &Profile) -> Result<Lattice<D>, RunError> {
+    let _s = info_span!(stage::CREATE_PARTICLES).entered();
+    let cells: [usize; D] = std::array::from_fn(|a| p.cells()[a]);
+    Lattice::<D>::try_new(p.particles.dp, cells, p.dummy_layers())
+        .map_err(|e| RunError::Profile(ProfileError::new("particles.dp", e)))
+}
+
 /// The fixed geometry of a run: lattice and neighbour lists.
 pub struct Geometry<const D: usize> {
     pub lat: Lattice<D>,
@@ -64,12 +73,7 @@ impl<const D: usize> Geometry<D> {
     /// The lattice and its neighbour lists; an error naming `particles.dp` where the
     /// lattice cannot be allocated.
     pub fn build(p: &Profile) -> Result<Self, RunError> {
-        let cells: [usize; D] = std::array::from_fn(|a| p.cells()[a]);
-        let lat = {
-            let _s = info_span!(stage::CREATE_PARTICLES).entered();
-            Lattice::<D>::try_new(p.particles.dp, cells, p.dummy_layers())
-                .map_err(|e| RunError::Profile(ProfileError::new("particles.dp", e)))?
-        };
+        let lat = lattice(p)?;
         let nb = {
             let _s = info_span!(stage::CREATE_NEIGHBOUR_LIST).entered();
             Neighbours::build(&lat, 2.0 * p.h())

@@ -266,7 +266,8 @@ pub struct Operators {
     /// a pair, no kernel evaluation per step) or recomputed from positions every step.
     #[serde(default)]
     pub storage: CoefficientStorage,
-    /// Correction of the kernel gradient on the lattice.
+    /// Correction of the kernel gradient on the lattice: `lattice` (consistent operators)
+    /// or `none` (the paper's operators, also spelt `paper`).
     #[serde(default)]
     pub gradient_correction: GradientCorrection,
 }
@@ -295,12 +296,16 @@ pub enum CoefficientStorage {
 )]
 #[serde(rename_all = "snake_case")]
 pub enum GradientCorrection {
-    /// The paper's operators, eq. 4–5, as written.
-    #[default]
+    /// The paper's operators, eq. 4–5, as written (also spelt `paper`): on a fixed lattice
+    /// with h/dp fixed their error levels off (the paper's Fig. 8 plateau).
+    #[serde(alias = "paper")]
+    #[value(alias = "paper")]
     None,
     /// Divide G by the lattice moment M = −Σ_j V_j G_ij x_ij,x² (one constant: every
     /// particle that evaluates a sum has a full support on the same lattice), which makes
-    /// eq. 4 exact for linear fields and eq. 5 exact for quadratic ones.
+    /// eq. 4 exact for linear fields and eq. 5 exact for quadratic ones: second order
+    /// without the plateau, at the same cost (`docs/validation/`).
+    #[default]
     Lattice,
 }
 
