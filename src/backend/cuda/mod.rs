@@ -19,6 +19,8 @@
 
 pub mod device;
 mod halo;
+mod kernels;
+pub mod launch;
 mod park;
 mod ppe;
 mod steps;
