@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
-# tgv tgv-fine antuono cavity hdp unpinned stability (or all). Runs go to runs/validation/,
+# tgv tgv-fine antuono cavity cavity-fine hdp unpinned stability (or all). Runs go to runs/validation/,
 # reports and figures to docs/validation/. Each case runs the paper's operators
 # (operators.gradient_correction = none) and the lattice-consistent ones (lattice). Times
 # on the 2-core dev machine: tgv 10 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min,
-# cavity 25 min, hdp 1 min, unpinned 2 min, stability 3 min.
+# cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 3 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -36,6 +36,16 @@ v["operators"] = {"gradient_correction": "lattice"}; json.dump(v, open(sys.argv[
         --force --quiet
     done
     $E report runs/validation/ldc2d/re{100,1000}{,-lattice} --out docs/validation/ldc2d ;;
+  cavity-fine)  # the same at dp = 1/128, the lattice-consistent operators
+    for re in 100 1000; do
+      python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] += "-dp128"
+v["particles"]["dp"] = 0.0078125; v["operators"] = {"gradient_correction": "lattice"}
+json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+        profiles/validation/ldc2d-re$re.json runs/validation/ldc2d-re$re-dp128.json
+      $E run runs/validation/ldc2d-re$re-dp128.json --out runs/validation/ldc2d-fine/re$re \
+        --force --quiet
+    done
+    $E report runs/validation/ldc2d-fine/re{100,1000} --out docs/validation/ldc2d-fine ;;
   hdp)  # below h/dp = sqrt 2: errors of 2D Taylor-Green (t = 0.2) from h/dp 1 to sqrt 2
     $E sweep profiles/tgv2d.json --dp 0.02,0.01 --h-over-dp 1.0,1.1,1.2,1.3,$R2 \
       --out runs/validation/hdp
@@ -86,8 +96,8 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fine antuono cavity hdp unpinned stability all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fine antuono cavity cavity-fine hdp unpinned stability all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fine antuono cavity hdp unpinned stability)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fine antuono cavity cavity-fine hdp unpinned stability)
 for c in "${cases[@]}"; do run_case "$c"; done
