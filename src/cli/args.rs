@@ -57,44 +57,7 @@ pub enum Command {
   eisph run profiles/tgv2d.json --backend auto --trace trace.json
   eisph run --resume runs/a                  (its checkpoint.bin)
   eisph run --resume runs/a/last-good.bin    (after a blow-up, profile.json edited)")]
-    Run {
-        /// The profile (not with --resume, which reads the run directory's own).
-        #[arg(required_unless_present = "resume", conflicts_with = "resume")]
-        profile: Option<PathBuf>,
-        /// Continue a run: a run directory (from its checkpoint.bin) or a checkpoint file in
-        /// one (its last-good.bin, or an older checkpoint-<step>.bin).
-        #[arg(long, value_name = "RUN_DIR|FILE", conflicts_with_all = ["out"])]
-        resume: Option<PathBuf>,
-        /// Run directory (default runs/<profile name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Replace an existing run directory (its files are removed first) and an existing
-        /// --trace file.
-        #[arg(long)]
-        force: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Also write a Chrome/Perfetto trace (JSON) of every rank's and thread's spans.
-        #[arg(long, value_name = "FILE")]
-        trace: Option<PathBuf>,
-        /// Backend of the worker threads (auto: CUDA where there is a GPU).
-        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-        backend: BackendChoice,
-        /// Refuse a run whose estimated host memory exceeds this (GiB); default: the
-        /// memory this host has available.
-        #[arg(long, value_name = "GIB")]
-        memory_limit_gib: Option<f64>,
-        /// Debug: make worker thread K or solver rank K fail at step STEP
-        /// (`worker:K:STEP`, `rank:K:STEP`), to check that the whole job ends; or let rank 0
-        /// write no file past BYTES (`disk:BYTES`), as on a full disk.
-        #[arg(long, hide = true, value_name = "worker|rank:K:STEP|disk:BYTES")]
-        inject_failure: Option<Injection>,
-        /// Debug: fill every halo with NaN before each transfer, so that a row that reads
-        /// its halo before the copy makes the run fail.
-        #[arg(long, hide = true)]
-        poison_halo: bool,
-    },
+    Run(RunArgs),
     /// Validate a profile and print the resolved problem.
     Check {
         profile: PathBuf,
@@ -280,4 +243,45 @@ pub enum Command {
         #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
         backend: BackendChoice,
     },
+}
+
+/// The options of `eisph run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The profile (not with --resume, which reads the run directory's own).
+    #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+    pub profile: Option<PathBuf>,
+    /// Continue a run: a run directory (from its checkpoint.bin) or a checkpoint file in
+    /// one (its last-good.bin, or an older checkpoint-<step>.bin).
+    #[arg(long, value_name = "RUN_DIR|FILE", conflicts_with_all = ["out"])]
+    pub resume: Option<PathBuf>,
+    /// Run directory (default runs/<profile name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace an existing run directory (its files are removed first) and an existing
+    /// --trace file.
+    #[arg(long)]
+    pub force: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Also write a Chrome/Perfetto trace (JSON) of every rank's and thread's spans.
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
+    /// Backend of the worker threads (auto: CUDA where there is a GPU).
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Refuse a run whose estimated host memory exceeds this (GiB); default: the
+    /// memory this host has available.
+    #[arg(long, value_name = "GIB")]
+    pub memory_limit_gib: Option<f64>,
+    /// Debug: make worker thread K or solver rank K fail at step STEP
+    /// (`worker:K:STEP`, `rank:K:STEP`), to check that the whole job ends; or let rank 0
+    /// write no file past BYTES (`disk:BYTES`), as on a full disk.
+    #[arg(long, hide = true, value_name = "worker|rank:K:STEP|disk:BYTES")]
+    pub inject_failure: Option<Injection>,
+    /// Debug: fill every halo with NaN before each transfer, so that a row that reads
+    /// its halo before the copy makes the run fail.
+    #[arg(long, hide = true)]
+    pub poison_halo: bool,
 }

@@ -41,29 +41,7 @@ fn with_dp(p: &Profile, dp: f64) -> Result<Profile, RunError> {
 /// Run one command; the exit code of a command that ends without an error to report.
 pub fn execute(command: Command) -> Result<ExitCode, RunError> {
     match command {
-        Command::Run {
-            profile,
-            resume,
-            out,
-            force,
-            quiet,
-            trace,
-            backend,
-            memory_limit_gib,
-            inject_failure,
-            poison_halo,
-        } => run::run(run::RunArgs {
-            profile,
-            resume,
-            out,
-            force,
-            quiet,
-            trace,
-            backend,
-            memory_limit_gib,
-            inject: inject_failure,
-            poison_halo,
-        }),
+        Command::Run(a) => run::run(a),
         Command::Check {
             profile,
             json,

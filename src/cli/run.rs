@@ -2,7 +2,8 @@
 //! coordinator or a solver rank. Every failure ends the job and leaves `metrics.json`
 //! saying so; nothing is made for a profile that is refused.
 
-use crate::backend::{BackendChoice, BackendKind};
+use super::args::RunArgs;
+use crate::backend::BackendKind;
 use crate::error::RunError;
 use crate::output::checkpoint::{self, Checkpoint};
 use crate::output::{Progress, RunDir, Status};
@@ -14,21 +15,6 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-
-/// The options of `eisph run`.
-#[derive(Debug, Clone)]
-pub struct RunArgs {
-    pub profile: Option<PathBuf>,
-    pub resume: Option<PathBuf>,
-    pub out: Option<PathBuf>,
-    pub force: bool,
-    pub quiet: bool,
-    pub trace: Option<PathBuf>,
-    pub backend: BackendChoice,
-    pub memory_limit_gib: Option<f64>,
-    pub inject: Option<Injection>,
-    pub poison_halo: bool,
-}
 
 /// `eisph: error: …` on standard error in one write: mpirun's own abort message shares the
 /// stream and would otherwise land inside the line (a pipe keeps one write of under 4 KiB
@@ -136,7 +122,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         let kind = a.backend.resolve()?;
         let p = parallel::resolve_profile(&p, kind)?;
         parallel::preflight(&p, size, kind == BackendKind::Cuda, a.memory_limit_gib)?;
-        check_injection(a.inject, size)?;
+        check_injection(a.inject_failure, size)?;
         Ok(p)
     });
     let p = match checked {
@@ -153,7 +139,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         }
     };
     if rank > 0 {
-        if let Err(e) = parallel::solver_rank::run(&p, &world, a.inject, &terminate) {
+        if let Err(e) = parallel::solver_rank::run(&p, &world, a.inject_failure, &terminate) {
             say_error(&format!("rank {rank}: {e}"));
             world.abort(e.exit_code());
         }
@@ -210,7 +196,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
     let opts = RunOptions {
         quiet: a.quiet,
         poison_halo: a.poison_halo,
-        inject: a.inject,
+        inject: a.inject_failure,
         backend: a.backend,
         resume: start,
         terminate: Some(terminate),

@@ -258,20 +258,11 @@ impl Links {
                 field: f,
                 step,
             })?;
-            if msg.field != f || msg.step != step {
-                return Err(HaloError::OutOfOrder {
-                    from: s.neighbour,
-                    expected: f,
-                    step,
-                    got: msg.field,
-                    got_step: msg.step,
-                });
-            }
-            let bad = match &msg.device {
+            let wrong_size = match &msg.device {
                 Some(d) => d.rows != s.recv.len(),
                 None => msg.data.len() % s.recv.len().max(1) != 0,
             };
-            if bad {
+            if msg.field != f || msg.step != step || wrong_size {
                 return Err(HaloError::OutOfOrder {
                     from: s.neighbour,
                     expected: f,

@@ -417,6 +417,16 @@ pub enum Assembly {
     InPlace,
 }
 
+impl GradientCorrection {
+    /// The profile's name of this set (`none`, `lattice`), as it is serialised.
+    pub fn name(self) -> &'static str {
+        match self {
+            GradientCorrection::None => "none",
+            GradientCorrection::Lattice => "lattice",
+        }
+    }
+}
+
 /// GMRES's initial guess (`solver.initial_guess`).
 #[derive(
     Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
@@ -884,4 +894,17 @@ pub fn load(path: &Path) -> Result<Profile, ProfileError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| ProfileError::new(".", format!("cannot read {}: {e}", path.display())))?;
     parse(&text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The operator sets' names in studies and run names are their profile spellings.
+    #[test]
+    fn operator_set_names_are_the_serialised_ones() {
+        for g in [GradientCorrection::None, GradientCorrection::Lattice] {
+            assert_eq!(serde_json::to_value(g).unwrap(), g.name());
+        }
+    }
 }

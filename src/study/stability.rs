@@ -80,13 +80,6 @@ pub struct Grid<'a> {
     pub flow_times: f64,
 }
 
-fn op_name(g: GradientCorrection) -> &'static str {
-    match g {
-        GradientCorrection::None => "none",
-        GradientCorrection::Lattice => "lattice",
-    }
-}
-
 /// Run the grid with `partitions` ranks a run (through mpirun for more than one).
 pub fn run(
     p: &Profile,
@@ -135,7 +128,7 @@ fn run_cell(
     q.name = if ops == p.operators.gradient_correction {
         format!("{}-C{c}-Re{re}", p.name)
     } else {
-        format!("{}-{}-C{c}-Re{re}", p.name, op_name(ops))
+        format!("{}-{}-C{c}-Re{re}", p.name, ops.name())
     };
     q.operators.gradient_correction = ops;
     q.time.end_time = end_time;
@@ -191,7 +184,7 @@ pub fn markdown(m: &Map, grid: &Grid) -> String {
     for &ops in grid.operators {
         s.push_str(&format!(
             "\noperators.gradient_correction = \"{}\"{}\n\n",
-            op_name(ops),
+            ops.name(),
             if ops == GradientCorrection::None {
                 " (the paper's operators)"
             } else {
@@ -248,7 +241,7 @@ pub fn svg(m: &Map, grid: &Grid) -> String {
                     format!(
                         "{}, gradient_correction {} (N = {}, h/dp = {:.3}, t = {})",
                         m.profile,
-                        op_name(ops),
+                        ops.name(),
                         m.partitions,
                         m.h_over_dp,
                         m.end_time

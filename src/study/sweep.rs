@@ -78,13 +78,6 @@ fn paper_operators() -> String {
     "none".into()
 }
 
-fn op_name(g: GradientCorrection) -> &'static str {
-    match g {
-        GradientCorrection::None => "none",
-        GradientCorrection::Lattice => "lattice",
-    }
-}
-
 /// Which of the points (x, y), both to be small, no other point beats: another point
 /// dominates one when it is no worse in both and better in one. NaN points are never on it.
 pub fn pareto(pts: &[(f64, f64)]) -> Vec<bool> {
@@ -141,7 +134,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         let tag = if ops == p.operators.gradient_correction {
             String::new()
         } else {
-            format!("-{}", op_name(ops))
+            format!("-{}", ops.name())
         };
         q.name = format!(
             "{}-dp{dp}-h{h:.4}-tol{tol:e}{tag}-{}",
@@ -178,7 +171,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
             dp,
             h_over_dp: h,
             tolerance: tol,
-            operators: op_name(ops).into(),
+            operators: ops.name().into(),
             status: if f.success { "completed" } else { "failed" }.into(),
             error: f.error(),
             particles: done.map(|m| m.particles.total as u64),
