@@ -14,8 +14,9 @@ const HISTORY: &[&str] = &[
     "earlier probe",
 ];
 
-/// Prefixes of absolute paths that belong to one machine.
-const MACHINE_PATHS: &[&str] = &["/work/", "/root/", "/home/"];
+/// The top folders of absolute paths that belong to one machine (`/<name>/`, put together
+/// at run time so that this file names no such path either).
+const MACHINE_DIRS: &[&str] = &["work", "root", "home"];
 
 /// The folders and files checked, from the repository root.
 const ROOTS: &[&str] = &[
@@ -63,6 +64,12 @@ fn the_documents_tell_no_history_and_no_machine_paths() {
         walk(&root.join(r), &mut files);
     }
     assert!(files.len() > 50, "only {} files found", files.len());
+    let machine_paths: Vec<String> = MACHINE_DIRS.iter().map(|d| format!("/{d}/")).collect();
+    let words: Vec<&str> = HISTORY
+        .iter()
+        .copied()
+        .chain(machine_paths.iter().map(String::as_str))
+        .collect();
     let mut found = Vec::new();
     for f in files.iter().filter(|f| **f != me) {
         let Ok(text) = std::fs::read_to_string(f) else {
@@ -70,7 +77,7 @@ fn the_documents_tell_no_history_and_no_machine_paths() {
         };
         for (i, line) in text.lines().enumerate() {
             let low = line.to_lowercase();
-            for w in HISTORY.iter().chain(MACHINE_PATHS) {
+            for w in &words {
                 if low.contains(w) {
                     let rel = f.strip_prefix(root).unwrap_or(f);
                     found.push(format!(
