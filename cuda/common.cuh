@@ -8,7 +8,7 @@
 #define KIND_DUMMY 2
 
 #define ROW_LAPLACE 0
-#define ROW_WALL_DIRICHLET 1
+#define ROW_EXACT_DIRICHLET 1
 #define ROW_DUMMY_DIRICHLET 2
 #define ROW_DUMMY_NEUMANN 3
 #define ROW_PIN 4
@@ -21,22 +21,12 @@ struct CVec3 {
     const double* c[3];
 };
 
-// Kernel G(r) = W'(r)/r for the quintic Wendland kernel (src/kernel.rs), times `scale`.
-__device__ __forceinline__ double wendland_g(double r, double h, double alpha, double scale) {
+// Kernel G(r) = W'(r)/r for the quintic Wendland kernel (src/kernel.rs).
+__device__ __forceinline__ double wendland_g(double r, double h, double alpha) {
     double q = r / h;
     if (q >= 2.0) return 0.0;
     double t = 1.0 - 0.5 * q;
-    return -5.0 * alpha * t * t * t / (h * h) * scale;
-}
-
-// V_j G_ij of pair k (row i, neighbour j): stored, or recomputed from positions.
-template <int D>
-__device__ __forceinline__ double pair_vg(const double* vg, long k, const double* xij,
-                                          double vol, double h, double alpha, double scale) {
-    if (vg) return vg[k];
-    double r2 = 0.0;
-    for (int a = 0; a < D; ++a) r2 += xij[a] * xij[a];
-    return vol * wendland_g(sqrt(r2), h, alpha, scale);
+    return -5.0 * alpha * t * t * t / (h * h);
 }
 
 // Max of non-negative doubles through their bit patterns (ordered like the values).
@@ -69,11 +59,28 @@ struct Sph {
     const long* nb_start;
     const unsigned* nb_j;
     const double* vg;  // null: recompute from positions
-    double vol, h, alpha, scale;
+    double vol, h, alpha;
+    double c0;  // the pair weight p = c0 + c1 s² + c2 Σ s_a⁴, s = x_ij/dp
     const unsigned* nb_slot;
     const long* stencil;
     long stencil_len;
+    double c1, c2, inv_dp2;
 };
+
+// V_j G_ij p_ij of pair k (row i, neighbour j): stored, or recomputed from positions
+// (src/operators.rs, Sph::coefficient and PairWeight::at).
+template <int D>
+__device__ __forceinline__ double pair_vg(const Sph& s, long k, const double* xij) {
+    if (s.vg) return s.vg[k];
+    double r2 = 0.0, s2 = 0.0, s4 = 0.0;
+    for (int a = 0; a < D; ++a) {
+        r2 += xij[a] * xij[a];
+        double q = xij[a] * xij[a] * s.inv_dp2;
+        s2 += q;
+        s4 += q * q;
+    }
+    return s.vol * wendland_g(sqrt(r2), s.h, s.alpha) * (s.c0 + s.c1 * s2 + s.c2 * s4);
+}
 
 #define NB_STENCIL 0xffffffffu
 

@@ -16,7 +16,7 @@ __device__ void iv(Sph s, const unsigned char* kind, CVec3 u, Vec3 us, double nu
         double xj[3], xij[3];
         pos_of<D>(s, j, xj);
         for (int a = 0; a < D; ++a) xij[a] = xi[a] - xj[a];
-        double vg = pair_vg<D>(s.vg, k, xij, s.vol, s.h, s.alpha, s.scale);
+        double vg = pair_vg<D>(s, k, xij);
         for (int c = 0; c < D; ++c) {
             double duc = u.c[c][j] - ui[c];
             lap[c] -= 2.0 * vg * duc;

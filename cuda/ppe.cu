@@ -21,7 +21,7 @@ __device__ void laplace_rows(Sph s, const unsigned char* row_kind, const unsigne
         double xj[3], xij[3];
         pos_of<D>(s, j, xj);
         for (int a = 0; a < D; ++a) xij[a] = xi[a] - xj[a];
-        double c = two_over_rho * pair_vg<D>(s.vg, k, xij, s.vol, s.h, s.alpha, s.scale);
+        double c = two_over_rho * pair_vg<D>(s, k, xij);
         diag += c;
         col[o + m] = global ? global[j] : (unsigned)j;
         val[o + m] = -c;

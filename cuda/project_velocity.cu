@@ -19,7 +19,7 @@ __device__ void pv(Sph s, const unsigned char* kind, const double* p, CVec3 us, 
                 double xj[3], xij[3];
                 pos_of<D>(s, j, xj);
                 for (int a = 0; a < D; ++a) xij[a] = xi[a] - xj[a];
-                double vg = pair_vg<D>(s.vg, k, xij, s.vol, s.h, s.alpha, s.scale);
+                double vg = pair_vg<D>(s, k, xij);
                 double dp = (p[j] - p[i]) * vg;
                 for (int a = 0; a < D; ++a) gp[a] += dp * xij[a];
             }
@@ -47,4 +47,22 @@ extern "C" __global__ void project_velocity_3d(Sph s, const unsigned char* kind,
                                                double g1, double g2, double dt, long begin,
                                                long end, double* change) {
     pv<3>(s, kind, p, us, u, rho, g0, g1, g2, dt, begin, end, change);
+}
+
+// A Runge–Kutta stage's blend (time.scheme; src/backend/cpu.rs, blend_step_start): on the
+// fluid rows [0, n), u = keep·u0 + (1 − keep)·u, u0 the state at the start of the step;
+// the largest |u − u0| over them goes to *change.
+extern "C" __global__ void blend_stage(const unsigned char* kind, CVec3 u0, Vec3 u, int d,
+                                       double keep, long n, double* change) {
+    long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    double d2 = 0.0;
+    if (i < n && kind[i] == KIND_FLUID) {
+        for (int a = 0; a < d; ++a) {
+            double v = keep * u0.c[a][i] + (1.0 - keep) * u.c[a][i];
+            double dv = v - u0.c[a][i];
+            d2 += dv * dv;
+            u.c[a][i] = v;
+        }
+    }
+    block_max(sqrt(d2), change);
 }

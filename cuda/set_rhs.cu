@@ -18,7 +18,7 @@ __device__ void rhs(Sph s, const unsigned char* row_kind, const double* value, C
                 double xj[3], xij[3];
                 pos_of<D>(s, j, xj);
                 for (int a = 0; a < D; ++a) xij[a] = xi[a] - xj[a];
-                double vg = pair_vg<D>(s.vg, k, xij, s.vol, s.h, s.alpha, s.scale);
+                double vg = pair_vg<D>(s, k, xij);
                 double dot = 0.0;
                 for (int a = 0; a < D; ++a) dot += (us.c[a][j] - us.c[a][i]) * xij[a];
                 d += dot * vg;
@@ -26,7 +26,7 @@ __device__ void rhs(Sph s, const unsigned char* row_kind, const double* value, C
             out[i] = value[i] * d / dt;
             break;
         }
-        case ROW_WALL_DIRICHLET:
+        case ROW_EXACT_DIRICHLET:
             break;  // scattered by the host's values
         case ROW_DUMMY_DIRICHLET:
             out[i] = 0.0;

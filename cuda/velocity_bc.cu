@@ -20,3 +20,13 @@ extern "C" __global__ void extrapolate_dummies(Vec3 u, int d, const unsigned* du
     long i = dummy[k], w = wall[k], s = interp[k];
     for (int a = 0; a < d; ++a) u.c[a][i] = 2.0 * u.c[a][w] - u.c[a][s];
 }
+
+// u at idx[k] += vals0[k] · factor: the pressure term of time.boundary_data = consistent,
+// (Δt/ρ)∇p(x, t) = (Δt/ρ)∇p(x, 0) · Flow::pressure_decay(t).
+extern "C" __global__ void scatter_add_scaled(Vec3 u, int d, const unsigned* idx,
+                                              const double* vals0, double factor, long n) {
+    long k = blockIdx.x * (long)blockDim.x + threadIdx.x;
+    if (k >= n) return;
+    long i = idx[k];
+    for (int a = 0; a < d; ++a) u.c[a][i] += vals0[a * n + k] * factor;
+}

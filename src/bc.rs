@@ -6,6 +6,7 @@
 //! |-----------|----------------------|----------------------------|---------------------------|-----------------------------------------------|
 //! | Analytic  | u_exact(x_W, t)      | u_D = 2u_W − u_I (eq. 11)  | p_W = p_exact(x_W, t)     | p_D − 2p_W + p_I = 0 (eq. 11, Dirichlet)      |
 //! | AnalyticExactDummies | u_exact(x_W, t) | u_D = u_exact(x_D, t) | p_W = p_exact(x_W, t)     | p_D − 2p_W + p_I = 0 (eq. 11, Dirichlet)      |
+//! | AnalyticExactState | u_exact(x_W, t) | u_D = u_exact(x_D, t)   | p_W = p_exact(x_W, t)     | p_D = p_exact(x_D, t) (exact)                 |
 //! | NoSlip    | 0                    | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
 //! | Lid       | (lid(x_W), 0, 0)     | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
 //!
@@ -17,7 +18,8 @@
 //!
 //! An analytic boundary may give its dummies the exact velocity instead of eq. 11
 //! (`dummy_velocity: "exact"` in the profile's case); eq. 11 is the default, as in the
-//! paper. Both converge at second order on the 3D Antuono flow (pressure L2 at t = 0.05,
+//! paper; `"exact_state"` gives them the exact pressure too, so that the wall adds no
+//! extrapolation error to a verification of the interior operators. Both converge at second order on the 3D Antuono flow (pressure L2 at t = 0.05,
 //! dp 0.1 → 0.05: 0.242 → 0.050 with eq. 11, 0.221 → 0.046 exact), once the steps to the
 //! end time are equal (see the run plan's `time_step`; a shortened last step had made
 //! eq. 11 look inconsistent).
@@ -31,6 +33,7 @@ use crate::profile::DummyVelocityMode;
 pub enum Boundary {
     Analytic,
     AnalyticExactDummies,
+    AnalyticExactState,
     NoSlip,
     Lid,
 }
@@ -59,6 +62,8 @@ pub enum PressureBc {
     Dirichlet,
     /// The wall solves the PPE; ∂p/∂n given (eq. 12 for the dummies).
     Neumann,
+    /// p_W and p_D given.
+    Exact,
 }
 
 /// One row of the table.
@@ -82,6 +87,11 @@ pub fn rule(b: Boundary) -> Rule {
             dummy_velocity: DummyVelocity::Exact,
             pressure: PressureBc::Dirichlet,
         },
+        Boundary::AnalyticExactState => Rule {
+            velocity: WallVelocity::Exact,
+            dummy_velocity: DummyVelocity::Exact,
+            pressure: PressureBc::Exact,
+        },
         Boundary::NoSlip => Rule {
             velocity: WallVelocity::Zero,
             dummy_velocity: DummyVelocity::Extrapolated,
@@ -102,6 +112,7 @@ pub fn boundary_of<const D: usize>(flow: &Flow, lat: &Lattice<D>, wall: usize) -
         FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => match flow.dummy_velocity {
             DummyVelocityMode::Extrapolated => Boundary::Analytic,
             DummyVelocityMode::Exact => Boundary::AnalyticExactDummies,
+            DummyVelocityMode::ExactState => Boundary::AnalyticExactState,
         },
         FlowKind::Cavity { .. } => {
             let top = D - 1;
@@ -161,19 +172,37 @@ pub fn wall_velocity<const D: usize>(b: Boundary, flow: &Flow, x: &[f64; D], t: 
     }
 }
 
-/// Set the velocity of every wall particle at time t, then every dummy by its rule.
+/// (Δt, t_p) of `time.boundary_data = consistent`: u* gets (Δt/ρ)∇p_exact(x, t_p) where
+/// the table gives exact values (walls with an exact velocity, exact dummies).
+pub type PressureTerm = Option<(f64, f64)>;
+
+/// Set the velocity of every wall particle at time t, then every dummy by its rule; with
+/// a [`PressureTerm`], the exact values get it.
 pub fn apply_velocity<const D: usize>(
     lat: &Lattice<D>,
     bnd: &Boundaries,
     flow: &Flow,
     u: &mut [Vec<f64>; D],
     t: f64,
+    pressure: PressureTerm,
 ) {
+    let term = |x: &[f64; D]| -> [f64; D] {
+        match pressure.and_then(|(dt, tp)| Some((dt, flow.exact_pressure_gradient::<D>(x, tp)?))) {
+            Some((dt, g)) => g.map(|v| dt * v),
+            None => [0.0; D],
+        }
+    };
     for &(w, b) in &bnd.walls {
         let w = w as usize;
-        let v = wall_velocity::<D>(b, flow, &lat.x(w), t);
+        let x = lat.x(w);
+        let v = wall_velocity::<D>(b, flow, &x, t);
+        let add = if rule(b).velocity == WallVelocity::Exact {
+            term(&x)
+        } else {
+            [0.0; D]
+        };
         for a in 0..D {
-            u[a][w] = v[a];
+            u[a][w] = v[a] + add[a];
         }
     }
     for (d, b) in lat.dummies.iter().zip(&bnd.dummies) {
@@ -185,9 +214,11 @@ pub fn apply_velocity<const D: usize>(
                 }
             }
             DummyVelocity::Exact => {
-                let v = flow.exact::<D>(&lat.x(i), t).map_or([0.0; D], |(v, _)| v);
+                let x = lat.x(i);
+                let v = flow.exact::<D>(&x, t).map_or([0.0; D], |(v, _)| v);
+                let add = term(&x);
                 for a in 0..D {
-                    u[a][i] = v[a];
+                    u[a][i] = v[a] + add[a];
                 }
             }
         }
@@ -197,7 +228,53 @@ pub fn apply_velocity<const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_support::cavity_flow;
+    use crate::test_support::{cavity_flow, tg_flow};
+
+    /// The consistent boundary data's pressure term: exact walls and exact dummies get
+    /// u_exact(t) + Δt∇p_exact(t_p)/ρ; an extrapolated dummy follows its corrected wall;
+    /// a cavity's walls are untouched.
+    #[test]
+    fn pressure_term_on_exact_values_only() {
+        let lat = Lattice::<2>::new(0.1, [10, 10], 3);
+        let (dt, t, tp) = (0.01, 0.3, 0.29);
+        for mode in [
+            DummyVelocityMode::ExactState,
+            DummyVelocityMode::Extrapolated,
+        ] {
+            let flow = Flow {
+                dummy_velocity: mode,
+                ..tg_flow()
+            };
+            let bnd = Boundaries::new(&flow, &lat);
+            let mut u = [vec![0.0; lat.len()], vec![0.0; lat.len()]];
+            apply_velocity(&lat, &bnd, &flow, &mut u, t, Some((dt, tp)));
+            let want = |i: usize| {
+                let x = lat.x(i);
+                let e = flow.exact::<2>(&x, t).unwrap().0;
+                let g = flow.exact_pressure_gradient::<2>(&x, tp).unwrap();
+                [e[0] + dt * g[0], e[1] + dt * g[1]]
+            };
+            for &(w, _) in &bnd.walls {
+                let w = w as usize;
+                assert_eq!([u[0][w], u[1][w]], want(w));
+            }
+            for d in &lat.dummies {
+                let (i, w, s) = (d.dummy as usize, d.wall as usize, d.interp as usize);
+                let got = [u[0][i], u[1][i]];
+                match mode {
+                    DummyVelocityMode::ExactState => assert_eq!(got, want(i)),
+                    _ => assert_eq!(got, [2.0 * u[0][w] - u[0][s], 2.0 * u[1][w] - u[1][s]]),
+                }
+            }
+        }
+        let flow = cavity_flow();
+        let bnd = Boundaries::new(&flow, &lat);
+        let mut a = [vec![0.3; lat.len()], vec![-0.2; lat.len()]];
+        let mut b = a.clone();
+        apply_velocity(&lat, &bnd, &flow, &mut a, 0.0, None);
+        apply_velocity(&lat, &bnd, &flow, &mut b, 0.0, Some((dt, tp)));
+        assert_eq!(a, b);
+    }
 
     #[test]
     fn cavity_boundaries_and_dummy_extrapolation() {
@@ -212,7 +289,7 @@ mod tests {
             .count();
         assert_eq!(lids, 9, "the lid without its two corners");
         let mut u = [vec![0.3; lat.len()], vec![-0.2; lat.len()]];
-        apply_velocity(&lat, &bnd, &flow, &mut u, 0.0);
+        apply_velocity(&lat, &bnd, &flow, &mut u, 0.0, None);
         // Above the lid: u_D = 2·1 − u_I; beside a side wall: u_D = −u_I.
         let d = lat.index([5, 12]);
         let i = lat.index([5, 8]);

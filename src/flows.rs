@@ -147,6 +147,30 @@ impl Flow {
         }
     }
 
+    /// ∇p_exact(x, t)/ρ where the flow is analytic. Hand-written as a fourth-order central
+    /// difference of [`Flow::exact`] with k·ε = 1e-3 (truncation (kε)⁴/30 ≈ 3e-14 and
+    /// rounding about 1e-13 of |∇p|): one formula for both flows instead of two derived
+    /// gradients.
+    pub fn exact_pressure_gradient<const D: usize>(
+        &self,
+        x: &[f64; D],
+        t: f64,
+    ) -> Option<[f64; D]> {
+        let k = match self.case {
+            FlowKind::TaylorGreen { k } | FlowKind::Antuono { k, .. } => k,
+            FlowKind::Cavity { .. } => return None,
+        };
+        let eps = 1e-3 / k;
+        let p = |a: usize, s: f64| {
+            let mut y = *x;
+            y[a] += s * eps;
+            self.exact::<D>(&y, t).map_or(0.0, |(_, p)| p)
+        };
+        Some(std::array::from_fn(|a| {
+            (8.0 * (p(a, 1.0) - p(a, -1.0)) - (p(a, 2.0) - p(a, -2.0))) / (12.0 * eps) / self.rho
+        }))
+    }
+
     /// The wall and exact velocities at t over their values at t = 0, the same at every x:
     /// e^(−2νk²t) for Taylor–Green, e^(−3νk²t) for Antuono (computed as `exact` computes
     /// it, so u(x, 0) times this is u(x, t) to the bit), 1 for the cavity (its lid is
@@ -192,6 +216,24 @@ impl Flow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The numerical gradient of the exact pressure against Taylor–Green's closed form
+    /// ∂p/∂x = (ρ/2) k sin(2kx) e^(−4νk²t), and zero for the cavity.
+    #[test]
+    fn exact_pressure_gradient_matches_the_closed_form() {
+        let f = crate::test_support::tg_flow();
+        let k = 2.0 * std::f64::consts::PI;
+        for (x, y, t) in [(0.1, 0.7, 0.0), (0.33, 0.02, 0.5), (0.9, 0.45, 2.0)] {
+            let g = f.exact_pressure_gradient::<2>(&[x, y], t).unwrap();
+            let e = (-4.0 * f.nu * k * k * t).exp() / 2.0 * k;
+            let want = [e * (2.0 * k * x).sin(), e * (2.0 * k * y).sin()];
+            for a in 0..2 {
+                assert!((g[a] - want[a]).abs() < 1e-10, "{g:?} vs {want:?}");
+            }
+        }
+        let c = crate::test_support::cavity_flow();
+        assert!(c.exact_pressure_gradient::<2>(&[0.5, 0.5], 0.0).is_none());
+    }
 
     /// The pressure decays by one factor everywhere (what the CUDA backend's Dirichlet
     /// walls rely on).

@@ -12,9 +12,6 @@ use std::f64::consts::PI;
 pub struct Wendland {
     pub h: f64,
     alpha: f64,
-    /// Scale applied to G: 1 for the plain operator, 1/M for the lattice-corrected one
-    /// (see [`crate::operators`]).
-    pub gradient_scale: f64,
 }
 
 impl Wendland {
@@ -24,11 +21,7 @@ impl Wendland {
             3 => 21.0 / (16.0 * PI * h * h * h),
             _ => panic!("Wendland kernel defined for 2D and 3D only, got {dim}D"),
         };
-        Wendland {
-            h,
-            alpha,
-            gradient_scale: 1.0,
-        }
+        Wendland { h, alpha }
     }
 
     /// The normalisation α_D.
@@ -70,7 +63,7 @@ impl Wendland {
         self.g(r) * r
     }
 
-    /// G(r) = W'(r)/r (times the gradient scale).
+    /// G(r) = W'(r)/r.
     #[inline]
     pub fn g(&self, r: f64) -> f64 {
         let q = r / self.h;
@@ -78,7 +71,7 @@ impl Wendland {
             return 0.0;
         }
         let t = 1.0 - 0.5 * q;
-        -5.0 * self.alpha * t * t * t / (self.h * self.h) * self.gradient_scale
+        -5.0 * self.alpha * t * t * t / (self.h * self.h)
     }
 }
 

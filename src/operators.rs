@@ -5,14 +5,120 @@
 //!   (x_ij·∇_iW_ij / x_ij² = G_ij; no ε in the denominator: particles never coincide).
 //!
 //! Every particle that evaluates a sum (fluid and wall) has a full support on the same
-//! lattice, so the second moment M = −Σ_j V_j G_ij (x_ij)_x² is one constant. M ≠ 1 on a
-//! lattice (M − 1 = −7.8e-3 in 2D at h/dp = √2): that is the dp/h error term behind the
-//! plateau of the paper's Fig. 8. [`GradientCorrection::Lattice`] divides G by M.
+//! lattice, so the moments of G over the support are constants of the lattice. The second
+//! moment M = −Σ_j V_j G_ij (x_ij)_x² ≠ 1 (M − 1 = −7.8e-3 in 2D at h/dp = √2): that is
+//! the dp/h error term behind the plateau of the paper's Fig. 8.
+//!
+//! Each pair's coefficient is V_j G_ij p(x_ij), with a [`PairWeight`] p of the operator
+//! set: p = 1 (the paper's), p = 1/M ([`GradientCorrection::Lattice`]: eq. 4 exact for
+//! linear fields, eq. 5 for quadratic ones), or p = c₀ + c₁ s² + c₂ Σ_a s_a⁴ with
+//! s = x_ij/dp ([`GradientCorrection::FourthOrder`]). The conditions that make eq. 4
+//! exact to degree 4 and eq. 5 to degree 5 are the same three on both (the odd moments
+//! vanish by symmetry): −Σ V G p x² = 1, Σ V G p x⁴ = 0 and Σ V G p x² y² = 0, so one
+//! polynomial serves both operators.
 
 use crate::kernel::Wendland;
 use crate::lattice::Lattice;
 use crate::neighbours::Neighbours;
 use crate::profile::{CoefficientStorage, GradientCorrection};
+
+/// The factor p(x_ij) of each pair's coefficient V_j G_ij p (see the module's doc).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairWeight {
+    /// c₀, c₁, c₂ of p = c₀ + c₁ s² + c₂ Σ_a s_a⁴.
+    pub c: [f64; 3],
+    /// 1/dp², for s² = r²/dp².
+    pub inv_dp2: f64,
+}
+
+impl PairWeight {
+    /// The weight of an operator set on a lattice of spacing dp.
+    pub fn new<const D: usize>(kernel: &Wendland, dp: f64, set: GradientCorrection) -> Self {
+        let c = match set {
+            GradientCorrection::None => [1.0, 0.0, 0.0],
+            GradientCorrection::Lattice => [1.0 / lattice_moment::<D>(kernel, dp), 0.0, 0.0],
+            GradientCorrection::FourthOrder => fourth_order::<D>(kernel, dp),
+        };
+        PairWeight {
+            c,
+            inv_dp2: 1.0 / (dp * dp),
+        }
+    }
+
+    /// p(x) for a pair x_ij = x. The formula of cuda/common.cuh's `pair_vg`.
+    #[inline(always)]
+    pub fn at<const D: usize>(&self, x: &[f64; D]) -> f64 {
+        let (mut s2, mut s4) = (0.0, 0.0);
+        for xa in x {
+            let q = xa * xa * self.inv_dp2;
+            s2 += q;
+            s4 += q * q;
+        }
+        self.c[0] + self.c[1] * s2 + self.c[2] * s4
+    }
+}
+
+/// Calls f(offset, r) for every lattice offset within the kernel's support but 0.
+fn for_each_offset<const D: usize>(kernel: &Wendland, dp: f64, mut f: impl FnMut([f64; D], f64)) {
+    let reach = (kernel.support() / dp).ceil() as i64;
+    let width = (2 * reach + 1) as usize;
+    for flat in 0..width.pow(D as u32) {
+        let mut fl = flat;
+        let mut x = [0.0; D];
+        for xa in x.iter_mut() {
+            *xa = ((fl % width) as i64 - reach) as f64 * dp;
+            fl /= width;
+        }
+        let r2: f64 = x.iter().map(|v| v * v).sum();
+        if r2 > 0.0 && Wendland::interacts(r2, kernel.support()) {
+            f(x, r2.sqrt());
+        }
+    }
+}
+
+/// The lattice second moment M = −Σ_j V_j G(r_j) (x_j)_0² over the lattice offsets.
+pub fn lattice_moment<const D: usize>(kernel: &Wendland, dp: f64) -> f64 {
+    let vol = dp.powi(D as i32);
+    let mut m = 0.0;
+    for_each_offset::<D>(kernel, dp, |x, r| m -= vol * kernel.g(r) * x[0] * x[0]);
+    m
+}
+
+/// c₀, c₁, c₂ of the fourth-order weight: the 3 × 3 system −Σ V G p x² = 1,
+/// Σ V G p x⁴ = 0, Σ V G p x²y² = 0 over the lattice offsets (x, y the first two axes;
+/// the lattice's cubic symmetry makes every other pair of axes the same), in units of dp.
+pub fn fourth_order<const D: usize>(kernel: &Wendland, dp: f64) -> [f64; 3] {
+    let vol = dp.powi(D as i32);
+    let mut a = [[0.0; 3]; 3];
+    for_each_offset::<D>(kernel, dp, |x, r| {
+        let s: [f64; D] = std::array::from_fn(|k| x[k] / dp);
+        let s2: f64 = s.iter().map(|v| v * v).sum();
+        let s4: f64 = s.iter().map(|v| v.powi(4)).sum();
+        let basis = [1.0, s2, s4];
+        let tests = [-s[0] * s[0], s[0].powi(4), s[0] * s[0] * s[1] * s[1]];
+        let w = vol * kernel.g(r) * dp * dp;
+        for (row, t) in a.iter_mut().zip(tests) {
+            for (e, b) in row.iter_mut().zip(basis) {
+                *e += w * t * b;
+            }
+        }
+    });
+    // Hand-written: a 3 × 3 solve (Cramer's rule) does not need a linear-algebra crate.
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(&a);
+    let rhs = [1.0, 0.0, 0.0];
+    std::array::from_fn(|k| {
+        let mut m = a;
+        for (row, r) in m.iter_mut().zip(rhs) {
+            row[k] = r;
+        }
+        det(&m) / d
+    })
+}
 
 /// The operators over one lattice and its neighbour lists.
 pub struct Sph<'a, const D: usize> {
@@ -21,34 +127,10 @@ pub struct Sph<'a, const D: usize> {
     pub kernel: Wendland,
     /// Particle volume V = dp^D.
     pub vol: f64,
-    /// V_j G_ij per pair, when stored.
+    /// The operator set's factor of every pair's coefficient.
+    pub weight: PairWeight,
+    /// V_j G_ij p_ij per pair, when stored.
     vg: Option<Vec<f64>>,
-}
-
-/// The lattice second moment M = −Σ_j V_j G(r_j) (x_j)_0² over the lattice offsets.
-pub fn lattice_moment<const D: usize>(kernel: &Wendland, dp: f64) -> f64 {
-    let reach = (kernel.support() / dp).ceil() as i64;
-    let vol = dp.powi(D as i32);
-    let width = (2 * reach + 1) as usize;
-    let mut m = 0.0;
-    for flat in 0..width.pow(D as u32) {
-        let mut f = flat;
-        let mut r2 = 0.0;
-        let mut x0 = 0.0;
-        for a in 0..D {
-            let o = (f % width) as i64 - reach;
-            f /= width;
-            let x = o as f64 * dp;
-            if a == 0 {
-                x0 = x;
-            }
-            r2 += x * x;
-        }
-        if r2 > 0.0 && Wendland::interacts(r2, kernel.support()) {
-            m -= vol * kernel.g(r2.sqrt()) * x0 * x0;
-        }
-    }
-    m
 }
 
 impl<'a, const D: usize> Sph<'a, D> {
@@ -59,17 +141,15 @@ impl<'a, const D: usize> Sph<'a, D> {
         storage: CoefficientStorage,
         correction: GradientCorrection,
     ) -> Self {
-        let mut kernel = Wendland::new(D, h);
-        kernel.gradient_scale = match correction {
-            GradientCorrection::None => 1.0,
-            GradientCorrection::Lattice => 1.0 / lattice_moment::<D>(&kernel, lat.dp),
-        };
+        let kernel = Wendland::new(D, h);
+        let weight = PairWeight::new::<D>(&kernel, lat.dp, correction);
         let vol = lat.dp.powi(D as i32);
         let mut s = Sph {
             lat,
             nb,
             kernel,
             vol,
+            weight,
             vg: None,
         };
         s.vg = match storage {
@@ -78,7 +158,9 @@ impl<'a, const D: usize> Sph<'a, D> {
                 let mut v = Vec::with_capacity(nb.pairs());
                 for i in 0..lat.len() {
                     for &j in nb.of(i) {
-                        v.push(vol * kernel.g(s.dist(i, j as usize)));
+                        let j = j as usize;
+                        let x: [f64; D] = std::array::from_fn(|a| lat.pos[a][i] - lat.pos[a][j]);
+                        v.push(s.coefficient(&x));
                     }
                 }
                 Some(v)
@@ -87,7 +169,14 @@ impl<'a, const D: usize> Sph<'a, D> {
         s
     }
 
-    /// The stored V_j G_ij per pair, in neighbour-list order, if stored.
+    /// V_j G_ij p_ij of a pair x_ij = x.
+    #[inline(always)]
+    pub fn coefficient(&self, x: &[f64; D]) -> f64 {
+        let r = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        self.vol * self.kernel.g(r) * self.weight.at(x)
+    }
+
+    /// The stored V_j G_ij p_ij per pair, in neighbour-list order, if stored.
     pub fn stored_coefficients(&self) -> Option<&[f64]> {
         self.vg.as_deref()
     }
@@ -107,7 +196,7 @@ impl<'a, const D: usize> Sph<'a, D> {
         r2.sqrt()
     }
 
-    /// Calls f(j, x_ij, V_j G_ij) for every neighbour j of i.
+    /// Calls f(j, x_ij, V_j G_ij p_ij) for every neighbour j of i.
     #[inline(always)]
     pub fn for_each_pair(&self, i: usize, mut f: impl FnMut(usize, [f64; D], f64)) {
         let (s, e) = (self.nb.start[i], self.nb.start[i + 1]);
@@ -125,8 +214,7 @@ impl<'a, const D: usize> Sph<'a, D> {
                 for &j in &self.nb.j[s..e] {
                     let j = j as usize;
                     let xij: [f64; D] = std::array::from_fn(|a| xi[a] - pos[a][j]);
-                    let r = xij.iter().map(|x| x * x).sum::<f64>().sqrt();
-                    f(j, xij, self.vol * self.kernel.g(r));
+                    f(j, xij, self.coefficient(&xij));
                 }
             }
         }
@@ -235,13 +323,17 @@ mod tests {
         let (lat, nb) = grid2(0.05, hr);
         let lin = field(&lat, |x| 0.3 + 2.0 * x[0] - 1.5 * x[1]);
         let quad = field(&lat, |x| x[0] * x[0] + 3.0 * x[1] * x[1] - x[0] * x[1]);
-        for corr in [GradientCorrection::None, GradientCorrection::Lattice] {
+        for corr in [
+            GradientCorrection::None,
+            GradientCorrection::Lattice,
+            GradientCorrection::FourthOrder,
+        ] {
             for st in [CoefficientStorage::Stored, CoefficientStorage::Recomputed] {
                 let s = Sph::new(&lat, &nb, hr * 0.05, st, corr);
                 // The moment error of the plain operator on this lattice, computed apart.
                 let tol = match corr {
                     GradientCorrection::None => 7.8e-3,
-                    GradientCorrection::Lattice => 1e-11,
+                    GradientCorrection::Lattice | GradientCorrection::FourthOrder => 1e-11,
                 };
                 for i in 0..lat.len() {
                     if lat.kind[i] == crate::lattice::Kind::Dummy {
@@ -254,6 +346,123 @@ mod tests {
                     assert!((l - 8.0).abs() <= 8.0 * tol, "{corr:?} {l}");
                 }
             }
+        }
+    }
+
+    /// The fourth-order weights on a lattice with its dummy layers: eq. 4 reproduces the
+    /// gradient of every monomial of degree ≤ 4 and eq. 5 the Laplacian of every monomial
+    /// of degree ≤ 5 to rounding, at every particle that evaluates a sum (the fluid next to
+    /// the dummies included), in 2D and 3D, stored and recomputed.
+    #[test]
+    fn fourth_order_operators_are_exact_for_polynomials() {
+        fn check<const D: usize>(lat: &Lattice<D>, nb: &Neighbours, h: f64) {
+            // Monomials x^e about an off-lattice centre, so that no term vanishes by symmetry.
+            let c = [0.37, 0.41, 0.29];
+            let mut exps: Vec<[i32; D]> = Vec::new();
+            let top = 5;
+            let n = (top + 1) as usize;
+            for flat in 0..n.pow(D as u32) {
+                let mut f = flat;
+                let e: [i32; D] = std::array::from_fn(|_| {
+                    let v = (f % n) as i32;
+                    f /= n;
+                    v
+                });
+                if e.iter().sum::<i32>() <= top {
+                    exps.push(e);
+                }
+            }
+            for st in [CoefficientStorage::Stored, CoefficientStorage::Recomputed] {
+                let s = Sph::new(lat, nb, h, st, GradientCorrection::FourthOrder);
+                for e in &exps {
+                    let deg: i32 = e.iter().sum();
+                    let mono = |x: &[f64; D], e: &[i32; D]| -> f64 {
+                        (0..D).map(|a| (x[a] - c[a]).powi(e[a])).product()
+                    };
+                    let phi = field(lat, |x| mono(&x, e));
+                    let mut worst = (0.0f64, 0.0f64);
+                    for i in 0..lat.len() {
+                        if lat.kind[i] == crate::lattice::Kind::Dummy {
+                            continue;
+                        }
+                        let x = lat.x(i);
+                        // ∂φ/∂x_a and ∇²φ of the monomial, exactly.
+                        let d = |a: usize, k: i32| -> f64 {
+                            if e[a] < k {
+                                return 0.0;
+                            }
+                            let mut f = *e;
+                            f[a] -= k;
+                            let coef: f64 = (0..k).map(|m| (e[a] - m) as f64).product();
+                            coef * mono(&x, &f)
+                        };
+                        if deg <= 4 {
+                            let g = s.gradient(i, &phi);
+                            for (a, ga) in g.iter().enumerate() {
+                                worst.0 = worst.0.max((ga - d(a, 1)).abs());
+                            }
+                        }
+                        let lap: f64 = (0..D).map(|a| d(a, 2)).sum();
+                        worst.1 = worst.1.max((s.laplacian(i, &phi) - lap).abs());
+                    }
+                    // Rounding of sums of O(1/dp²) terms over fields of O(1).
+                    assert!(
+                        worst.0 < 1e-9,
+                        "{D}D {st:?} x^{e:?}: gradient off by {}",
+                        worst.0
+                    );
+                    assert!(
+                        worst.1 < 1e-7,
+                        "{D}D {st:?} x^{e:?}: Laplacian off by {}",
+                        worst.1
+                    );
+                }
+            }
+        }
+        let hr = 2f64.sqrt();
+        let (lat, nb) = grid2(0.1, hr);
+        check(&lat, &nb, hr * 0.1);
+        let lat3 = Lattice::<3>::new(0.125, [8, 8, 8], 3);
+        let nb3 = Neighbours::build(&lat3, 2.0 * hr * 0.125);
+        check(&lat3, &nb3, hr * 0.125);
+    }
+
+    /// The fourth-order weight's coefficients solve their moment conditions, and differ
+    /// from the second-order scale (c₁, c₂ ≠ 0).
+    #[test]
+    fn fourth_order_weights_meet_their_moments() {
+        for hr in [2f64.sqrt(), 3f64.sqrt(), 2.0] {
+            let dp = 0.01;
+            let k = Wendland::new(2, hr * dp);
+            let w = PairWeight::new::<2>(&k, dp, GradientCorrection::FourthOrder);
+            let (mut m2, mut m4, mut m22) = (0.0, 0.0, 0.0);
+            for_each_offset::<2>(&k, dp, |x, r| {
+                let f = dp * dp * k.g(r) * w.at(&x);
+                m2 -= f * x[0] * x[0];
+                m4 += f * x[0].powi(4) / (dp * dp);
+                m22 += f * x[0] * x[0] * x[1] * x[1] / (dp * dp);
+            });
+            assert!((m2 - 1.0).abs() < 1e-12, "h/dp {hr}: M2 {m2}");
+            assert!(
+                m4.abs() < 1e-12 && m22.abs() < 1e-12,
+                "h/dp {hr}: {m4} {m22}"
+            );
+            assert!(w.c[1].abs() > 1e-3 && w.c[2].abs() > 1e-3, "{:?}", w.c);
+        }
+    }
+
+    #[test]
+    fn fourth_order_decay_on_a_smooth_field() {
+        let dps = [0.1, 0.05, 0.025];
+        let e: Vec<(f64, f64)> = dps
+            .iter()
+            .map(|&dp| smooth_errors(dp, GradientCorrection::FourthOrder))
+            .collect();
+        for w in e.windows(2) {
+            let og = (w[0].0 / w[1].0).log2();
+            let ol = (w[0].1 / w[1].1).log2();
+            assert!(og > 3.8 && og < 4.3, "gradient order {og}: {e:?}");
+            assert!(ol > 3.8 && ol < 4.3, "Laplacian order {ol}: {e:?}");
         }
     }
 

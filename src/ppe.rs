@@ -4,7 +4,8 @@
 //! assembles the rows of its core (`owned`) with global column indices. Rows:
 //! - fluid, and walls that solve the PPE (Neumann boundaries):
 //!   Σ_j c_ij (p_i − p_j) = (1/Δt) ∇·u*_i with c_ij = V_j (1/ρ_i + 1/ρ_j) G_ij (eq. 5);
-//! - walls with a Dirichlet pressure: p_W = p_bc(t);
+//! - walls with a Dirichlet pressure: p_W = p_bc(t); dummies of an exact-state boundary:
+//!   p_D = p_exact(x_D, t);
 //! - dummies (the table in [`crate::bc`]): p_D − 2p_W + p_I = 0 (eq. 11) or
 //!   p_D − p_I = 2Δξ ρ g·n (eq. 12);
 //! - the pinned particle, if any: p = pin value.
@@ -24,7 +25,7 @@ pub enum RowKind {
     /// scale · (∇·u*)/Δt
     Laplace,
     /// p_exact(x, t^{n+1})
-    WallDirichlet,
+    ExactDirichlet,
     /// 0
     DummyDirichlet,
     /// 2Δξ ρ g·n (kept in `value`)
@@ -265,12 +266,13 @@ fn rows<const D: usize>(
                 }
                 (Kind::Wall, _, _) => {
                     row.push((gl(i), 1.0));
-                    (RowKind::WallDirichlet, 0.0)
+                    (RowKind::ExactDirichlet, 0.0)
                 }
                 (Kind::Dummy, _, None) => unreachable!("a dummy has its table entry"),
                 (Kind::Dummy, _, Some((d, b))) => {
                     row.push((gl(i), 1.0));
                     match bc::rule(b).pressure {
+                        PressureBc::Exact => (RowKind::ExactDirichlet, 0.0),
                         PressureBc::Dirichlet => {
                             row.push((gl(d.wall as usize), -2.0));
                             row.push((gl(d.interp as usize), 1.0));
@@ -319,7 +321,11 @@ mod tests {
     #[test]
     fn unit_diagonal_and_boundary_rows() {
         with_grid_sph(0.1, 2f64.sqrt(), |lat, sph| {
-            for flow in [cavity_flow(), tg_flow()] {
+            let exact_state = crate::flows::Flow {
+                dummy_velocity: crate::profile::DummyVelocityMode::ExactState,
+                ..tg_flow()
+            };
+            for flow in [cavity_flow(), tg_flow(), exact_state] {
                 let bnd = Boundaries::new(&flow, lat);
                 let g = [0.0, -9.81];
                 let ppe = Ppe::assemble(sph, &bnd, &flow, Some(&g), None);
@@ -332,6 +338,10 @@ mod tests {
                     let r = ppe.row_start[i]..ppe.row_start[i + 1];
                     let entries: Vec<(u32, f64)> = r.map(|k| (ppe.col[k], ppe.val[k])).collect();
                     match bc::rule(*b).pressure {
+                        PressureBc::Exact => {
+                            assert_eq!(ppe.kind[i], RowKind::ExactDirichlet);
+                            assert_eq!(entries, [(d.dummy, 1.0)]);
+                        }
                         PressureBc::Dirichlet => {
                             assert_eq!(ppe.kind[i], RowKind::DummyDirichlet);
                             assert!(

@@ -26,6 +26,12 @@ const CASES: &[(&str, &str)] = &[
         "device_aggressive_multipass.json",
         "solver.amg.aggressive_interpolation",
     ),
+    ("consistent_on_cavity.json", "time.boundary_data"),
+    ("consistent_with_body_force.json", "time.boundary_data"),
+    (
+        "extrapolated_guess_with_stages.json",
+        "solver.initial_guess",
+    ),
     ("truncated.json", "`"),
 ];
 

@@ -153,6 +153,26 @@ fn cuda_stencil_neighbours_match_cpu() {
     }));
 }
 
+/// The fourth-order weights recomputed per pair (cuda/common.cuh's `pair_vg`), the
+/// Runge–Kutta stages' blend (`blend_stage`) and the consistent boundary data's pressure
+/// term (`scatter_add_scaled`) on exact-state dummies, against the CPU.
+#[test]
+fn cuda_fourth_order_stages_match_cpu() {
+    for storage in ["stored", "recomputed"] {
+        compare(common::profile_with("tgv2d", |v| {
+            v["name"] = format!("tgv2d-gpu-fourth-{storage}").into();
+            v["time"]["end_time"] = 0.02.into();
+            v["time"]["scheme"] = "ssp_rk3".into();
+            v["time"]["boundary_data"] = "consistent".into();
+            v["case"]["dummy_velocity"] = "exact_state".into();
+            v["operators"] = serde_json::json!({
+                "storage": storage,
+                "gradient_correction": "fourth_order",
+            });
+        }));
+    }
+}
+
 #[test]
 fn cuda_cavity_2d_matches_cpu() {
     compare(common::profile_with("ldc2d", |v| {

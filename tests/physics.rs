@@ -42,6 +42,46 @@ fn taylor_green_2d_converges_at_second_order() {
     assert!(errs[2].0 < 4e-4, "velocity at dp = 0.01: {errs:?}");
 }
 
+/// The fourth-order operators with exact-state dummies, consistent boundary data and
+/// SSP-RK2 (profiles/validation/tgv2d-t1-exact.json), 2D Taylor–Green, t = 0.1: observed
+/// orders ≥ 3.5 for the velocity and the pressure between dp = 0.04, 0.02 and 0.01
+/// (measured 4.0 and 4.2, 4.0 and 4.0), where the lattice set shows its second order.
+#[test]
+fn taylor_green_2d_fourth_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(common::repo().join("profiles/validation/tgv2d-t1-exact.json"))
+            .unwrap(),
+    )
+    .unwrap();
+    let run = |dp: f64, ops: &str| {
+        let mut v = base.clone();
+        v["name"] = format!("tgv2d-{ops}-{dp}").into();
+        v["particles"]["dp"] = dp.into();
+        v["time"]["end_time"] = 0.1.into();
+        v["operators"]["gradient_correction"] = ops.into();
+        v["solver"]["tolerance"] = 1e-12.into();
+        let m = common::run_profile(tmp.path(), &v);
+        (l2(&m, "velocity_l2"), l2(&m, "pressure_l2"))
+    };
+    let errs: Vec<(f64, f64)> = [0.04, 0.02, 0.01]
+        .iter()
+        .map(|&dp| run(dp, "fourth_order"))
+        .collect();
+    eprintln!("fourth order, TGV 2D errors at dp 0.04, 0.02, 0.01: {errs:?}");
+    for w in errs.windows(2) {
+        let (ou, op) = (order(w[0].0, w[1].0), order(w[0].1, w[1].1));
+        assert!(ou >= 3.5, "velocity order {ou}: {errs:?}");
+        assert!(op >= 3.5, "pressure order {op}: {errs:?}");
+    }
+    let lattice = [run(0.02, "lattice"), run(0.01, "lattice")];
+    let ou = order(lattice[0].0, lattice[1].0);
+    assert!(
+        (1.8..2.5).contains(&ou),
+        "lattice velocity order {ou}: {lattice:?}"
+    );
+}
+
 /// 2D cavity, Re = 100, dp = 1/64, to steady state: centre lines within 0.02 of Ghia,
 /// Ghia & Shin (1982) at their tabulated points.
 #[test]

@@ -51,7 +51,7 @@ fn manufactured(
     let b: Vec<f64> = (0..lat.len())
         .map(|i| match ppe.kind[i] {
             RowKind::Laplace => ppe.value[i] * exact(lat.x(i)).1,
-            RowKind::WallDirichlet => exact(lat.x(i)).0,
+            RowKind::ExactDirichlet => exact(lat.x(i)).0,
             RowKind::DummyDirichlet => 0.0,
             RowKind::DummyNeumann | RowKind::Pin => ppe.value[i],
         })

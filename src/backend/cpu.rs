@@ -25,6 +25,8 @@ pub struct CpuBackend<'a, const D: usize, S = Vec<f64>> {
     pub good: Option<([Vec<f64>; D], Vec<f64>)>,
     /// max |u^{n+1} − uⁿ| since the last [`Backend::take_change`].
     pub change: f64,
+    /// The velocity at the start of a multi-stage step ([`Backend::keep_step_start`]).
+    pub start: Option<[Vec<f64>; D]>,
 }
 
 impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
@@ -58,6 +60,7 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
             rhs,
             good: None,
             change: 0.0,
+            start: None,
         }
     }
 
@@ -107,12 +110,17 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
         Ok(v)
     }
 
-    fn velocity_bc(&mut self, which: Velocity, t: f64) -> BackendResult<()> {
+    fn velocity_bc(
+        &mut self,
+        which: Velocity,
+        t: f64,
+        pressure: bc::PressureTerm,
+    ) -> BackendResult<()> {
         let field = match which {
             Velocity::Current => &mut self.u,
             Velocity::Intermediate => &mut self.ustar,
         };
-        bc::apply_velocity(self.sph.lat, self.bnd, &self.flow, field, t);
+        bc::apply_velocity(self.sph.lat, self.bnd, &self.flow, field, t, pressure);
         Ok(())
     }
 
@@ -171,6 +179,41 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
                     self.u[a][i] = self.ustar[a][i];
                 }
             }
+        }
+        self.change = change;
+        Ok(())
+    }
+
+    fn keep_step_start(&mut self) -> BackendResult<()> {
+        match &mut self.start {
+            Some(u0) => {
+                for a in 0..D {
+                    u0[a].copy_from_slice(&self.u[a]);
+                }
+            }
+            None => self.start = Some(self.u.clone()),
+        }
+        Ok(())
+    }
+
+    fn blend_step_start(&mut self, keep: f64) -> BackendResult<()> {
+        let u0 = self
+            .start
+            .as_ref()
+            .ok_or_else(|| BackendError("a stage's blend without the step's start state".into()))?;
+        let kind = &self.sph.lat.kind;
+        let mut change = 0.0f64;
+        for i in 0..self.sph.lat.owned {
+            if kind[i] != Kind::Fluid {
+                continue;
+            }
+            let mut d2 = 0.0;
+            for a in 0..D {
+                let v = keep * u0[a][i] + (1.0 - keep) * self.u[a][i];
+                d2 += (v - u0[a][i]).powi(2);
+                self.u[a][i] = v;
+            }
+            change = change.max(d2.sqrt());
         }
         self.change = change;
         Ok(())

@@ -159,14 +159,28 @@ pub type HostFields<const D: usize> = ([Vec<f64>; D], Vec<f64>);
 pub trait Backend<const D: usize> {
     /// Backend name, as the profile and reports spell it.
     fn name(&self) -> &'static str;
-    /// Owned wall velocities at time t, then the owned dummies by the BC table.
-    fn velocity_bc(&mut self, which: Velocity, t: f64) -> BackendResult<()>;
+    /// Owned wall velocities at time t, then the owned dummies by the BC table; with a
+    /// pressure term, the exact values get it ([`crate::bc::PressureTerm`]).
+    fn velocity_bc(
+        &mut self,
+        which: Velocity,
+        t: f64,
+        pressure: crate::bc::PressureTerm,
+    ) -> BackendResult<()>;
     /// Eq. 8 on the fluid rows of `rows`.
     fn intermediate_velocity(&mut self, dt: f64, rows: Range<usize>) -> BackendResult<()>;
     /// The PPE right-hand side of `rows` for t^{n+1} = t_next.
     fn set_rhs(&mut self, dt: f64, t_next: f64, rows: Range<usize>) -> BackendResult<()>;
     /// Eq. 10 on the fluid rows of `rows` (walls and dummies take u*).
     fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> BackendResult<()>;
+    /// Keep a copy of the velocity as it is now, the start of a step whose Runge–Kutta
+    /// stages blend with it ([`Backend::blend_step_start`]; `time.scheme`). Costs D
+    /// doubles a particle, allocated at the first call.
+    fn keep_step_start(&mut self) -> BackendResult<()>;
+    /// A stage's blend on the owned fluid: u = keep·u₀ + (1 − keep)·u, u₀ the state kept
+    /// by [`Backend::keep_step_start`]; the change ([`Backend::take_change`]) becomes
+    /// max |u − u₀| over them.
+    fn blend_step_start(&mut self, keep: f64) -> BackendResult<()>;
     /// max_i |u^{n+1}_i − uⁿ_i| over the fluid rows projected since the last call (kept on
     /// the device until asked, so that the projection's parts run without a wait).
     fn take_change(&mut self) -> BackendResult<f64>;

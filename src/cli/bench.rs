@@ -101,7 +101,7 @@ pub fn bench_case<const D: usize>(
     let (u, p0) = flow.initial_fields(lat);
     let g = [0.0; D];
     let mut be = CpuBackend::new(&sph, &bnd, flow, &ppe, g, u, p0, vec![0.0; n]);
-    be.velocity_bc(Velocity::Current, 0.0)?;
+    be.velocity_bc(Velocity::Current, 0.0, None)?;
     let dt = time_step(p, be.max_speed()?, 0.0);
     let (mut iv, mut rhs, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     let mut solve = (0.0, 0u32);
@@ -109,7 +109,7 @@ pub fn bench_case<const D: usize>(
         let t = Instant::now();
         be.intermediate_velocity(dt, 0..n)?;
         iv.push(t.elapsed().as_secs_f64());
-        be.velocity_bc(Velocity::Intermediate, dt)?;
+        be.velocity_bc(Velocity::Intermediate, dt, None)?;
         let t = Instant::now();
         be.set_rhs(dt, dt, 0..n)?;
         rhs.push(t.elapsed().as_secs_f64());
@@ -262,7 +262,7 @@ pub fn bench_case_cuda<const D: usize>(
     drop(dppe);
     ppe.free_matrix();
     let (free1, _) = gpu.mem_info().map_err(cuda)?;
-    be.velocity_bc(Velocity::Current, 0.0)?;
+    be.velocity_bc(Velocity::Current, 0.0, None)?;
     let dt = time_step(p, be.max_speed()?, 0.0);
     let (mut iv, mut rhs, mut pv, mut down, mut up) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -273,7 +273,7 @@ pub fn bench_case_cuda<const D: usize>(
             .map_err(cuda)?;
         r?;
         iv.push(ms * 1e-3);
-        be.velocity_bc(Velocity::Intermediate, dt)?;
+        be.velocity_bc(Velocity::Intermediate, dt, None)?;
         let (r, ms) = gpu.time_ms(|| be.set_rhs(dt, dt, 0..n)).map_err(cuda)?;
         r?;
         rhs.push(ms * 1e-3);

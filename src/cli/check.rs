@@ -106,7 +106,7 @@ fn resolve_dim<const D: usize>(p: &Profile, partitions: usize) -> Result<Resolve
     );
     // The CPU backend's operations cannot fail: a NaN (never seen) would show as such.
     let first_dt = be
-        .velocity_bc(Velocity::Current, 0.0)
+        .velocity_bc(Velocity::Current, 0.0, None)
         .and_then(|()| be.max_speed())
         .map_or(f64::NAN, |u| time_step(p, u, 0.0));
     let nnz = ppe.nnz() as u64;

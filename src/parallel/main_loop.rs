@@ -5,12 +5,12 @@
 use super::blowup::blown_up;
 use super::coordinator::{Coordinator, History, Kept, LoopEnd, Solve0, ring};
 use super::plan::time_step;
-use super::protocol::{Command, Injection, Report, control};
+use super::protocol::{Command, Injection, Report, StageCommand, control};
 use crate::backend::cuda::device::Gpu;
 use crate::error::RunError;
 use crate::measure::memory;
 use crate::measure::stage;
-use crate::profile::ProgressMode;
+use crate::profile::{BoundaryData, ProgressMode};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpi::collective::CommunicatorCollectives;
 use std::sync::atomic::Ordering;
@@ -143,9 +143,11 @@ impl<const D: usize> Coordinator<'_, D> {
         })
     }
 
-    /// One time step from the history's end: Δt, steps 1–2 on the workers, the solve on
-    /// every rank, step 3. Returns each worker's max |u| after it and the largest velocity
-    /// change; an error says whether the last good state is worth keeping for it.
+    /// One time step from the history's end: Δt, then each stage of `time.scheme` (steps
+    /// 1–2 on the workers, the solve on every rank, step 3 and the stage's blend). Returns
+    /// each worker's max |u| after it and the largest velocity change; an error says
+    /// whether the last good state is worth keeping for it. The step's iterations are
+    /// its stages' sum, its residual their largest.
     fn step(
         &self,
         solve: &mut Solve0,
@@ -155,49 +157,69 @@ impl<const D: usize> Coordinator<'_, D> {
         let (p, end, step, t) = (self.p, self.p.time.end_time, h.step, h.t);
         let plain = |e: RunError| (e, false);
         let dt = time_step(p, umax, t);
-        self.broadcast(Command::Go { step, t, dt }).map_err(plain)?;
-        {
-            let _s = info_span!(stage::SYNCHRONISE_PRE_SOLVE).entered();
-            self.gather("the right-hand sides", |_, r| {
-                matches!(r, Report::RhsReady).then_some(())
+        let stages = p.time.scheme.stages();
+        let (mut iterations, mut residual) = (0u32, 0.0f64);
+        let mut after = Vec::new();
+        for (k, st) in stages.iter().enumerate() {
+            let this = StageCommand {
+                first: k == 0,
+                keep_start: k == 0 && stages.len() > 1,
+                keep: st.keep,
+                t_end: t + st.end * dt,
+                consistent: p.time.boundary_data == BoundaryData::Consistent,
+            };
+            self.broadcast(Command::Go {
+                step,
+                t: t + st.start * dt,
+                dt,
+                stage: this,
             })
             .map_err(plain)?;
+            {
+                let _s = info_span!(stage::SYNCHRONISE_PRE_SOLVE).entered();
+                self.gather("the right-hand sides", |_, r| {
+                    matches!(r, Report::RhsReady).then_some(())
+                })
+                .map_err(plain)?;
+            }
+            let info = {
+                let _s = info_span!(stage::SOLVE_PPE).entered();
+                for ctl in solve.controls.iter_mut() {
+                    ring(ctl, control::SOLVE, step);
+                }
+                if self.opts.inject == Some(Injection::Rank { k: 0, step }) {
+                    return Err(plain(RunError::Injected {
+                        rank: 0,
+                        step,
+                        option: format!("rank:0:{step}"),
+                    }));
+                }
+                let io = solve.io.as_mut().ok_or_else(|| {
+                    plain(RunError::Internal(
+                        "partition 0's solver buffers are closed".into(),
+                    ))
+                })?;
+                match io.solve(&mut solve.solver, solve.owned, step, &mut solve.guess) {
+                    Ok(info) => info,
+                    Err(e @ RunError::Solver(_)) => return Err((e, true)),
+                    Err(e) => return Err(plain(e)),
+                }
+            };
+            iterations += info.iterations;
+            residual = residual.max(info.residual);
+            {
+                let _s = info_span!(stage::SYNCHRONISE_POST_SOLVE).entered();
+                // Every rank has written its pressure.
+                self.world.barrier();
+            }
+            self.broadcast(Command::PressureReady).map_err(plain)?;
+            after = self
+                .gather("the projected velocity", |_, r| match r {
+                    Report::Ready { umax, change } => Some((umax, change)),
+                    _ => None,
+                })
+                .map_err(plain)?;
         }
-        let info = {
-            let _s = info_span!(stage::SOLVE_PPE).entered();
-            for ctl in solve.controls.iter_mut() {
-                ring(ctl, control::SOLVE, step);
-            }
-            if self.opts.inject == Some(Injection::Rank { k: 0, step }) {
-                return Err(plain(RunError::Injected {
-                    rank: 0,
-                    step,
-                    option: format!("rank:0:{step}"),
-                }));
-            }
-            let io = solve.io.as_mut().ok_or_else(|| {
-                plain(RunError::Internal(
-                    "partition 0's solver buffers are closed".into(),
-                ))
-            })?;
-            match io.solve(&mut solve.solver, solve.owned, step, &mut solve.guess) {
-                Ok(info) => info,
-                Err(e @ RunError::Solver(_)) => return Err((e, true)),
-                Err(e) => return Err(plain(e)),
-            }
-        };
-        {
-            let _s = info_span!(stage::SYNCHRONISE_POST_SOLVE).entered();
-            // Every rank has written its pressure.
-            self.world.barrier();
-        }
-        self.broadcast(Command::PressureReady).map_err(plain)?;
-        let after = self
-            .gather("the projected velocity", |_, r| match r {
-                Report::Ready { umax, change } => Some((umax, change)),
-                _ => None,
-            })
-            .map_err(plain)?;
         let change = after.iter().fold(0.0f64, |m, a| m.max(a.1));
         h.t = if end - (t + dt) < 1e-9 * dt {
             end
@@ -206,8 +228,8 @@ impl<const D: usize> Coordinator<'_, D> {
         };
         h.step += 1;
         h.dts.push(dt);
-        h.its.push(info.iterations);
-        h.res.push(info.residual);
+        h.its.push(iterations);
+        h.res.push(residual);
         Ok((after.iter().map(|a| a.0).collect(), change))
     }
 }

@@ -12,8 +12,14 @@ pub enum Command {
     /// Every solver rank has set up: bring the SPH buffers moved to the host back
     /// (`solver.sph_state_during_setup = host`).
     Restore,
-    /// Run steps 1 and 2 of time step `step` from t with Δt.
-    Go { step: u64, t: f64, dt: f64 },
+    /// Run steps 1 and 2 of time step `step` (or of one of its Runge–Kutta stages, see
+    /// `time.scheme`) from the state at t with Δt.
+    Go {
+        step: u64,
+        t: f64,
+        dt: f64,
+        stage: StageCommand,
+    },
     /// The pressure of the current step is in place: run step 3.
     PressureReady,
     /// Send the core's velocity and pressure: as they are, or (`good`) the state kept at
@@ -200,4 +206,19 @@ mod tests {
         );
         assert!("gpu:1:5".parse::<Injection>().is_err());
     }
+}
+
+/// A stage of a step, as the workers run it ([`crate::profile::Stage`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageCommand {
+    /// The step's first stage (the state it starts from is the last good one).
+    pub first: bool,
+    /// The first stage of a multi-stage step: keep uⁿ first.
+    pub keep_start: bool,
+    /// After step 3, u = keep·uⁿ + (1 − keep)·u (0: no blend).
+    pub keep: f64,
+    /// The time of the stage's blended state, for its wall and dummy velocities.
+    pub t_end: f64,
+    /// `time.boundary_data = consistent`.
+    pub consistent: bool,
 }

@@ -401,7 +401,7 @@ fn drive<const D: usize, B: Backend<D>>(
         stage::START_MAIN_LOOP,
         gpu.and_then(device::Gpu::used_bytes),
     );
-    be.velocity_bc(Velocity::Current, t_start)?;
+    be.velocity_bc(Velocity::Current, t_start, None)?;
     send(Report::Ready {
         umax: be.max_speed()?,
         change: f64::NAN,
@@ -415,20 +415,28 @@ fn drive<const D: usize, B: Backend<D>>(
             Err(_) => return Ok(()),
         };
         match cmd {
-            Command::Go { step, t, dt } => {
+            Command::Go {
+                step,
+                t,
+                dt,
+                stage: this,
+            } => {
                 if inject == Some(Injection::Worker { k, step }) {
                     return Err(format!(
                         "step {step}: injected failure (--inject-failure worker:{k}:{step})"
                     )
                     .into());
                 }
-                if keep {
+                if keep && this.first {
                     be.keep_good()?;
+                }
+                if this.keep_start {
+                    be.keep_step_start()?;
                 }
                 {
                     let _s = info_span!(stage::INTERMEDIATE_VELOCITY).entered();
                     be.take_device_seconds()?;
-                    be.velocity_bc(Velocity::Current, t)?;
+                    be.velocity_bc(Velocity::Current, t, None)?;
                     exchange(
                         links,
                         &mut be,
@@ -438,7 +446,11 @@ fn drive<const D: usize, B: Backend<D>>(
                         &inner,
                         [&b0, &b1],
                     )?;
-                    be.velocity_bc(Velocity::Intermediate, t + dt)?;
+                    be.velocity_bc(
+                        Velocity::Intermediate,
+                        t + dt,
+                        this.consistent.then_some((dt, t)),
+                    )?;
                     device_time(&mut be)?;
                 }
                 {
@@ -448,7 +460,7 @@ fn drive<const D: usize, B: Backend<D>>(
                         &mut be,
                         HaloField::Intermediate,
                         step,
-                        |be, r| be.set_rhs(dt, t + dt, r),
+                        |be, r| be.set_rhs(dt, if this.consistent { t } else { t + dt }, r),
                         &inner,
                         [&b0, &b1],
                     )?;
@@ -486,7 +498,12 @@ fn drive<const D: usize, B: Backend<D>>(
                         &inner,
                         [&b0, &b1],
                     )?;
-                    let change = be.take_change()?;
+                    let mut change = be.take_change()?;
+                    if this.keep > 0.0 {
+                        be.blend_step_start(this.keep)?;
+                        be.velocity_bc(Velocity::Current, this.t_end, None)?;
+                        change = be.take_change()?;
+                    }
                     device_time(&mut be)?;
                     change
                 };

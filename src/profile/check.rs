@@ -280,6 +280,33 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
     if p.time.max_steps == Some(0) {
         return err("time.max_steps", "must be ≥ 1");
     }
+    if p.time.boundary_data == super::BoundaryData::Consistent {
+        if matches!(p.case, super::Case::LidDrivenCavity { .. }) {
+            return err(
+                "time.boundary_data",
+                "\"consistent\" corrects analytic walls (taylor_green, antuono); a cavity's \
+                 walls have no exact pressure: use \"paper\"",
+            );
+        }
+        if p.fluid.body_force.is_some() {
+            return err(
+                "time.boundary_data",
+                "\"consistent\" takes the analytic pressure's gradient, which a body force \
+                 would change: remove fluid.body_force or use \"paper\"",
+            );
+        }
+    }
+    if p.time.scheme.stages().len() > 1 && p.solver.initial_guess.order() > 0 {
+        return err(
+            "solver.initial_guess",
+            format!(
+                "\"{}\" extrapolates over consecutive solves, which time.scheme = \"{}\" \
+                 makes at different stage times: use \"previous\"",
+                p.solver.initial_guess.name(),
+                p.time.scheme.name()
+            ),
+        );
+    }
     steps(p)?;
     if let Some(pin) = &p.pressure.pin {
         vector_len("pressure.pin", pin, dim)?;

@@ -77,7 +77,13 @@ pub fn host_bytes(p: &Profile, gpu: bool) -> Estimate {
         } else {
             0.0
         };
-        terms.push(("fields", n * 8.0 * (2.0 * d + 2.0 + kept)));
+        // A multi-stage time scheme keeps uⁿ beside u (Backend::keep_step_start).
+        let start = if p.time.scheme.stages().len() > 1 {
+            d
+        } else {
+            0.0
+        };
+        terms.push(("fields", n * 8.0 * (2.0 * d + 2.0 + kept + start)));
         terms.push(("PPE rows handed to the solver", nnz * 12.0 + n * 8.0));
     }
     if gpu {

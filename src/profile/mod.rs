@@ -143,6 +143,10 @@ pub enum DummyVelocityMode {
     Extrapolated,
     /// u_D = u_exact(x_D, t): consistent where ∂p/∂n ≠ 0 on the walls (Antuono).
     Exact,
+    /// u_D = u_exact(x_D, t) and p_D = p_exact(x_D, t): the dummies carry the analytic
+    /// state, so that no wall extrapolation (eq. 11 is second order) limits the interior
+    /// operators' order (the `fourth_order` set's verification, `docs/validation/`).
+    ExactState,
 }
 
 /// Lid velocity profile.
@@ -229,6 +233,87 @@ pub struct Time {
     /// (Δt = dp/(C u_max)). Default 1.2.
     #[serde(default = "growth_default")]
     pub max_speed_growth: f64,
+    /// The time integration: `euler` (the paper's projection step, eq. 8–10, first order
+    /// in Δt), or `ssp_rk2` / `ssp_rk3` (strong-stability-preserving Runge–Kutta of
+    /// second / third order, Shu–Osher form: each stage is one projection step of eq. 8–10,
+    /// so one PPE solve, and the stages are blended with uⁿ). Default `euler`.
+    #[serde(default)]
+    pub scheme: TimeScheme,
+    /// The boundary data of each projection step from t to t + Δt on the analytic walls:
+    /// `paper` (u* = u_exact(t + Δt) on the walls and exact dummies, the Dirichlet pressure
+    /// p_exact(t + Δt), as eq. 8–10 read), or `consistent` (u* = u_exact(t + Δt) +
+    /// (Δt/ρ)∇p_exact(t), what eq. 8 gives where the flow is exact, and the Dirichlet
+    /// pressure p_exact(t), which the projection step recovers: no O(Δt) boundary layer,
+    /// so that the space error shows; the pressure then belongs to the start of the step's
+    /// last stage). `consistent` needs an analytic case without a body force. Default
+    /// `paper`.
+    #[serde(default)]
+    pub boundary_data: BoundaryData,
+}
+
+/// `time.boundary_data`.
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundaryData {
+    #[default]
+    Paper,
+    Consistent,
+}
+
+/// `time.scheme`.
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeScheme {
+    /// uⁿ⁺¹ = E(uⁿ), E the projection step of eq. 8–10 (one solve a step).
+    #[default]
+    Euler,
+    /// u¹ = E(uⁿ); uⁿ⁺¹ = ½uⁿ + ½E(u¹) (two solves a step).
+    SspRk2,
+    /// u¹ = E(uⁿ); u² = ¾uⁿ + ¼E(u¹); uⁿ⁺¹ = ⅓uⁿ + ⅔E(u²) (three solves a step).
+    SspRk3,
+}
+
+/// One stage of a [`TimeScheme`]: E from the state at tⁿ + `start` Δt, then
+/// u = `keep` uⁿ + (1 − `keep`) E(u), a state at tⁿ + `end` Δt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stage {
+    pub start: f64,
+    pub keep: f64,
+    pub end: f64,
+}
+
+impl TimeScheme {
+    /// The stages, in order (Shu & Osher 1988; Gottlieb, Shu & Tadmor 2001).
+    pub fn stages(self) -> &'static [Stage] {
+        const fn st(start: f64, keep: f64, end: f64) -> Stage {
+            Stage { start, keep, end }
+        }
+        const EULER: [Stage; 1] = [st(0.0, 0.0, 1.0)];
+        const RK2: [Stage; 2] = [st(0.0, 0.0, 1.0), st(1.0, 0.5, 1.0)];
+        const RK3: [Stage; 3] = [
+            st(0.0, 0.0, 1.0),
+            st(1.0, 0.75, 0.5),
+            st(0.5, 1.0 / 3.0, 1.0),
+        ];
+        match self {
+            TimeScheme::Euler => &EULER,
+            TimeScheme::SspRk2 => &RK2,
+            TimeScheme::SspRk3 => &RK3,
+        }
+    }
+
+    /// The profile's name of this scheme, as it is serialised.
+    pub fn name(self) -> &'static str {
+        match self {
+            TimeScheme::Euler => "euler",
+            TimeScheme::SspRk2 => "ssp_rk2",
+            TimeScheme::SspRk3 => "ssp_rk3",
+        }
+    }
 }
 
 fn twenty() -> f64 {
@@ -266,8 +351,8 @@ pub struct Operators {
     /// a pair, no kernel evaluation per step) or recomputed from positions every step.
     #[serde(default)]
     pub storage: CoefficientStorage,
-    /// Correction of the kernel gradient on the lattice: `lattice` (consistent operators)
-    /// or `none` (the paper's operators, also spelt `paper`).
+    /// The operator set: `lattice` (second-order consistent operators), `fourth_order`
+    /// (fourth-order weights) or `none` (the paper's operators, also spelt `paper`).
     #[serde(default)]
     pub gradient_correction: GradientCorrection,
 }
@@ -307,6 +392,13 @@ pub enum GradientCorrection {
     /// without the plateau, at the same cost (`docs/validation/`).
     #[default]
     Lattice,
+    /// Fourth-order weights: G times a polynomial p = c₀ + c₁ s² + c₂ Σ_a s_a⁴ of the
+    /// pair's offset s = x_ij/dp, its three coefficients fixed by the lattice moments so
+    /// that eq. 4 is exact for fields of degree ≤ 4 and eq. 5 for degree ≤ 5: fourth order
+    /// on the lattice, interior and next to the dummy layers, at the cost of the
+    /// polynomial per pair (`crate::operators::PairWeight`).
+    #[value(name = "fourth_order")]
+    FourthOrder,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
@@ -418,11 +510,13 @@ pub enum Assembly {
 }
 
 impl GradientCorrection {
-    /// The profile's name of this set (`none`, `lattice`), as it is serialised.
+    /// The profile's name of this set (`none`, `lattice`, `fourth_order`), as it is
+    /// serialised.
     pub fn name(self) -> &'static str {
         match self {
             GradientCorrection::None => "none",
             GradientCorrection::Lattice => "lattice",
+            GradientCorrection::FourthOrder => "fourth_order",
         }
     }
 }
@@ -449,6 +543,15 @@ impl InitialGuess {
             InitialGuess::Previous => 0,
             InitialGuess::Linear => 1,
             InitialGuess::Quadratic => 2,
+        }
+    }
+
+    /// The profile's name of this guess, as it is serialised.
+    pub fn name(self) -> &'static str {
+        match self {
+            InitialGuess::Previous => "previous",
+            InitialGuess::Linear => "linear",
+            InitialGuess::Quadratic => "quadratic",
         }
     }
 }
@@ -903,8 +1006,52 @@ mod tests {
     /// The operator sets' names in studies and run names are their profile spellings.
     #[test]
     fn operator_set_names_are_the_serialised_ones() {
-        for g in [GradientCorrection::None, GradientCorrection::Lattice] {
+        for g in [
+            GradientCorrection::None,
+            GradientCorrection::Lattice,
+            GradientCorrection::FourthOrder,
+        ] {
             assert_eq!(serde_json::to_value(g).unwrap(), g.name());
+        }
+        for g in [
+            InitialGuess::Previous,
+            InitialGuess::Linear,
+            InitialGuess::Quadratic,
+        ] {
+            assert_eq!(serde_json::to_value(g).unwrap(), g.name());
+        }
+        for s in [TimeScheme::Euler, TimeScheme::SspRk2, TimeScheme::SspRk3] {
+            assert_eq!(serde_json::to_value(s).unwrap(), s.name());
+        }
+    }
+
+    /// Each scheme's stages, applied to du/dt = λu, reproduce e^{λΔt} to its order:
+    /// E(v) = (1 + λΔt) v, u = keep·uⁿ + (1 − keep)·E(u), and the stage's end time is the
+    /// time its state approximates (du/dt = 1: u = t).
+    #[test]
+    fn time_schemes_have_their_order_and_stage_times() {
+        for (s, order) in [
+            (TimeScheme::Euler, 1),
+            (TimeScheme::SspRk2, 2),
+            (TimeScheme::SspRk3, 3),
+        ] {
+            let z: f64 = 1e-2;
+            let mut u = 1.0;
+            let mut clock = 0.0; // du/dt = 1 from u = 0: u is the time of the state
+            for st in s.stages() {
+                assert!((clock - st.start).abs() < 1e-15, "{s:?}: start {clock}");
+                u = st.keep + (1.0 - st.keep) * (1.0 + z) * u;
+                clock = st.keep * 0.0 + (1.0 - st.keep) * (clock + 1.0);
+                assert!((clock - st.end).abs() < 1e-15, "{s:?}: end {clock}");
+            }
+            let err = (u - z.exp()).abs();
+            let next = z.powi(order + 1);
+            assert!(
+                err < next && err > 0.01 * next,
+                "{s:?}: {err} vs z^{}",
+                order + 1
+            );
+            assert_eq!(s.stages().last().unwrap().end, 1.0);
         }
     }
 }

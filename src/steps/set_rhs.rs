@@ -20,7 +20,7 @@ pub fn at<const D: usize>(
 ) -> f64 {
     match kind {
         RowKind::Laplace => value * sph.divergence(i, ustar) / dt,
-        RowKind::WallDirichlet => flow
+        RowKind::ExactDirichlet => flow
             .exact::<D>(&sph.lat.x(i), t_next)
             .map_or(0.0, |(_, p)| p),
         RowKind::DummyDirichlet => 0.0,

@@ -133,7 +133,11 @@ unsafe impl Sync for Gpu {}
 const ENTRIES: &[(&str, &[&str])] = &[
     (
         "velocity_bc",
-        &["scatter_scaled_values", "extrapolate_dummies"],
+        &[
+            "scatter_scaled_values",
+            "extrapolate_dummies",
+            "scatter_add_scaled",
+        ],
     ),
     (
         "intermediate_velocity",
@@ -150,7 +154,7 @@ const ENTRIES: &[(&str, &[&str])] = &[
     ),
     (
         "project_velocity",
-        &["project_velocity_2d", "project_velocity_3d"],
+        &["project_velocity_2d", "project_velocity_3d", "blend_stage"],
     ),
     ("reduce", &["max_speed"]),
     (

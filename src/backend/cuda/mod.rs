@@ -50,10 +50,14 @@ struct SphArg {
     vol: f64,
     h: f64,
     alpha: f64,
-    scale: f64,
+    /// The pair weight's c₀, c₁, c₂ and 1/dp² ([`crate::operators::PairWeight`]).
+    c0: f64,
     nb_slot: u64,
     stencil: u64,
     stencil_len: i64,
+    c1: f64,
+    c2: f64,
+    inv_dp2: f64,
 }
 
 /// `struct Vec3` / `CVec3` of cuda/common.cuh.
@@ -130,8 +134,9 @@ pub struct CudaBackend<'a, const D: usize> {
     lat: &'a Lattice<D>,
     flow: Flow,
     g: [f64; D],
-    /// V, h, the kernel's α and its gradient scale, for [`CudaBackend::sph`].
-    consts: [f64; 4],
+    /// V, h, the kernel's α, the pair weight's c₀, c₁, c₂ and 1/dp², for
+    /// [`CudaBackend::sph`].
+    consts: [f64; 7],
     _pos: [DevBuf<f64>; D],
     kind: DevBuf<u8>,
     /// The neighbour lists: explicit (CSR over every particle) with stored coefficients,
@@ -155,6 +160,10 @@ pub struct CudaBackend<'a, const D: usize> {
     exact_idx: DevBuf<u32>,
     /// The exact dummies' velocities at t = 0, as for the walls.
     exact_vals0: DevBuf<f64>,
+    /// ∇p_exact(x, 0)/ρ at the walls with an exact velocity (0 at the others) and at the
+    /// exact dummies, component-major: the pressure term of `time.boundary_data`.
+    wall_grad0: DevBuf<f64>,
+    exact_grad0: DevBuf<f64>,
     dir_rows: Vec<u32>,
     dir_idx: DevBuf<u32>,
     dir_vals: DevBuf<f64>,
@@ -182,6 +191,9 @@ pub struct CudaBackend<'a, const D: usize> {
     p_host: Vec<f64>,
     /// The last good state on the device ([`Backend::keep_good`]), allocated at first use.
     good: Option<([DevBuf<f64>; D], DevBuf<f64>)>,
+    /// The velocity at the start of a multi-stage step ([`Backend::keep_step_start`]),
+    /// allocated at first use.
+    start: Option<[DevBuf<f64>; D]>,
     /// The buffers [`CudaBackend::park`] moved to host memory, until `restore`.
     parked: Option<Parked<D>>,
     /// Last: fields drop in order, and the buffers, streams and events above must go
@@ -239,7 +251,10 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             sph.vol,
             sph.kernel.h,
             sph.kernel.alpha(),
-            sph.kernel.gradient_scale,
+            sph.weight.c[0],
+            sph.weight.c[1],
+            sph.weight.c[2],
+            sph.weight.inv_dp2,
         ];
         let row_kind = DevBuf::from_slice(&ppe.kind.iter().map(|k| *k as u8).collect::<Vec<_>>())?;
         let value = DevBuf::from_slice(&ppe.value)?;
@@ -275,7 +290,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             DevBuf::from_slice(&ei)?,
         ];
         let dir_rows: Vec<u32> = (0..owned)
-            .filter(|&i| ppe.kind[i] == RowKind::WallDirichlet)
+            .filter(|&i| ppe.kind[i] == RowKind::ExactDirichlet)
             .map(|i| i as u32)
             .collect();
         Ok(CudaBackend {
@@ -303,6 +318,17 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             exact_vals0: DevBuf::from_slice(&component_major(exact.iter().map(|&i| {
                 flow.exact::<D>(&lat.x(i as usize), 0.0)
                     .map_or([0.0; D], |(u, _)| u)
+            })))?,
+            wall_grad0: DevBuf::from_slice(&component_major(bnd.walls.iter().map(|&(w, b)| {
+                let exact = bc::rule(b).velocity == bc::WallVelocity::Exact;
+                exact
+                    .then(|| flow.exact_pressure_gradient::<D>(&lat.x(w as usize), 0.0))
+                    .flatten()
+                    .unwrap_or([0.0; D])
+            })))?,
+            exact_grad0: DevBuf::from_slice(&component_major(exact.iter().map(|&i| {
+                flow.exact_pressure_gradient::<D>(&lat.x(i as usize), 0.0)
+                    .unwrap_or([0.0; D])
             })))?,
             dir_idx: DevBuf::from_slice(&dir_rows)?,
             dir_p0: match flow.pressure_decay(0.0) {
@@ -334,6 +360,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             u_host: std::array::from_fn(|_| vec![0.0; n]),
             p_host: vec![0.0; n],
             good: None,
+            start: None,
             parked: None,
             gpu,
         })
@@ -346,7 +373,7 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
         for a in 0..D {
             pos[a] = self._pos[a].ptr();
         }
-        let [vol, h, alpha, scale] = self.consts;
+        let [vol, h, alpha, c0, c1, c2, inv_dp2] = self.consts;
         SphArg {
             pos,
             nb_start: self._nb_start.ptr(),
@@ -355,10 +382,13 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
             vol,
             h,
             alpha,
-            scale,
+            c0,
             nb_slot: self._nb_slot.as_ref().map_or(0, |b| b.ptr()),
             stencil: self._stencil.as_ref().map_or(0, |b| b.ptr()),
             stencil_len: self._stencil.as_ref().map_or(0, |b| b.len() as i64),
+            c1,
+            c2,
+            inv_dp2,
         }
     }
 
@@ -397,8 +427,13 @@ impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
         "cuda"
     }
 
-    fn velocity_bc(&mut self, which: Velocity, t: f64) -> BackendResult<()> {
-        Ok(self.try_velocity_bc(which, t)?)
+    fn velocity_bc(
+        &mut self,
+        which: Velocity,
+        t: f64,
+        pressure: crate::bc::PressureTerm,
+    ) -> BackendResult<()> {
+        Ok(self.try_velocity_bc(which, t, pressure)?)
     }
 
     fn intermediate_velocity(&mut self, dt: f64, rows: Range<usize>) -> BackendResult<()> {
@@ -411,6 +446,14 @@ impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
 
     fn project_velocity(&mut self, dt: f64, rows: Range<usize>) -> BackendResult<()> {
         Ok(self.try_project(dt, rows)?)
+    }
+
+    fn keep_step_start(&mut self) -> BackendResult<()> {
+        Ok(self.try_keep_step_start()?)
+    }
+
+    fn blend_step_start(&mut self, keep: f64) -> BackendResult<()> {
+        Ok(self.try_blend_step_start(keep)?)
     }
 
     fn take_change(&mut self) -> BackendResult<f64> {
@@ -622,7 +665,7 @@ mod contracts {
             ("KIND_WALL", Kind::Wall as i64),
             ("KIND_DUMMY", Kind::Dummy as i64),
             ("ROW_LAPLACE", RowKind::Laplace as i64),
-            ("ROW_WALL_DIRICHLET", RowKind::WallDirichlet as i64),
+            ("ROW_EXACT_DIRICHLET", RowKind::ExactDirichlet as i64),
             ("ROW_DUMMY_DIRICHLET", RowKind::DummyDirichlet as i64),
             ("ROW_DUMMY_NEUMANN", RowKind::DummyNeumann as i64),
             ("ROW_PIN", RowKind::Pin as i64),
@@ -652,10 +695,13 @@ mod contracts {
             offset_of!(SphArg, vol),
             offset_of!(SphArg, h),
             offset_of!(SphArg, alpha),
-            offset_of!(SphArg, scale),
+            offset_of!(SphArg, c0),
             offset_of!(SphArg, nb_slot),
             offset_of!(SphArg, stencil),
             offset_of!(SphArg, stencil_len),
+            offset_of!(SphArg, c1),
+            offset_of!(SphArg, c2),
+            offset_of!(SphArg, inv_dp2),
         ];
         assert_eq!(off, rust, "struct Sph");
         assert_eq!(size, size_of::<SphArg>(), "struct Sph");

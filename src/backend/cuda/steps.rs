@@ -10,12 +10,21 @@ use crate::flows::FlowKind;
 use std::ops::Range;
 
 impl<const D: usize> CudaBackend<'_, D> {
-    pub(super) fn try_velocity_bc(&mut self, which: Velocity, t: f64) -> Result<(), CudaError> {
+    pub(super) fn try_velocity_bc(
+        &mut self,
+        which: Velocity,
+        t: f64,
+        pressure: crate::bc::PressureTerm,
+    ) -> Result<(), CudaError> {
         // The walls' and exact dummies' t = 0 velocities times one factor: no host work
-        // and no copy a call.
+        // and no copy a call; the same for the pressure term.
         let factor = self.flow.velocity_decay(t);
+        let term = pressure.and_then(|(dt, tp)| Some(dt * self.flow.pressure_decay(tp)?));
         let f = self.field(which);
         self.scatter_scaled(f, &self.walls, &self.wall_vals0, factor)?;
+        if let Some(c) = term {
+            self.scatter_add(f, &self.walls, &self.wall_grad0, c)?;
+        }
         let ne = self.ext[0].len();
         let args = Args::new()
             .val(f)
@@ -26,7 +35,34 @@ impl<const D: usize> CudaBackend<'_, D> {
             .val(ne as i64);
         // SAFETY: the dummy, wall and interpolation indices are local particles.
         unsafe { self.gpu.launch(&self.s, "extrapolate_dummies", ne, args)? };
-        self.scatter_scaled(f, &self.exact_idx, &self.exact_vals0, factor)
+        self.scatter_scaled(f, &self.exact_idx, &self.exact_vals0, factor)?;
+        match term {
+            Some(c) => self.scatter_add(f, &self.exact_idx, &self.exact_grad0, c),
+            None => Ok(()),
+        }
+    }
+
+    /// `f` at the particles `idx` += `vals0` (component-major) × `factor`.
+    fn scatter_add(
+        &self,
+        f: Vec3Arg,
+        idx: &DevBuf<u32>,
+        vals0: &DevBuf<f64>,
+        factor: f64,
+    ) -> Result<(), CudaError> {
+        let n = idx.len();
+        if n == 0 {
+            return Ok(());
+        }
+        let args = Args::new()
+            .val(f)
+            .val(D as i32)
+            .buf(idx)
+            .buf(vals0)
+            .val(factor)
+            .val(n as i64);
+        // SAFETY: as in scatter_scaled.
+        unsafe { self.gpu.launch(&self.s, "scatter_add_scaled", n, args) }
     }
 
     /// `f` at the particles `idx` = `vals0` (their t = 0 values, component-major) ×
@@ -147,6 +183,43 @@ impl<const D: usize> CudaBackend<'_, D> {
             .buf(&self.change);
         // SAFETY: rows lie in the owned particles; change holds one double.
         unsafe { self.gpu.launch(&self.s, name, rows.len(), args)? };
+        Ok(())
+    }
+
+    pub(super) fn try_keep_step_start(&mut self) -> Result<(), CudaError> {
+        if self.start.is_none() {
+            let u: Vec<DevBuf<f64>> = (0..D)
+                .map(|a| DevBuf::zeros(self.u[a].len()))
+                .collect::<Result<_, _>>()?;
+            self.start = Some(u.try_into().map_err(|_| CudaError("dimension".into()))?);
+        }
+        let u0 = self.start.as_ref().expect("allocated above");
+        for a in 0..D {
+            u0[a].copy_from(&self.u[a])?;
+        }
+        Ok(())
+    }
+
+    pub(super) fn try_blend_step_start(&mut self, keep: f64) -> Result<(), CudaError> {
+        let u0 = self
+            .start
+            .as_ref()
+            .ok_or_else(|| CudaError("a stage's blend without the step's start state".into()))?;
+        // The blend's change replaces the projection's.
+        self.change.write(0, &[0.0])?;
+        let args = Args::new()
+            .buf(&self.kind)
+            .val(vec3(u0))
+            .val(vec3(&self.u))
+            .val(D as i32)
+            .val(keep)
+            .val(self.lat.owned as i64)
+            .buf(&self.change);
+        // SAFETY: kind, u0 and u span the owned particles; change holds one double.
+        unsafe {
+            self.gpu
+                .launch(&self.s, "blend_stage", self.lat.owned, args)?
+        };
         Ok(())
     }
 
