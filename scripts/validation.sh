@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
-# tgv tgv-fine antuono cavity cavity-fine hdp unpinned stability (or all). Runs go to runs/validation/,
+# tgv tgv-fourth tgv-fine antuono cavity cavity-fine hdp unpinned stability (or all). Runs go to runs/validation/,
 # reports and figures to docs/validation/. Each case runs the paper's operators
 # (operators.gradient_correction = none) and the lattice-consistent ones (lattice). Times
-# on the 2-core dev machine: tgv 10 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min,
-# cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 3 min.
+# on the 2-core dev machine: tgv 10 min, tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min,
+# cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,6 +18,42 @@ run_case() {
     $E sweep profiles/validation/tgv2d-t1.json --dp 0.04,0.02,0.01,0.005 \
       --operators none,lattice --out runs/validation/tgv2d-t1
     $E report runs/validation/tgv2d-t1/*/ --out docs/validation/tgv2d-t1 ;;
+  tgv-fourth)  # the fourth-order operators: exact-state dummies, consistent boundary data
+    $E sweep profiles/validation/tgv2d-t1-exact.json --dp 0.04,0.02,0.01,0.005 \
+      --operators lattice,fourth_order --out runs/validation/tgv2d-t1-exact
+    python3 -c 'import json; v = json.load(open("profiles/validation/tgv2d-t1-exact.json"))
+v["name"] = "tgv2d-t1-exact-euler"; v["time"]["scheme"] = "euler"
+json.dump(v, open("runs/validation/tgv2d-t1-exact-euler.json", "w"), indent=2)'
+    $E sweep runs/validation/tgv2d-t1-exact-euler.json --dp 0.04,0.02,0.01,0.005 \
+      --operators fourth_order --out runs/validation/tgv2d-t1-exact-euler
+    $E report runs/validation/tgv2d-t1-exact/*/ --out docs/validation/tgv2d-t1-exact
+    cp runs/validation/tgv2d-t1-exact-euler/sweep.md docs/validation/tgv2d-t1-exact/euler.md
+    mkdir -p docs/figures/sweep-tgv2d-fourth-order
+    cp runs/validation/tgv2d-t1-exact/sweep.{md,csv,svg,png} docs/figures/sweep-tgv2d-fourth-order/
+    # What limits the order: the wall data and the time step, fourth order at dp = 0.02.
+    python3 - "$E" <<'PY'
+import json, subprocess, sys
+base = json.load(open("profiles/validation/tgv2d-t1-exact.json"))
+rows = ["| dummies | boundary data | scheme | C | velocity L2 | pressure L2 |", "|---|---|---|---|---|---|"]
+for dummies, data, scheme, c in [("extrapolated", "paper", "euler", 20), ("exact_state", "paper", "euler", 20),
+        ("exact_state", "paper", "euler", 80), ("exact_state", "consistent", "euler", 20),
+        ("exact_state", "consistent", "euler", 80), ("exact_state", "consistent", "ssp_rk2", 20),
+        ("exact_state", "consistent", "ssp_rk3", 20)]:
+    v = json.loads(json.dumps(base))
+    v["name"] = f"tgv2d-t1-limits-{dummies}-{data}-{scheme}-{c}"
+    v["case"]["dummy_velocity"] = dummies
+    v["time"].update(boundary_data=data, scheme=scheme, dt_factor=c)
+    v["output"] = {"lines": False}
+    path = f"runs/validation/{v['name']}.json"
+    json.dump(v, open(path, "w"))
+    out = f"runs/validation/limits/{v['name']}"
+    subprocess.run([sys.argv[1], "run", path, "--out", out, "--force", "--quiet"], check=True)
+    e = json.load(open(out + "/metrics.json"))["errors"]
+    rows.append(f"| {dummies} | {data} | {scheme} | {c} | {e['velocity_l2']:.3e} | {e['pressure_l2']:.3e} |")
+open("docs/validation/tgv2d-t1-exact/limits.md", "w").write("\n".join(rows) + "\n")
+print("\n".join(rows))
+PY
+    ;;
   tgv-fine)  # the same at dp = 0.0025 (165,649 particles, 8,000 steps a run)
     $E sweep profiles/validation/tgv2d-t1.json --dp 0.0025 --operators none,lattice \
       --out runs/validation/tgv2d-t1-fine
@@ -87,17 +123,17 @@ v = json.load(open("profiles/ldc2d.json")); v["name"] = "ldc2d"; v["particles"][
 v["time"]["viscous_dt_factor"] = 10.0; v["time"].pop("steady_tolerance")
 json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
     $E stability runs/validation/stab-tgv2d.json --dt-factors 20,5,2,1,0.5 \
-      --reynolds 10,1000,100000 --flow-times 3 --operators none,lattice \
+      --reynolds 10,1000,100000 --flow-times 3 --operators none,lattice,fourth_order \
       --out runs/validation/stability-tgv2d
     $E stability runs/validation/stab-ldc2d.json --dt-factors 20,10,5,2,1 \
-      --reynolds 10,100,1000,10000 --flow-times 5 --operators none,lattice \
+      --reynolds 10,100,1000,10000 --flow-times 5 --operators none,lattice,fourth_order \
       --out runs/validation/stability-ldc2d
     for m in tgv2d ldc2d; do
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fine antuono cavity cavity-fine hdp unpinned stability all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono cavity cavity-fine hdp unpinned stability all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fine antuono cavity cavity-fine hdp unpinned stability)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono cavity cavity-fine hdp unpinned stability)
 for c in "${cases[@]}"; do run_case "$c"; done
