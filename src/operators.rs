@@ -453,16 +453,21 @@ mod tests {
 
     #[test]
     fn fourth_order_decay_on_a_smooth_field() {
-        let dps = [0.1, 0.05, 0.025];
-        let e: Vec<(f64, f64)> = dps
+        assert_orders(GradientCorrection::FourthOrder, 3.8..4.3);
+    }
+
+    /// The observed orders of eq. 4 and 5 on the smooth field between dp = 0.1, 0.05 and
+    /// 0.025 lie in `range`.
+    fn assert_orders(corr: GradientCorrection, range: std::ops::Range<f64>) {
+        let e: Vec<(f64, f64)> = [0.1, 0.05, 0.025]
             .iter()
-            .map(|&dp| smooth_errors(dp, GradientCorrection::FourthOrder))
+            .map(|&dp| smooth_errors(dp, corr))
             .collect();
         for w in e.windows(2) {
             let og = (w[0].0 / w[1].0).log2();
             let ol = (w[0].1 / w[1].1).log2();
-            assert!(og > 3.8 && og < 4.3, "gradient order {og}: {e:?}");
-            assert!(ol > 3.8 && ol < 4.3, "Laplacian order {ol}: {e:?}");
+            assert!(range.contains(&og), "{corr:?}: gradient order {og}: {e:?}");
+            assert!(range.contains(&ol), "{corr:?}: Laplacian order {ol}: {e:?}");
         }
     }
 
@@ -493,17 +498,8 @@ mod tests {
 
     #[test]
     fn second_order_decay_on_a_smooth_field() {
+        assert_orders(GradientCorrection::Lattice, 1.9..2.1);
         let dps = [0.1, 0.05, 0.025];
-        let e: Vec<(f64, f64)> = dps
-            .iter()
-            .map(|&dp| smooth_errors(dp, GradientCorrection::Lattice))
-            .collect();
-        for w in e.windows(2) {
-            let og = (w[0].0 / w[1].0).log2();
-            let ol = (w[0].1 / w[1].1).log2();
-            assert!(og > 1.9 && og < 2.1, "gradient order {og}: {e:?}");
-            assert!(ol > 1.9 && ol < 2.1, "Laplacian order {ol}: {e:?}");
-        }
         // The plain operator decays at second order until the lattice moment error of
         // 7.8e-3 takes over: it stays above that floor and falls towards it.
         let p: Vec<(f64, f64)> = dps

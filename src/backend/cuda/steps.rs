@@ -23,7 +23,7 @@ impl<const D: usize> CudaBackend<'_, D> {
         let f = self.field(which);
         self.scatter_scaled(f, &self.walls, &self.wall_vals0, factor)?;
         if let Some(c) = term {
-            self.scatter_add(f, &self.walls, &self.wall_grad0, c)?;
+            self.scatter("scatter_add_scaled", f, &self.walls, &self.wall_grad0, c)?;
         }
         let ne = self.ext[0].len();
         let args = Args::new()
@@ -37,38 +37,34 @@ impl<const D: usize> CudaBackend<'_, D> {
         unsafe { self.gpu.launch(&self.s, "extrapolate_dummies", ne, args)? };
         self.scatter_scaled(f, &self.exact_idx, &self.exact_vals0, factor)?;
         match term {
-            Some(c) => self.scatter_add(f, &self.exact_idx, &self.exact_grad0, c),
+            Some(c) => self.scatter(
+                "scatter_add_scaled",
+                f,
+                &self.exact_idx,
+                &self.exact_grad0,
+                c,
+            ),
             None => Ok(()),
         }
-    }
-
-    /// `f` at the particles `idx` += `vals0` (component-major) × `factor`.
-    fn scatter_add(
-        &self,
-        f: Vec3Arg,
-        idx: &DevBuf<u32>,
-        vals0: &DevBuf<f64>,
-        factor: f64,
-    ) -> Result<(), CudaError> {
-        let n = idx.len();
-        if n == 0 {
-            return Ok(());
-        }
-        let args = Args::new()
-            .val(f)
-            .val(D as i32)
-            .buf(idx)
-            .buf(vals0)
-            .val(factor)
-            .val(n as i64);
-        // SAFETY: as in scatter_scaled.
-        unsafe { self.gpu.launch(&self.s, "scatter_add_scaled", n, args) }
     }
 
     /// `f` at the particles `idx` = `vals0` (their t = 0 values, component-major) ×
     /// `factor`, on the compute stream.
     pub(super) fn scatter_scaled(
         &self,
+        f: Vec3Arg,
+        idx: &DevBuf<u32>,
+        vals0: &DevBuf<f64>,
+        factor: f64,
+    ) -> Result<(), CudaError> {
+        self.scatter("scatter_scaled_values", f, idx, vals0, factor)
+    }
+
+    /// One of cuda/velocity_bc.cu's scatters (`scatter_scaled_values`: `f` at `idx` =
+    /// `vals0` × `factor`; `scatter_add_scaled`: += it), on the compute stream.
+    fn scatter(
+        &self,
+        kernel: &'static str,
         f: Vec3Arg,
         idx: &DevBuf<u32>,
         vals0: &DevBuf<f64>,
@@ -87,7 +83,7 @@ impl<const D: usize> CudaBackend<'_, D> {
             .val(n as i64);
         // SAFETY: f's components hold every local particle; idx holds n local particles and
         // vals0 D·n values.
-        unsafe { self.gpu.launch(&self.s, "scatter_scaled_values", n, args) }
+        unsafe { self.gpu.launch(&self.s, kernel, n, args) }
     }
 
     pub(super) fn try_intermediate(
