@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
-# tgv tgv-fourth tgv-fine antuono cavity cavity-fine hdp unpinned stability (or all). Runs go to runs/validation/,
-# reports and figures to docs/validation/. Each case runs the paper's operators
-# (operators.gradient_correction = none) and the lattice-consistent ones (lattice). Times
-# on the 2-core dev machine: tgv 10 min, tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min,
+# tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
+# (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# run the paper's operators (operators.gradient_correction = none) and the
+# lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
+# fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
+# tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
@@ -54,6 +56,10 @@ open("docs/validation/tgv2d-t1-exact/limits.md", "w").write("\n".join(rows) + "\
 print("\n".join(rows))
 PY
     ;;
+  antuono-fourth)  # the 3D Antuono flow with both consistent sets, exact-state dummies
+    $E sweep profiles/validation/antuono-t1-exact.json --dp 0.05,0.04,0.03125 \
+      --operators lattice,fourth_order --out runs/validation/antuono-t1-exact
+    $E report runs/validation/antuono-t1-exact/*/ --out docs/validation/antuono-t1-exact ;;
   tgv-fine)  # the same at dp = 0.0025 (165,649 particles, 8,000 steps a run)
     $E sweep profiles/validation/tgv2d-t1.json --dp 0.0025 --operators none,lattice \
       --out runs/validation/tgv2d-t1-fine
@@ -132,8 +138,8 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono cavity cavity-fine hdp unpinned stability all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono cavity cavity-fine hdp unpinned stability)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability)
 for c in "${cases[@]}"; do run_case "$c"; done
