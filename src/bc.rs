@@ -19,10 +19,11 @@
 //! An analytic boundary may give its dummies the exact velocity instead of eq. 11
 //! (`dummy_velocity: "exact"` in the profile's case); eq. 11 is the default, as in the
 //! paper; `"exact_state"` gives them the exact pressure too, so that the wall adds no
-//! extrapolation error to a verification of the interior operators. Both converge at second order on the 3D Antuono flow (pressure L2 at t = 0.05,
-//! dp 0.1 → 0.05: 0.242 → 0.050 with eq. 11, 0.221 → 0.046 exact), once the steps to the
-//! end time are equal (see the run plan's `time_step`; a shortened last step had made
-//! eq. 11 look inconsistent).
+//! extrapolation error to a verification of the interior operators. Eq. 11 and exact
+//! dummy velocities both converge at second order on the 3D Antuono flow (pressure L2 at
+//! t = 0.05, dp 0.1 → 0.05: 0.242 → 0.050 with eq. 11, 0.221 → 0.046 exact), once the
+//! steps to the end time are equal (see the run plan's `time_step`; a shortened last step
+//! had made eq. 11 look inconsistent).
 
 use crate::flows::{Flow, FlowKind};
 use crate::lattice::{Kind, Lattice};

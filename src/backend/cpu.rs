@@ -202,7 +202,7 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
             .as_ref()
             .ok_or_else(|| BackendError("a stage's blend without the step's start state".into()))?;
         let kind = &self.sph.lat.kind;
-        let mut change = 0.0f64;
+        let mut change = self.change;
         for i in 0..self.sph.lat.owned {
             if kind[i] != Kind::Fluid {
                 continue;

@@ -178,8 +178,9 @@ pub trait Backend<const D: usize> {
     /// doubles a particle, allocated at the first call.
     fn keep_step_start(&mut self) -> BackendResult<()>;
     /// A stage's blend on the owned fluid: u = keep·u₀ + (1 − keep)·u, u₀ the state kept
-    /// by [`Backend::keep_step_start`]; the change ([`Backend::take_change`]) becomes
-    /// max |u − u₀| over them.
+    /// by [`Backend::keep_step_start`]; max |u − u₀| over them joins the change since the
+    /// last [`Backend::take_change`] (the worker takes the projection's first, so that the
+    /// change is the blend's; nothing is reset on the device).
     fn blend_step_start(&mut self, keep: f64) -> BackendResult<()>;
     /// max_i |u^{n+1}_i − uⁿ_i| over the fluid rows projected since the last call (kept on
     /// the device until asked, so that the projection's parts run without a wait).

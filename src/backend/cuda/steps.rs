@@ -184,16 +184,9 @@ impl<const D: usize> CudaBackend<'_, D> {
 
     pub(super) fn try_keep_step_start(&mut self) -> Result<(), CudaError> {
         if self.start.is_none() {
-            let u: Vec<DevBuf<f64>> = (0..D)
-                .map(|a| DevBuf::zeros(self.u[a].len()))
-                .collect::<Result<_, _>>()?;
-            self.start = Some(u.try_into().map_err(|_| CudaError("dimension".into()))?);
+            self.start = Some(velocity_like(&self.u)?);
         }
-        let u0 = self.start.as_ref().expect("allocated above");
-        for a in 0..D {
-            u0[a].copy_from(&self.u[a])?;
-        }
-        Ok(())
+        copy_velocity(self.start.as_ref().expect("allocated above"), &self.u)
     }
 
     pub(super) fn try_blend_step_start(&mut self, keep: f64) -> Result<(), CudaError> {
@@ -201,8 +194,7 @@ impl<const D: usize> CudaBackend<'_, D> {
             .start
             .as_ref()
             .ok_or_else(|| CudaError("a stage's blend without the step's start state".into()))?;
-        // The blend's change replaces the projection's.
-        self.change.write(0, &[0.0])?;
+        // Into the change since the last take_change (Backend::blend_step_start).
         let args = Args::new()
             .buf(&self.kind)
             .val(vec3(u0))
@@ -250,16 +242,10 @@ impl<const D: usize> CudaBackend<'_, D> {
 
     pub(super) fn try_keep_good(&mut self) -> Result<(), CudaError> {
         if self.good.is_none() {
-            let u: Vec<DevBuf<f64>> = (0..D)
-                .map(|a| DevBuf::zeros(self.u[a].len()))
-                .collect::<Result<_, _>>()?;
-            let u = u.try_into().map_err(|_| CudaError("dimension".into()))?;
-            self.good = Some((u, DevBuf::zeros(self.p.len())?));
+            self.good = Some((velocity_like(&self.u)?, DevBuf::zeros(self.p.len())?));
         }
         let (u, p) = self.good.as_ref().expect("allocated above");
-        for a in 0..D {
-            u[a].copy_from(&self.u[a])?;
-        }
+        copy_velocity(u, &self.u)?;
         p.copy_from(&self.p)
     }
 
@@ -296,4 +282,24 @@ impl<const D: usize> CudaBackend<'_, D> {
         self.sums.read(0, &mut out)?;
         Ok(out)
     }
+}
+
+/// D device buffers of the sizes of `u`'s (zeroed): a kept copy of the velocity.
+fn velocity_like<const D: usize>(u: &[DevBuf<f64>; D]) -> Result<[DevBuf<f64>; D], CudaError> {
+    let v: Vec<DevBuf<f64>> = u
+        .iter()
+        .map(|c| DevBuf::zeros(c.len()))
+        .collect::<Result<_, _>>()?;
+    v.try_into().map_err(|_| CudaError("dimension".into()))
+}
+
+/// `dst` = `src`, component by component (device to device).
+fn copy_velocity<const D: usize>(
+    dst: &[DevBuf<f64>; D],
+    src: &[DevBuf<f64>; D],
+) -> Result<(), CudaError> {
+    for (d, s) in dst.iter().zip(src) {
+        d.copy_from(s)?;
+    }
+    Ok(())
 }
