@@ -99,7 +99,11 @@ impl RunError {
             | RunError::Usage(_)
             | RunError::Internal(_)
             | RunError::Io { .. }
-            | RunError::Solver(SolverError::Hypre { .. } | SolverError::Setting { .. })
+            | RunError::Solver(
+                SolverError::Hypre { .. }
+                | SolverError::Setting { .. }
+                | SolverError::UnresolvedTolerance,
+            )
             | RunError::Hypre(_)
             | RunError::Worker { .. } => None,
         }

@@ -120,6 +120,48 @@ pub fn fourth_order<const D: usize>(kernel: &Wendland, dp: f64) -> [f64; 3] {
     })
 }
 
+/// The relative errors of eq. 4 and eq. 5 with weight `w` on a Fourier mode e^{ik·x} on
+/// the lattice: |σ_G − k|/|k| and |σ_L/(−|k|²) − 1|, where σ_G = −Σ_j V G_j p_j
+/// sin(k·x_j) x_j and σ_L = Σ_j 2 V G_j p_j (1 − cos(k·x_j)) are the operators' exact
+/// responses to the mode (their symbols; the odd parts vanish by the lattice's symmetry).
+pub fn symbol_errors<const D: usize>(
+    kernel: &Wendland,
+    dp: f64,
+    w: &PairWeight,
+    k: [f64; D],
+) -> (f64, f64) {
+    let vol = dp.powi(D as i32);
+    let (mut grad, mut lap) = ([0.0; D], 0.0);
+    for_each_offset::<D>(kernel, dp, |x, r| {
+        let vg = vol * kernel.g(r) * w.at(&x);
+        let kx: f64 = (0..D).map(|a| k[a] * x[a]).sum();
+        for (g, xa) in grad.iter_mut().zip(x) {
+            *g -= vg * kx.sin() * xa;
+        }
+        lap += 2.0 * vg * (1.0 - kx.cos());
+    });
+    let k2: f64 = k.iter().map(|v| v * v).sum();
+    let dg: f64 = (0..D).map(|a| (grad[a] - k[a]).powi(2)).sum();
+    ((dg / k2).sqrt(), (lap / -k2 - 1.0).abs())
+}
+
+/// The operators' relative truncation error at wavenumber `k`: the largest of
+/// [`symbol_errors`] for k along an axis and along the diagonal. It is the error they
+/// make on a smooth field of that wavenumber wherever the support is full (interior,
+/// walls and next to the dummy layers): second order in k·dp for the lattice set, fourth
+/// for the fourth-order set, the dp/h plateau of the lattice moment for the paper's.
+pub fn truncation_error<const D: usize>(kernel: &Wendland, dp: f64, w: &PairWeight, k: f64) -> f64 {
+    let axis: [f64; D] = std::array::from_fn(|a| if a == 0 { k } else { 0.0 });
+    let diagonal = [k / (D as f64).sqrt(); D];
+    [axis, diagonal]
+        .into_iter()
+        .map(|kv| {
+            let (g, l) = symbol_errors::<D>(kernel, dp, w, kv);
+            g.max(l)
+        })
+        .fold(0.0, f64::max)
+}
+
 /// The operators over one lattice and its neighbour lists.
 pub struct Sph<'a, const D: usize> {
     pub lat: &'a Lattice<D>,
@@ -508,5 +550,45 @@ mod tests {
             .collect();
         assert!(p[0].0 > p[1].0 && p[1].0 > p[2].0, "{p:?}");
         assert!(p[2].0 > 7.0e-3 && p[2].0 < 1.2e-2, "{p:?}");
+    }
+
+    /// The symbols predict the operators' error on a field of diagonal modes exactly
+    /// (every particle that evaluates a sum has a full support), and the truncation error
+    /// falls at each set's order (the paper's set: towards its lattice-moment plateau).
+    #[test]
+    fn symbols_predict_the_operators_errors() {
+        let k = std::f64::consts::PI;
+        for corr in [
+            GradientCorrection::None,
+            GradientCorrection::Lattice,
+            GradientCorrection::FourthOrder,
+        ] {
+            for dp in [0.1, 0.05, 0.025] {
+                let kernel = Wendland::new(2, 2f64.sqrt() * dp);
+                let w = PairWeight::new::<2>(&kernel, dp, corr);
+                let (g, l) = symbol_errors::<2>(&kernel, dp, &w, [k, k]);
+                let (eg, el) = smooth_errors(dp, corr);
+                assert!((g / eg - 1.0).abs() < 1e-6, "{corr:?} dp {dp}: {g} vs {eg}");
+                assert!((l / el - 1.0).abs() < 1e-6, "{corr:?} dp {dp}: {l} vs {el}");
+            }
+        }
+        let eps = |corr, dp: f64| {
+            let kernel = Wendland::new(3, 2f64.sqrt() * dp);
+            let w = PairWeight::new::<3>(&kernel, dp, corr);
+            truncation_error::<3>(&kernel, dp, &w, 2.0 * k)
+        };
+        for (corr, order) in [
+            (GradientCorrection::Lattice, 2.0),
+            (GradientCorrection::FourthOrder, 4.0),
+        ] {
+            let o = (eps(corr, 0.02) / eps(corr, 0.01)).log2();
+            assert!((o - order).abs() < 0.05, "{corr:?}: order {o}");
+        }
+        let m = lattice_moment::<3>(&Wendland::new(3, 2f64.sqrt() * 1e-3), 1e-3);
+        let plateau = eps(GradientCorrection::None, 1e-3);
+        assert!(
+            (plateau / (m - 1.0).abs() - 1.0).abs() < 0.05,
+            "{plateau} vs {m}"
+        );
     }
 }

@@ -32,6 +32,8 @@ const CASES: &[(&str, &str)] = &[
         "extrapolated_guess_with_stages.json",
         "solver.initial_guess",
     ),
+    ("tolerance_unknown_word.json", "solver.tolerance"),
+    ("tolerance_above_one.json", "solver.tolerance"),
     ("truncated.json", "`"),
 ];
 
@@ -132,7 +134,10 @@ fn a_run_directory_is_not_overwritten_without_force() {
     // The resolved profile holds every default and reads back as the same run.
     let resolved = std::fs::read_to_string(out.join("profile.json")).unwrap();
     let p = eisph::profile::parse(&resolved).unwrap();
-    assert_eq!(p.solver.tolerance, 1e-12);
+    assert_eq!(
+        p.solver.tolerance,
+        eisph::profile::Tolerance::Relative(1e-12)
+    );
     assert_eq!(p.particles.dp, 0.05);
 }
 

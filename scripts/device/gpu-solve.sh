@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The PPE solve in device memory (a CUDA hypre, solver.location = device) against CPU
 # hypre on the machine's cores, 2D Taylor–Green and the 3D Taylor–Green, with fixed 8
-# iterations and with tolerance 1e-12. Particle-steps per second of the main loop, the
-# solve's share, set-up time and device memory. Repository root, after pack.sh with a
+# iterations, to tolerance 1e-12 or to tolerance "auto" (MODES: fixed8 tol12 auto).
+# Particle-steps per second of the main loop, the solve's share, set-up time and device
+# memory. Repository root, after pack.sh with a
 # CUDA hypre (scripts/setup.sh --gpu).
 #   scripts/device/gpu-solve.sh [DP2D] [DP3D] [STEPS] [CPU_RANKS (0: none)] [MODES]
 # LEAN=1: the device runs with the memory-lean settings of capacity.sh (recomputed
@@ -31,6 +32,8 @@ if v["dimensions"] == 3:
     s["amg"]["strong_threshold"] = 0.5
 if mode == "fixed8":
     s["fixed_iterations"] = 8
+elif mode == "auto":
+    s["tolerance"] = "auto"
 else:
     s["tolerance"] = 1e-12
 if lean == "1" and loc == "device":

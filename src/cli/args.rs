@@ -16,7 +16,7 @@ Examples:
   mpirun -np 4 --bind-to none eisph run profiles/tgv2d.json --backend cuda
                                                       four partitions (one GPU each, or MPS)
   eisph run --resume runs/tgv2d                       go on from the last checkpoint
-  eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01 --tolerance 1e-6,1e-12
+  eisph sweep profiles/tgv2d.json --dp 0.04,0.02,0.01 --tolerance auto,1e-6,1e-12
   eisph stability profiles/tgv2d.json --operators none,lattice   both operator sets' maps
   eisph report runs/tgv2d runs/tgv3d --out report     report.md over finished runs";
 
@@ -162,9 +162,9 @@ pub enum Command {
         /// Smoothing lengths h/dp (default: the profile's).
         #[arg(long, value_delimiter = ',')]
         h_over_dp: Vec<f64>,
-        /// GMRES relative tolerances (default: the profile's).
+        /// GMRES relative tolerances, each a number or `auto` (default: the profile's).
         #[arg(long, value_delimiter = ',')]
-        tolerance: Vec<f64>,
+        tolerance: Vec<crate::profile::Tolerance>,
         /// Operator sets, operators.gradient_correction (default: the profile's).
         #[arg(long, value_enum, value_delimiter = ',')]
         operators: Vec<crate::profile::GradientCorrection>,

@@ -28,6 +28,14 @@ pub struct Resolved {
     pub pinned_particle: Option<usize>,
     /// First Δt from the initial velocity (L_ref/u_ref).
     pub first_dt: f64,
+    /// GMRES's relative tolerance (what `"auto"` resolved to, where the profile says so);
+    /// None where the iterations are fixed.
+    pub solver_tolerance: Option<f64>,
+    /// The operators' relative truncation error at the case's wavenumber and this dp, what
+    /// `"auto"` follows ([`crate::ppe::auto_tolerance`]).
+    pub truncation_error: f64,
+    /// The wavenumber it is taken at (1/L_ref).
+    pub truncation_wavenumber: f64,
     /// Bytes of each structure, and the estimated total.
     pub memory_bytes: Vec<(String, u64)>,
     pub memory_bytes_per_particle: f64,
@@ -149,6 +157,7 @@ fn resolve_dim<const D: usize>(p: &Profile, partitions: usize) -> Result<Resolve
     let total: u64 = memory.iter().map(|(_, b)| b).sum();
     let mut memory_bytes = memory;
     memory_bytes.push(("total (estimate)".into(), total));
+    let auto = crate::ppe::auto_tolerance(p);
     Ok(Resolved {
         name: p.name.clone(),
         dimensions: D,
@@ -163,6 +172,9 @@ fn resolve_dim<const D: usize>(p: &Profile, partitions: usize) -> Result<Resolve
         ppe_nonzeros: ppe.nnz(),
         pinned_particle: pin.map(|(i, _)| i),
         first_dt,
+        solver_tolerance: p.solver.enforced_tolerance(),
+        truncation_error: auto.truncation_error,
+        truncation_wavenumber: auto.wavenumber,
         memory_bytes_per_particle: total as f64 / n as f64,
         host_estimate_bytes: crate::profile::estimate::host_bytes(p, false).total(),
         memory_bytes,
@@ -201,6 +213,14 @@ pub fn render(r: &Resolved) -> String {
         let _ = writeln!(s, "pin            particle {pin}");
     }
     let _ = writeln!(s, "first Δt       {:.6e}", r.first_dt);
+    let _ = writeln!(
+        s,
+        "solver         tolerance {}; the operators' truncation error at k = {:.4}: {:.3e}",
+        r.solver_tolerance
+            .map_or("none (fixed iterations)".into(), |t| format!("{t:.3e}")),
+        r.truncation_wavenumber,
+        r.truncation_error
+    );
     match (&r.decomposition, r.imbalance) {
         (Ok(parts), Some(imb)) => {
             let _ = writeln!(

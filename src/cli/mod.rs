@@ -170,7 +170,11 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             let grid = study::sweep::Grid {
                 dp: or(dp, p.particles.dp),
                 h_over_dp: or(h_over_dp, p.particles.h_over_dp),
-                tolerance: or(tolerance, p.solver.tolerance),
+                tolerance: if tolerance.is_empty() {
+                    vec![p.solver.tolerance]
+                } else {
+                    tolerance
+                },
                 operators: if operators.is_empty() {
                     vec![p.operators.gradient_correction]
                 } else {

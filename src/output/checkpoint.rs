@@ -520,7 +520,7 @@ mod tests {
         let mut q = p.clone();
         q.time.end_time = 0.2;
         q.time.dt_factor = 40.0;
-        q.solver.tolerance = 1e-8;
+        q.solver.tolerance = crate::profile::Tolerance::Relative(1e-8);
         q.name = "other".into();
         assert!(c.check_resumable(&q).is_ok(), "safe fields may change");
         let mut q = p.clone();

@@ -122,6 +122,11 @@ pub struct Metrics {
     pub dt: Vec<f64>,
     pub solver_iterations: Vec<u32>,
     pub solver_residual: Vec<f64>,
+    /// The relative tolerance ‖r‖/‖b‖ the solves were held to: the profile's, or what
+    /// `solver.tolerance = "auto"` resolved to; None where the iterations were fixed
+    /// (older: absent).
+    #[serde(default)]
+    pub solver_tolerance: Option<f64>,
     pub errors: Option<Errors>,
     pub reference: Option<ReferenceComparison>,
     /// Peak resident memory of this process (bytes), from /proc/self/status VmHWM.

@@ -76,7 +76,7 @@ pub fn advice(p: &Profile, e: &RunError, dir: &std::path::Path, umax: f64) -> St
     match e {
         RunError::Solver(SolverError::NotConverged { .. }) => format!(
             "the solve did not converge: raise solver.max_iterations (now {}) or \
-             solver.tolerance (now {:e}) in {}, or, if the velocity was growing, shorten \
+             solver.tolerance (now {}) in {}, or, if the velocity was growing, shorten \
              the step: {dt}",
             p.solver.max_iterations,
             p.solver.tolerance,

@@ -154,6 +154,7 @@ impl<const D: usize> Coordinator<'_, D> {
             dt: h.dts,
             solver_iterations: h.its,
             solver_residual: h.res,
+            solver_tolerance: p.solver.enforced_tolerance(),
             errors,
             reference,
             peak_rss_bytes: output::peak_rss_bytes(),

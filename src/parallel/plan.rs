@@ -203,7 +203,8 @@ pub fn memory_fits(p: &Profile, gpu: bool, limit_gib: Option<f64>) -> Result<(),
 
 /// `p` resolved for this machine and `backend`: the solve's location and AMG options
 /// ([`crate::profile::resolve::for_run`]), with the CUDA hypre looked for where the
-/// workers run on a GPU.
+/// workers run on a GPU, and `solver.tolerance = "auto"` as its number
+/// ([`crate::ppe::auto_tolerance`]).
 pub fn resolve_profile(p: &Profile, backend: BackendKind) -> Result<Profile, RunError> {
     let gpu = backend == BackendKind::Cuda;
     let lib = crate::solver::sys::cuda_hypre();
@@ -211,5 +212,18 @@ pub fn resolve_profile(p: &Profile, backend: BackendKind) -> Result<Profile, Run
         Ok(l) => Ok(l.as_path()),
         Err(e) => Err(e.as_str()),
     };
-    Ok(crate::profile::resolve::for_run(p, gpu, lib)?)
+    let mut q = crate::profile::resolve::for_run(p, gpu, lib)?;
+    if q.solver.tolerance == crate::profile::Tolerance::Auto {
+        let a = crate::ppe::auto_tolerance(&q);
+        tracing::debug!(
+            "solver.tolerance = auto: {:.2e} (the operators' truncation error {:.2e} at \
+             wavenumber {:.4} and dp {})",
+            a.tolerance,
+            a.truncation_error,
+            a.wavenumber,
+            q.particles.dp
+        );
+        q.solver.tolerance = crate::profile::Tolerance::Relative(a.tolerance);
+    }
+    Ok(q)
 }

@@ -38,6 +38,9 @@ pub struct Uses {
     pub hypre: String,
     pub hypre_version: Option<String>,
     pub partitions: usize,
+    /// GMRES's relative tolerance (resolved from "auto" where asked); None with fixed
+    /// iterations.
+    pub tolerance: Option<f64>,
 }
 
 impl Uses {
@@ -67,6 +70,7 @@ impl Uses {
             hypre: loaded_path(&api.path),
             hypre_version: api.version(),
             partitions,
+            tolerance: p.solver.enforced_tolerance(),
         }
     }
 
@@ -80,8 +84,14 @@ impl Uses {
             .fell_back
             .as_ref()
             .map_or(String::new(), |w| format!(" ({w})"));
+        let until = self
+            .tolerance
+            .map_or("a fixed number of iterations".into(), |t| {
+                format!("a relative residual of {t:.2e}")
+            });
         format!(
-            "backend {on}{note}, {} partition(s), the PPE solved on the {} by hypre {} ({})",
+            "backend {on}{note}, {} partition(s), the PPE solved on the {} by hypre {} ({}) \
+             to {until}",
             self.partitions,
             match self.solver_location {
                 crate::profile::SolverLocation::Host => "host",

@@ -3,7 +3,7 @@
 use super::{
     Case, DEFAULT_STEP_LIMIT, MAX_DUMMY_LAYERS, MAX_INTERP_ELEMENTS, MAX_ITERATIONS, MAX_LEVELS,
     MAX_NAME_LEN, MAX_PARTICLES, MAX_PARTITIONS, MAX_RESTART, MAX_ROW_BLOCKS, MAX_SWEEPS, Profile,
-    ProfileError,
+    ProfileError, Tolerance,
 };
 
 fn err(path: &str, reason: impl Into<String>) -> Result<(), ProfileError> {
@@ -328,10 +328,12 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
     )?;
     let s = &p.solver;
     count("solver.restart", s.restart, 1, MAX_RESTART.into())?;
-    if !(s.tolerance > 0.0 && s.tolerance < 1.0) {
+    if let Tolerance::Relative(t) = s.tolerance
+        && !(t > 0.0 && t < 1.0)
+    {
         return err(
             "solver.tolerance",
-            format!("must lie in (0, 1), got {}", s.tolerance),
+            format!("must lie in (0, 1) (or be \"auto\"), got {t}"),
         );
     }
     count(

@@ -408,9 +408,13 @@ pub struct SolverOptions {
     /// many vectors of the PPE's rows (the memory estimate counts them).
     #[serde(default = "restart_default")]
     pub restart: u32,
-    /// Relative residual tolerance ‖r‖/‖b‖, in (0, 1).
+    /// GMRES's relative residual tolerance ‖r‖/‖b‖: a number in (0, 1), or `"auto"`:
+    /// the operators' relative truncation error at the case's wavenumber and this dp
+    /// (what `eisph check` prints), times [`AUTO_TOLERANCE_FACTOR`], within 1e-12 ..= 1e-4
+    /// (`crate::ppe::auto_tolerance`; the start-up line and `metrics.json` give the value
+    /// used).
     #[serde(default = "tol_default")]
-    pub tolerance: f64,
+    pub tolerance: Tolerance,
     /// Most GMRES iterations before the solve is an error, 1 ..= [`MAX_ITERATIONS`].
     #[serde(default = "maxit_default")]
     pub max_iterations: u32,
@@ -473,6 +477,122 @@ pub struct SolverOptions {
     /// once a run). Ignored by the CPU backend.
     #[serde(default)]
     pub sph_state_during_setup: Residence,
+}
+
+/// `solver.tolerance = "auto"` is the operators' relative truncation error at the case's
+/// wavenumber (`crate::operators::truncation_error`) times this factor: the measured
+/// errors of a run stay within 1 % of those of a 1e-12 solve (`docs/performance.md`).
+pub const AUTO_TOLERANCE_FACTOR: f64 = 1e-3;
+/// The bounds of an automatic tolerance: no tighter than a 1e-12 solve needs, no looser
+/// than 1e-4 whatever the estimate says.
+pub const AUTO_TOLERANCE_BOUNDS: (f64, f64) = (1e-12, 1e-4);
+
+/// GMRES's stopping test.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Tolerance {
+    /// Stop once ‖r‖/‖b‖ falls below this, in (0, 1).
+    Relative(f64),
+    /// `"auto"`: a relative tolerance from the discretisation's error (see
+    /// [`SolverOptions::tolerance`]); a run resolves it to a number before it starts.
+    Auto,
+}
+
+impl Tolerance {
+    /// The relative tolerance, once resolved (`None` for an unresolved `"auto"`).
+    pub fn relative(self) -> Option<f64> {
+        match self {
+            Tolerance::Relative(t) => Some(t),
+            Tolerance::Auto => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Tolerance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Tolerance::Relative(t) => write!(f, "{t:e}"),
+            Tolerance::Auto => f.write_str("auto"),
+        }
+    }
+}
+
+impl std::str::FromStr for Tolerance {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "auto" {
+            return Ok(Tolerance::Auto);
+        }
+        s.parse::<f64>()
+            .map(Tolerance::Relative)
+            .map_err(|_| format!("expected a number in (0, 1) or \"auto\", got {s:?}"))
+    }
+}
+
+impl Serialize for Tolerance {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Tolerance::Relative(t) => s.serialize_f64(*t),
+            Tolerance::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+// Written by hand: a derived untagged enum's error names neither alternative ("data did
+// not match any variant"); this one says what the field takes.
+impl<'de> Deserialize<'de> for Tolerance {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Tolerance;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a relative tolerance in (0, 1) or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Tolerance, E> {
+                Ok(Tolerance::Relative(v))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Tolerance, E> {
+                Ok(Tolerance::Relative(v as f64))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Tolerance, E> {
+                Ok(Tolerance::Relative(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Tolerance, E> {
+                match v {
+                    "auto" => Ok(Tolerance::Auto),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+// Written by hand, with the (de)serialisation above: a number or the one string.
+impl schemars::JsonSchema for Tolerance {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Tolerance".into()
+    }
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "description": "GMRES's stopping test: a relative residual tolerance, or \"auto\".",
+            "oneOf": [
+                {
+                    "type": "number",
+                    "exclusiveMinimum": 0.0,
+                    "exclusiveMaximum": 1.0,
+                    "description": "Stop once ‖r‖/‖b‖ falls below this, in (0, 1)."
+                },
+                {
+                    "const": "auto",
+                    "description": format!(
+                        "The operators' relative truncation error at the case's wavenumber \
+                         and this dp, times {AUTO_TOLERANCE_FACTOR:e}, within {:e} ..= {:e}.",
+                        AUTO_TOLERANCE_BOUNDS.0, AUTO_TOLERANCE_BOUNDS.1
+                    )
+                }
+            ]
+        })
+    }
 }
 
 /// Where a worker's SPH buffers stay during the solver's set-up.
@@ -581,8 +701,8 @@ pub enum SolverLocation {
 fn restart_default() -> u32 {
     30
 }
-fn tol_default() -> f64 {
-    1e-12
+fn tol_default() -> Tolerance {
+    Tolerance::Relative(1e-12)
 }
 fn maxit_default() -> u32 {
     500
@@ -667,6 +787,15 @@ pub struct AmgOptions {
 }
 
 impl SolverOptions {
+    /// The relative tolerance the solves are held to: None where the iterations are fixed
+    /// or the tolerance is an unresolved "auto".
+    pub fn enforced_tolerance(&self) -> Option<f64> {
+        match self.fixed_iterations {
+            Some(_) => None,
+            None => self.tolerance.relative(),
+        }
+    }
+
     /// Where the solve runs: as the profile says or a run resolved it, else the host.
     pub fn location(&self) -> SolverLocation {
         self.location.unwrap_or_default()
@@ -1053,5 +1182,28 @@ mod tests {
             );
             assert_eq!(s.stages().last().unwrap().end, 1.0);
         }
+    }
+
+    /// `solver.tolerance` reads a number or "auto" and writes them back the same way.
+    #[test]
+    fn a_tolerance_is_a_number_or_auto() {
+        for (text, t) in [
+            ("1e-8", Tolerance::Relative(1e-8)),
+            ("1", Tolerance::Relative(1.0)),
+            ("\"auto\"", Tolerance::Auto),
+        ] {
+            assert_eq!(serde_json::from_str::<Tolerance>(text).unwrap(), t);
+            let back = serde_json::to_string(&t).unwrap();
+            assert_eq!(serde_json::from_str::<Tolerance>(&back).unwrap(), t);
+            assert_eq!(t.to_string().parse::<Tolerance>(), Ok(t));
+        }
+        for bad in ["\"Auto\"", "null", "[1e-6]", "true"] {
+            let e = serde_json::from_str::<Tolerance>(bad)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("\"auto\""), "{bad}: {e}");
+        }
+        assert!("fast".parse::<Tolerance>().is_err());
+        assert_eq!(Tolerance::Auto.relative(), None);
     }
 }

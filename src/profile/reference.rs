@@ -65,7 +65,7 @@ fn type_of(p: &Value) -> String {
 /// the bounds it names by their constants written as their values.
 fn one_line(s: &str) -> String {
     use super::*;
-    let consts: [(&str, String); 10] = [
+    let consts: [(&str, String); 11] = [
         ("MAX_NAME_LEN", MAX_NAME_LEN.to_string()),
         ("MAX_PARTITIONS", MAX_PARTITIONS.to_string()),
         ("MAX_DUMMY_LAYERS", MAX_DUMMY_LAYERS.to_string()),
@@ -76,6 +76,10 @@ fn one_line(s: &str) -> String {
         ("MAX_LEVELS", MAX_LEVELS.to_string()),
         ("MAX_INTERP_ELEMENTS", MAX_INTERP_ELEMENTS.to_string()),
         ("MAX_ROW_BLOCKS", MAX_ROW_BLOCKS.to_string()),
+        (
+            "AUTO_TOLERANCE_FACTOR",
+            format!("{AUTO_TOLERANCE_FACTOR:e}"),
+        ),
     ];
     let mut t = s.split_whitespace().collect::<Vec<_>>().join(" ");
     for (name, v) in &consts {
@@ -139,6 +143,12 @@ fn variants(def: &Value, out: &mut String) -> bool {
                 // A tagged variant: its tag's const names it.
                 a.pointer("/properties/type/const")
                     .map(|c| format!("`\"type\": {c}`"))
+            })
+            .or_else(|| {
+                // An untagged one: its type.
+                a.get("type")
+                    .and_then(Value::as_str)
+                    .map(|t| format!("a {t}"))
             })
             .unwrap_or_else(|| "a variant".into());
         let _ = writeln!(out, "- {name}: {}", one_line(doc));

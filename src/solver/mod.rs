@@ -69,6 +69,10 @@ pub enum SolverError {
     /// below; this is the conversion's own guard).
     #[error("{field} = {value} does not fit hypre's 32-bit int")]
     Setting { field: &'static str, value: u64 },
+    /// `solver.tolerance = "auto"` given to a solver: a run resolves it to a number first
+    /// (`crate::parallel::resolve_profile`).
+    #[error("solver.tolerance = \"auto\" was not resolved to a number before the solver was built")]
+    UnresolvedTolerance,
 }
 
 /// A profile integer as hypre's `int`, or the error naming its field.
@@ -145,6 +149,8 @@ pub struct PpeSolver {
     /// Whether the AMG hierarchy is built ([`PpeSolver::set_up`]).
     set_up: bool,
     params: SolverParams,
+    /// The relative tolerance, `params.tolerance` resolved.
+    tolerance: f64,
     /// The solver's own copy of the communicator (the right-hand side check).
     comm: mpi::topology::SimpleCommunicator,
 }
@@ -174,6 +180,10 @@ impl PpeSolver {
     ) -> Result<Self, SolverError> {
         let rank = comm.rank();
         let h = |source| SolverError::Hypre { rank, source };
+        let tolerance = params
+            .tolerance
+            .relative()
+            .ok_or(SolverError::UnresolvedTolerance)?;
         let raw = comm.as_raw();
         let on_device = device.is_some();
         let new_vector = || -> Result<IjVector, HypreError> {
@@ -223,6 +233,7 @@ impl PpeSolver {
             device,
             set_up: false,
             params: params.clone(),
+            tolerance,
             comm: comm.duplicate(),
         };
         s.set_iteration_mode()?;
@@ -255,7 +266,7 @@ impl PpeSolver {
         let (tol, maxit) = match self.params.fixed_iterations {
             Some(k) => (0.0, int("solver.fixed_iterations", k)?),
             None => (
-                self.params.tolerance,
+                self.tolerance,
                 int("solver.max_iterations", self.params.max_iterations)?,
             ),
         };
@@ -428,7 +439,7 @@ impl PpeSolver {
                         step,
                         iterations: info.iterations,
                         residual: res,
-                        tolerance: self.params.tolerance,
+                        tolerance: self.tolerance,
                     })
                 }
             }
@@ -452,13 +463,13 @@ impl PpeSolver {
                 residual: res,
             });
         }
-        if self.params.fixed_iterations.is_none() && res > self.params.tolerance {
+        if self.params.fixed_iterations.is_none() && res > self.tolerance {
             return Err(SolverError::NotConverged {
                 rank,
                 step,
                 iterations: info.iterations,
                 residual: res,
-                tolerance: self.params.tolerance,
+                tolerance: self.tolerance,
             });
         }
         Ok(info)

@@ -13,7 +13,7 @@ use super::launch::{self, Launch};
 use crate::error::RunError;
 use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::plot::{self as chart, Chart};
-use crate::profile::{GradientCorrection, Profile};
+use crate::profile::{GradientCorrection, Profile, Tolerance};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -24,7 +24,7 @@ use std::path::Path;
 pub struct Grid {
     pub dp: Vec<f64>,
     pub h_over_dp: Vec<f64>,
-    pub tolerance: Vec<f64>,
+    pub tolerance: Vec<Tolerance>,
     /// `operators.gradient_correction` of the runs.
     pub operators: Vec<GradientCorrection>,
     pub backend: Vec<crate::backend::BackendChoice>,
@@ -36,7 +36,11 @@ pub struct Grid {
 pub struct Point {
     pub dp: f64,
     pub h_over_dp: f64,
-    pub tolerance: f64,
+    /// `solver.tolerance`: a number or "auto".
+    pub tolerance: Tolerance,
+    /// The relative tolerance the run's solves were held to (what "auto" resolved to).
+    #[serde(default)]
+    pub tolerance_used: Option<f64>,
     /// `operators.gradient_correction`: "none" (the paper's operators) or "lattice".
     #[serde(default = "paper_operators")]
     pub operators: String,
@@ -136,11 +140,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         } else {
             format!("-{}", ops.name())
         };
-        q.name = format!(
-            "{}-dp{dp}-h{h:.4}-tol{tol:e}{tag}-{}",
-            p.name,
-            backend.name()
-        );
+        q.name = format!("{}-dp{dp}-h{h:.4}-tol{tol}{tag}-{}", p.name, backend.name());
         q.operators.gradient_correction = ops;
         q.particles.dp = dp;
         q.particles.h_over_dp = h;
@@ -171,6 +171,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
             dp,
             h_over_dp: h,
             tolerance: tol,
+            tolerance_used: done.and_then(|m| m.solver_tolerance),
             operators: ops.name().into(),
             status: if f.success { "completed" } else { "failed" }.into(),
             error: f.error(),
@@ -274,7 +275,7 @@ pub fn csv(s: &Sweep) -> String {
     let mut o = String::from(
         "dp,h_over_dp,tolerance,backend,status,particles,steps,wall_seconds,main_loop_seconds,\
          mean_iterations,peak_host_bytes,peak_device_bytes,peak_memory_bytes,velocity_error,\
-         pressure_error,front_time,front_memory,operators\n",
+         pressure_error,front_time,front_memory,operators,tolerance_used\n",
     );
     for p in &s.points {
         let row = [
@@ -296,6 +297,7 @@ pub fn csv(s: &Sweep) -> String {
             p.front_time.to_string(),
             p.front_memory.to_string(),
             p.operators.clone(),
+            opt(&p.tolerance_used),
         ];
         o.push_str(&row.join(","));
         o.push('\n');
@@ -338,7 +340,10 @@ pub fn markdown(s: &Sweep) -> String {
         t.row([
             p.dp.to_string(),
             format!("{:.4}", p.h_over_dp),
-            format!("{:e}", p.tolerance),
+            match (p.tolerance, p.tolerance_used) {
+                (Tolerance::Auto, Some(t)) => format!("auto ({t:.1e})"),
+                (t, _) => t.to_string(),
+            },
             p.operators.clone(),
             p.backend.clone(),
             p.particles.map_or("–".into(), |x| x.to_string()),
@@ -364,7 +369,7 @@ impl Sweep {
         let mut g: Vec<(String, Vec<&Point>)> = Vec::new();
         for p in self.points.iter().filter(|p| p.velocity_error.is_some()) {
             let key = format!(
-                "h/dp {:.3}, tol {:.0e}, {}{}",
+                "h/dp {:.3}, tol {}, {}{}",
                 p.h_over_dp,
                 p.tolerance,
                 p.backend,
@@ -546,7 +551,8 @@ mod tests {
         Point {
             dp: 0.01,
             h_over_dp: 1.5,
-            tolerance: 1e-6,
+            tolerance: Tolerance::Relative(1e-6),
+            tolerance_used: Some(1e-6),
             operators: "none".into(),
             backend: backend.into(),
             status: "completed".into(),
