@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
 # tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
-# tolerance (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# tolerance tolerance-bound (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
 # run the paper's operators (operators.gradient_correction = none) and the
 # lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
-# tolerance 25 min.
+# tolerance 25 min, tolerance-bound 40 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -101,7 +101,20 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' \
       --out runs/validation/tolerance/ldc2d
     for s in tgv2d tgv2d-fourth antuono-fourth ldc2d; do
       cp runs/validation/tolerance/$s/sweep.md docs/validation/tolerance/$s.md
-    done ;;
+    done
+    mkdir -p docs/figures/cost-tgv2d-cpu
+    cp runs/validation/tolerance/tgv2d/cost.{md,svg,png} docs/figures/cost-tgv2d-cpu/ ;;
+  tolerance-bound)  # the loosest tolerance within 1 % of the 1e-12 errors, per dp and set
+    mkdir -p docs/validation/tolerance
+    $E sweep profiles/tgv2d.json --dp 0.04,0.02,0.01 \
+      --tolerance 1e-2,1e-3,1e-4,1e-5,1e-6,1e-8,1e-12 --out runs/validation/tolerance/bound
+    $E sweep profiles/tgv2d.json --dp 0.005,0.0025 --tolerance 1e-4,1e-5,1e-6,1e-7,1e-12 \
+      --out runs/validation/tolerance/bound-fine
+    $E redraw runs/validation/tolerance/bound --merge runs/validation/tolerance/bound-fine
+    cp runs/validation/tolerance/bound/sweep.md docs/validation/tolerance/bound-lattice.md
+    $E sweep profiles/validation/tgv2d-t1-exact.json --dp 0.04,0.02,0.01 \
+      --tolerance 1e-6,1e-7,1e-8,1e-9,1e-10,1e-12 --out runs/validation/tolerance/bound-fourth
+    cp runs/validation/tolerance/bound-fourth/sweep.md docs/validation/tolerance/bound-fourth.md ;;
   hdp)  # below h/dp = sqrt 2: errors of 2D Taylor-Green (t = 0.2) from h/dp 1 to sqrt 2
     $E sweep profiles/tgv2d.json --dp 0.02,0.01 --h-over-dp 1.0,1.1,1.2,1.3,$R2 \
       --out runs/validation/hdp
@@ -152,8 +165,8 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound)
 for c in "${cases[@]}"; do run_case "$c"; done

@@ -150,6 +150,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
         }
         Command::Redraw { dir, merge } => {
             let s = study::sweep::redraw(&dir, &merge)?;
+            study::cost::write(&s, &dir).map_err(RunError::Internal)?;
             print!("{}", study::sweep::markdown(&s));
             eprintln!("eisph: sweep redrawn in {}", dir.display());
             Ok(ExitCode::SUCCESS)
@@ -185,9 +186,10 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             };
             let out = default_out(out, "sweep-", &p);
             let s = study::sweep::run(&p, &grid, &out)?;
+            study::cost::write(&s, &out).map_err(RunError::Internal)?;
             print!("{}", study::sweep::markdown(&s));
             eprintln!(
-                "eisph: sweep.csv, sweep.json, sweep.md, sweep.svg and sweep.png in {}",
+                "eisph: sweep.csv, sweep.json, sweep.md, sweep.svg and sweep.png, and cost                  against size in cost.md, cost.svg and cost.png, in {}",
                 out.display()
             );
             Ok(ExitCode::SUCCESS)

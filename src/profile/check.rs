@@ -512,9 +512,19 @@ pub(crate) fn gpu_capable(a: &super::AmgOptions, why: &str) -> Result<(), Profil
         );
     }
     if let Some(m) = a.smoother
-        && m != Smoother::L1Jacobi
+        && !matches!(
+            m,
+            Smoother::L1Jacobi
+                | Smoother::TwoStageGaussSeidel
+                | Smoother::TwoStageGaussSeidelTwice
+                | Smoother::Chebyshev
+        )
     {
-        return no("solver.amg.smoother", format!("{m:?}"), "l1_jacobi");
+        return no(
+            "solver.amg.smoother",
+            format!("{m:?}"),
+            "l1_jacobi, two_stage_gauss_seidel, two_stage_gauss_seidel_twice or chebyshev",
+        );
     }
     Ok(())
 }

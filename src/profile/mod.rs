@@ -410,7 +410,7 @@ pub struct SolverOptions {
     pub restart: u32,
     /// GMRES's relative residual tolerance ‖r‖/‖b‖: a number in (0, 1), or `"auto"`:
     /// the operators' relative truncation error at the case's wavenumber and this dp
-    /// (what `eisph check` prints), times [`AUTO_TOLERANCE_FACTOR`], within 1e-12 ..= 1e-4
+    /// (what `eisph check` prints), times [`AUTO_TOLERANCE_FACTOR`], within 1e-12 ..= 1e-5
     /// (`crate::ppe::auto_tolerance`; the start-up line and `metrics.json` give the value
     /// used).
     #[serde(default = "tol_default")]
@@ -483,9 +483,10 @@ pub struct SolverOptions {
 /// wavenumber (`crate::operators::truncation_error`) times this factor: the measured
 /// errors of a run stay within 1 % of those of a 1e-12 solve (`docs/performance.md`).
 pub const AUTO_TOLERANCE_FACTOR: f64 = 1e-3;
-/// The bounds of an automatic tolerance: no tighter than a 1e-12 solve needs, no looser
-/// than 1e-4 whatever the estimate says.
-pub const AUTO_TOLERANCE_BOUNDS: (f64, f64) = (1e-12, 1e-4);
+/// The bounds of an automatic tolerance: no tighter than 1e-12, and no looser than 1e-5,
+/// the loosest that kept the errors within 1 % at every lattice spacing measured (at
+/// 1e-4 the previous step's pressure often passes with no iteration, and lags a step).
+pub const AUTO_TOLERANCE_BOUNDS: (f64, f64) = (1e-12, 1e-5);
 
 /// GMRES's stopping test.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -947,6 +948,15 @@ pub enum Smoother {
     L1Jacobi,
     /// Weighted Jacobi (0).
     Jacobi,
+    /// Two-stage Gauss–Seidel (11): the lower-triangular solve of each rank's block
+    /// replaced by one Jacobi–Richardson correction, sparse products only (runs on a
+    /// GPU).
+    TwoStageGaussSeidel,
+    /// Two-stage Gauss–Seidel with a second correction (12; runs on a GPU).
+    TwoStageGaussSeidelTwice,
+    /// Chebyshev polynomial of order 2 on the upper 30 % of the spectrum (16; runs on a
+    /// GPU).
+    Chebyshev,
 }
 
 #[derive(

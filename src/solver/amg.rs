@@ -122,6 +122,9 @@ pub(super) fn relax_code(s: Smoother) -> i32 {
         Smoother::L1GaussSeidel => 8,
         Smoother::L1Jacobi => 18,
         Smoother::Jacobi => 0,
+        Smoother::TwoStageGaussSeidel => 11,
+        Smoother::TwoStageGaussSeidelTwice => 12,
+        Smoother::Chebyshev => 16,
     }
 }
 pub(super) fn cycle_code(c: Cycle) -> i32 {

@@ -365,7 +365,7 @@ pub fn markdown(s: &Sweep) -> String {
 
 impl Sweep {
     /// The groups of points drawn as one series: same h/dp, tolerance, backend and operators.
-    fn groups(&self) -> Vec<(String, Vec<&Point>)> {
+    pub fn groups(&self) -> Vec<(String, Vec<&Point>)> {
         let mut g: Vec<(String, Vec<&Point>)> = Vec::new();
         for p in self.points.iter().filter(|p| p.velocity_error.is_some()) {
             let key = format!(
