@@ -189,7 +189,8 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             study::cost::write(&s, &out).map_err(RunError::Internal)?;
             print!("{}", study::sweep::markdown(&s));
             eprintln!(
-                "eisph: sweep.csv, sweep.json, sweep.md, sweep.svg and sweep.png, and cost                  against size in cost.md, cost.svg and cost.png, in {}",
+                "eisph: sweep.csv, sweep.json, sweep.md, sweep.svg and sweep.png, and cost against \
+                 size in cost.md, cost.svg and cost.png, in {}",
                 out.display()
             );
             Ok(ExitCode::SUCCESS)
