@@ -135,8 +135,9 @@ pub fn symbol_errors<const D: usize>(
     for_each_offset::<D>(kernel, dp, |x, r| {
         let vg = vol * kernel.g(r) * w.at(&x);
         let kx: f64 = (0..D).map(|a| k[a] * x[a]).sum();
+        let vs = vg * kx.sin();
         for (g, xa) in grad.iter_mut().zip(x) {
-            *g -= vg * kx.sin() * xa;
+            *g -= vs * xa;
         }
         lap += 2.0 * vg * (1.0 - kx.cos());
     });

@@ -4,11 +4,6 @@
 
 mod common;
 
-fn mean(m: &serde_json::Value) -> f64 {
-    let its = m["solver_iterations"].as_array().unwrap();
-    its.iter().map(|x| x.as_f64().unwrap()).sum::<f64>() / its.len() as f64
-}
-
 #[test]
 fn an_extrapolated_guess_takes_fewer_iterations_to_the_same_result() {
     for n in [1, 2] {
@@ -26,7 +21,7 @@ fn an_extrapolated_guess_takes_fewer_iterations_to_the_same_result() {
             let m: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap())
                     .unwrap();
-            runs.push((g, mean(&m), common::read_fields(&dir), m));
+            runs.push((g, common::mean_iterations(&m), common::read_fields(&dir), m));
         }
         let (_, base_its, base_fields, base) = &runs[0];
         for (g, its, fields, m) in &runs[1..] {

@@ -4,11 +4,6 @@
 
 mod common;
 
-fn mean_iterations(m: &serde_json::Value) -> f64 {
-    let its = m["solver_iterations"].as_array().unwrap();
-    its.iter().map(|x| x.as_f64().unwrap()).sum::<f64>() / its.len() as f64
-}
-
 /// A run's metrics and its fields (velocity components, pressure).
 type Run = (serde_json::Value, (Vec<Vec<f64>>, Vec<f64>));
 
@@ -26,12 +21,9 @@ fn both(dir: &std::path::Path, v: &serde_json::Value) -> (Run, Run) {
         w["name"] = name.into();
         w["solver"]["tolerance"] = tol;
         w["output"] = serde_json::json!({ "fields": true, "lines": false });
-        let (o, out) = common::run_profile_n(dir, &w, 1, &[]);
-        assert!(o.status.success(), "{}", common::text(&o));
-        let m: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
-                .unwrap();
-        runs.push((m, common::read_fields(&out), w));
+        let m = common::run_profile(dir, &w);
+        let fields = common::read_fields(&dir.join("runs").join(w["name"].as_str().unwrap()));
+        runs.push((m, fields, w));
     }
     let (tight_m, tight_f, _) = runs.pop().unwrap();
     let (auto_m, auto_f, w) = runs.pop().unwrap();
@@ -70,7 +62,7 @@ fn check_errors(v: &serde_json::Value, share: f64) {
             v["name"]
         );
     }
-    let (ia, it) = (mean_iterations(&a), mean_iterations(&t));
+    let (ia, it) = (common::mean_iterations(&a), common::mean_iterations(&t));
     eprintln!(
         "{}: tolerance {}, {ia:.2} iterations a step against {it:.2}",
         v["name"], a["solver_tolerance"]
@@ -89,13 +81,11 @@ fn auto_keeps_the_lattice_errors_in_fewer_iterations() {
 
 #[test]
 fn auto_keeps_the_fourth_order_errors_in_fewer_iterations() {
-    let text =
-        std::fs::read_to_string(common::repo().join("profiles/validation/tgv2d-t1-exact.json"))
-            .unwrap();
-    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    v["name"] = "auto-fourth".into();
-    v["particles"]["dp"] = 0.02.into();
-    v["time"]["end_time"] = 0.2.into();
+    let v = common::profile_with("validation/tgv2d-t1-exact", |v| {
+        v["name"] = "auto-fourth".into();
+        v["particles"]["dp"] = 0.02.into();
+        v["time"]["end_time"] = 0.2.into();
+    });
     check_errors(&v, 0.75);
 }
 
@@ -117,6 +107,6 @@ fn auto_keeps_the_cavity_velocity() {
         .map(|(x, y)| common::rel_diff(x, y))
         .fold(0.0, f64::max);
     assert!(du < 1e-4, "velocity differs by {du:e}");
-    let (ia, it) = (mean_iterations(&a), mean_iterations(&t));
+    let (ia, it) = (common::mean_iterations(&a), common::mean_iterations(&t));
     assert!(ia <= 0.75 * it, "{ia} iterations a step against {it}");
 }

@@ -16,6 +16,11 @@ use args::{Command, StorageChoice};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// A sweep's list of values as given, or the profile's one value where none was.
+fn or<T>(v: Vec<T>, default: T) -> Vec<T> {
+    if v.is_empty() { vec![default] } else { v }
+}
+
 /// `--partitions`, `--repeats` and their like: a count of at least one, or clap's error
 /// naming the option (exit 2).
 fn at_least_one(what: &str, n: usize) -> Result<usize, RunError> {
@@ -167,20 +172,11 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
         } => {
             let p = profile::load(&profile)?;
             let partitions = at_least_one("--partitions", partitions)?;
-            let or = |v: Vec<f64>, d: f64| if v.is_empty() { vec![d] } else { v };
             let grid = study::sweep::Grid {
                 dp: or(dp, p.particles.dp),
                 h_over_dp: or(h_over_dp, p.particles.h_over_dp),
-                tolerance: if tolerance.is_empty() {
-                    vec![p.solver.tolerance]
-                } else {
-                    tolerance
-                },
-                operators: if operators.is_empty() {
-                    vec![p.operators.gradient_correction]
-                } else {
-                    operators
-                },
+                tolerance: or(tolerance, p.solver.tolerance),
+                operators: or(operators, p.operators.gradient_correction),
                 backend,
                 partitions,
             };

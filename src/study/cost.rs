@@ -5,7 +5,7 @@
 //! cost should grow with the work, so particle-steps a second and iterations stay flat
 //! once the device is full.
 
-use super::sweep::{Point, Sweep};
+use super::sweep::{Point, Sweep, fixed_cell, sci_cell};
 use crate::plot::{self as chart, Chart};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -38,22 +38,13 @@ pub fn markdown(s: &Sweep) -> String {
     ]);
     for (key, pts) in s.groups() {
         for p in pts {
-            let f = |x: Option<f64>, e: bool| {
-                x.map_or("–".into(), |v| {
-                    if e {
-                        format!("{v:.3e}")
-                    } else {
-                        format!("{v:.1}")
-                    }
-                })
-            };
             t.row([
                 key.clone(),
                 p.particles.map_or("–".into(), |n| n.to_string()),
                 p.steps.map_or("–".into(), |n| n.to_string()),
-                f(rate(p), true),
-                f(p.mean_iterations, false),
-                f(bytes(p), false),
+                sci_cell(rate(p)),
+                fixed_cell(p.mean_iterations, 1),
+                fixed_cell(bytes(p), 1),
             ]);
         }
     }

@@ -305,6 +305,16 @@ pub fn csv(s: &Sweep) -> String {
     o
 }
 
+/// A table cell: `x` with `d` decimals, or "–" where there is none.
+pub fn fixed_cell(x: Option<f64>, d: usize) -> String {
+    x.map_or("–".into(), |v| format!("{v:.d$}"))
+}
+
+/// A table cell: `x` with four significant digits, or "–" where there is none.
+pub fn sci_cell(x: Option<f64>) -> String {
+    x.map_or("–".into(), |v| format!("{v:.3e}"))
+}
+
 pub fn markdown(s: &Sweep) -> String {
     let mut o = format!(
         "Sweep of {} ({} partition{}): error = {}; * marks the Pareto front \
@@ -335,8 +345,7 @@ pub fn markdown(s: &Sweep) -> String {
             (false, true) => " / *",
             (false, false) => "",
         };
-        let f = |x: Option<f64>, d: usize| x.map_or("–".into(), |v| format!("{v:.d$}"));
-        let e = |x: Option<f64>| x.map_or("–".into(), |v| format!("{v:.3e}"));
+        let (f, e) = (fixed_cell, sci_cell);
         t.row([
             p.dp.to_string(),
             format!("{:.4}", p.h_over_dp),

@@ -88,6 +88,12 @@ pub fn profile_with(name: &str, edit: impl FnOnce(&mut serde_json::Value)) -> se
     v
 }
 
+/// The mean of a run's GMRES iterations a step (`metrics.json`'s `solver_iterations`).
+pub fn mean_iterations(m: &serde_json::Value) -> f64 {
+    let its = m["solver_iterations"].as_array().unwrap();
+    its.iter().map(|x| x.as_f64().unwrap()).sum::<f64>() / its.len() as f64
+}
+
 /// Write a profile into `dir` and run it; returns the parsed metrics.
 pub fn run_profile(dir: &Path, v: &serde_json::Value) -> serde_json::Value {
     let name = v["name"].as_str().unwrap().to_string();
