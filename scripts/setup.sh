@@ -11,7 +11,10 @@
 #
 # Options with --gpu: --prefix DIR (the CUDA hypre goes to DIR/lib/eisph; default
 # $HOME/.local, where eisph looks first), --hypre-source FILE (hypre's source tarball, on a
-# node without network), --rebuild (build it again although it is there).
+# node without network), --rebuild (build it again although it is there), --hypre-cuda
+# FILE (a CUDA hypre built before on a node of the same kind, installed instead of built:
+# libHYPRE-cuda.so itself, or the hypre-cuda-sm<N>.tar.xz that scripts/device/campaign.sh
+# packs, whole or as its parts FILE.00, FILE.01, …; checked by loading it).
 # A node without cargo but with a built eisph (target/release/eisph) skips the packages
 # and the build: only the CUDA hypre is made there.
 set -euo pipefail
@@ -25,6 +28,7 @@ while [ $# -gt 0 ]; do
     --rebuild) rebuild=1; shift ;;
     --prefix) hypre_args+=(--prefix "$2"); prefix=$2; shift 2 ;;
     --hypre-source) hypre_args+=(--source "$2"); shift 2 ;;
+    --hypre-cuda) prebuilt=$2; shift 2 ;;
     *) echo "setup: unknown option $1 (see the script's head)" >&2; exit 2 ;;
   esac
 done
@@ -61,7 +65,9 @@ else
 fi
 if [ "$gpu" = 1 ]; then
   lib=$prefix/lib/eisph/libHYPRE-cuda.so
-  if [ -f "$lib" ] && [ "$rebuild" = 0 ]; then
+  if [ -n "${prebuilt:-}" ]; then
+    bash scripts/hypre-cuda/install.sh "$prebuilt" "$prefix/lib/eisph"
+  elif [ -f "$lib" ] && [ "$rebuild" = 0 ]; then
     echo "setup: $lib is there (--rebuild builds it again)" >&2
   else
     bash scripts/hypre-cuda/build.sh "${hypre_args[@]}"

@@ -144,12 +144,7 @@ t1=$(date +%s)
 } > "$dest/libHYPRE-cuda.build.txt"
 
 # The check: the library loads (its CUDA runtime and cuSPARSE found) and is this build.
-LD_LIBRARY_PATH=$libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH} python3 - "$dest/libHYPRE-cuda.so" <<'PY' ||
-import ctypes, sys
-lib = ctypes.CDLL(sys.argv[1])
-lib.cudaSetDevice, lib.HYPRE_BoomerAMGCreate, lib.eisph_HYPRE_SetRapChunks
-print("hypre-cuda: loaded", sys.argv[1], file=sys.stderr)
-PY
+LD_LIBRARY_PATH=$libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH} python3 "$here/check.py" "$dest/libHYPRE-cuda.so" ||
   { say "$dest/libHYPRE-cuda.so does not load (above)"; exit 1; }
 rm -rf "$work"
 say "done in $((t1 - t0)) s: $dest/libHYPRE-cuda.so ($(du -h "$dest/libHYPRE-cuda.so" | cut -f1))"
