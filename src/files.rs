@@ -22,6 +22,22 @@ fn is_temporary(name: &str) -> bool {
     name.starts_with('.') && name.ends_with(".tmp")
 }
 
+/// For a `/`-separated path to such a temporary file (`dir/.name.<pid>.tmp`), the path of
+/// the file it was to become (`dir/name`); None for any other path.
+pub fn temporary_of(rel: &str) -> Option<String> {
+    let (dir, name) = rel.rsplit_once('/').map_or(("", rel), |(d, n)| (d, n));
+    let stem = name.strip_prefix('.')?.strip_suffix(".tmp")?;
+    let (file, pid) = stem.rsplit_once('.')?;
+    if file.is_empty() || pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    Some(if dir.is_empty() {
+        file.to_string()
+    } else {
+        format!("{dir}/{file}")
+    })
+}
+
 /// Write `bytes` to `path` whole; on failure the error and no trace on disk.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = temporary(path);
@@ -71,5 +87,15 @@ mod tests {
         sweep_temporaries(t.path()).unwrap();
         assert!(!t.path().join("sub/.c.txt.1.tmp").exists());
         assert!(f.exists());
+        assert_eq!(
+            temporary_of("lines/.u.csv.123.tmp").as_deref(),
+            Some("lines/u.csv")
+        );
+        assert_eq!(
+            temporary_of(".metrics.json.9.tmp").as_deref(),
+            Some("metrics.json")
+        );
+        assert_eq!(temporary_of(".x.tmp"), None);
+        assert_eq!(temporary_of("notes.tmp"), None);
     }
 }

@@ -435,36 +435,83 @@ fn class_force(tmp: &Path) -> Vec<Check> {
         r = (DataLost, format!("the first run: {done:?}; {}", r.1));
     }
     out.push(check("a second run into a running run's directory", r));
-    // --force on a directory that is not a run's.
-    let home = tmp.join("not-a-run");
-    std::fs::create_dir_all(&home).unwrap();
-    std::fs::write(home.join("thesis.tex"), "chapter 1").unwrap();
-    let (e, _) = {
-        let path = write_profile(tmp, &small("home"));
+    // --force only ever removes what an eisph run wrote: a folder of the user's own files
+    // (with a profile.json or another tool's metrics.json beside them), `--out .` inside a
+    // project, and a finished run the user has since added a file to are all refused,
+    // naming the file, with everything left in place.
+    let cases: [(&str, &[&str], &str, &str); 4] = [
         (
-            exec(
-                eisph_cmd(
-                    1,
-                    &[
-                        "run",
-                        path.to_str().unwrap(),
-                        "--out",
-                        home.to_str().unwrap(),
-                        "--force",
-                        "--quiet",
-                    ],
-                    tmp,
-                ),
-                Duration::from_secs(60),
+            "a project folder holding its own profile.json",
+            &["profile.json", "thesis.tex", "src/main.rs"],
+            "proj",
+            "",
+        ),
+        (
+            "--out . inside a project folder",
+            &["data/measured.csv", "notes.md"],
+            "here",
+            ".",
+        ),
+        (
+            "a folder with another tool's metrics.json",
+            &["metrics.json", "model.bin"],
+            "tool",
+            "",
+        ),
+        ("a finished run the user added files to", &[], "force", ""),
+    ];
+    for (what, files, name, out_arg) in cases {
+        let home = if name == "force" {
+            dir.clone()
+        } else {
+            tmp.join(name)
+        };
+        for f in files {
+            let p = home.join(f);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(&p, format!("the user's {f}")).unwrap();
+        }
+        let mut keep: Vec<String> = files.iter().map(|f| f.to_string()).collect();
+        if name == "force" {
+            std::fs::write(dir.join("lines/my-plot.py"), "x").unwrap();
+            keep.push("lines/my-plot.py".into());
+        }
+        let path = if name == "proj" {
+            home.join("profile.json")
+        } else {
+            write_profile(tmp, &small(name))
+        };
+        if name == "proj" {
+            std::fs::write(&path, serde_json::to_string(&small("proj")).unwrap()).unwrap();
+        }
+        let out_dir = if out_arg.is_empty() {
+            home.to_str().unwrap().to_string()
+        } else {
+            out_arg.to_string()
+        };
+        let e = exec(
+            eisph_cmd(
+                1,
+                &[
+                    "run",
+                    path.to_str().unwrap(),
+                    "--out",
+                    &out_dir,
+                    "--force",
+                    "--quiet",
+                ],
+                &home,
             ),
-            (),
-        )
-    };
-    let mut r = expect_error(&e, 2, "refusing to empty");
-    if !home.join("thesis.tex").exists() {
-        r.0 = DataLost;
+            Duration::from_secs(60),
+        );
+        let named = keep.iter().find(|f| *f != "profile.json").unwrap().clone();
+        let mut r = expect_error(&e, 2, &named);
+        let lost: Vec<&String> = keep.iter().filter(|f| !home.join(f).exists()).collect();
+        if !lost.is_empty() || (name == "force" && !dir.join("metrics.json").exists()) {
+            r = (DataLost, format!("lost {lost:?}; {}", r.1));
+        }
+        out.push(check(format!("--force onto {what}"), r));
     }
-    out.push(check("--force onto a directory of other files", r));
     out
 }
 

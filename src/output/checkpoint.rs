@@ -396,8 +396,10 @@ pub fn rotate(dir: &crate::output::RunDir, keep: usize) -> Result<(), RunError> 
     if keep > 1
         && let Some(s) = peek_step(&cur)
     {
-        let old = dir.path.join(format!("checkpoint-{s:010}.bin"));
+        let name = format!("checkpoint-{s:010}.bin");
+        let old = dir.path.join(&name);
         if !old.exists() {
+            dir.record(&name)?;
             std::fs::hard_link(&cur, &old).map_err(|e| RunError::io(&old, e))?;
         }
     }

@@ -2,34 +2,43 @@
 //! run writes into it, every file written atomically (a temporary file in the same
 //! directory, then a rename).
 //!
-//! With `--force` an earlier run's files are removed before the new run writes anything,
-//! so that no file of the old run can stand beside the new one's; only a directory that
-//! holds an eisph run (or nothing) is emptied. A temporary file left by a run that died
-//! while writing is removed when the directory is next opened (the lock says that no run
-//! is writing it then).
+//! Every file and folder a run writes there is listed in its manifest ([`MANIFEST`]),
+//! written when the directory is made and updated before each new file is written. With
+//! `--force` an earlier run's files are removed before the new run writes anything, so
+//! that no file of the old run can stand beside the new one's — and only those: a file or
+//! folder the manifest does not list (a user's own, another tool's, a run's from before
+//! manifests) is a refusal naming it, and nothing is removed. A temporary file left by a
+//! run that died while writing is removed when the directory is next opened (the lock says
+//! that no run is writing it then).
 
 use crate::error::RunError;
+use std::collections::BTreeSet;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// The lock file: held (`flock`, exclusive) by the run that writes the directory, and
 /// naming its process.
 pub const LOCK: &str = ".lock";
+
+/// The manifest: the paths (relative, `/`-separated, folders ending in `/`) of everything
+/// eisph runs wrote in the directory, one a line.
+pub const MANIFEST: &str = ".eisph-manifest";
 
 #[derive(Debug, Clone)]
 pub struct RunDir {
     pub path: PathBuf,
     /// The lock, released when the last handle is dropped.
     _lock: Option<Arc<std::fs::File>>,
+    /// What the manifest lists, shared by every handle (the workers write too).
+    manifest: Arc<Mutex<BTreeSet<String>>>,
 }
-
-/// Files that mark a directory as an eisph run's.
-const MARKS: [&str; 3] = ["metrics.json", "profile.json", LOCK];
 
 impl RunDir {
     /// Create `path` for a new run and lock it. An existing directory is an error unless
-    /// `force`; then, once locked, whatever an earlier run left in it is removed.
+    /// `force`; then, once locked, the files and folders that earlier runs wrote in it
+    /// (its manifest's) are removed — provided it holds nothing else, else nothing is
+    /// removed and the error names what is not eisph's.
     pub fn create(path: &Path, force: bool) -> Result<Self, RunError> {
         if path.exists() && !force {
             return Err(RunError::Usage(format!(
@@ -37,40 +46,42 @@ impl RunDir {
                 path.display()
             )));
         }
+        if path.exists() && !path.is_dir() {
+            return Err(RunError::Usage(format!(
+                "--out {}: not a directory",
+                path.display()
+            )));
+        }
+        // Checked before the lock is taken, so that a refused directory is left exactly
+        // as it was (no lock file added); checked again under the lock below.
         if path.exists() {
-            let entries = list(path)?;
-            let is_run = entries.is_empty()
-                || entries
-                    .iter()
-                    .any(|e| MARKS.iter().any(|m| e.file_name().is_some_and(|n| n == *m)));
-            if !is_run {
-                return Err(RunError::Usage(format!(
-                    "--force: {} holds files but no eisph run (no metrics.json, profile.json \
-                     or {LOCK}): refusing to empty it; choose another --out",
-                    path.display()
-                )));
-            }
+            removable(path)?;
         }
         std::fs::create_dir_all(path).map_err(|e| RunError::io(path, e))?;
         let dir = RunDir {
             path: path.to_path_buf(),
             _lock: Some(Arc::new(lock(path)?)),
+            manifest: Arc::default(),
         };
-        for e in list(path)? {
-            if e.file_name().is_some_and(|n| n == LOCK) {
-                continue;
-            }
-            let r = if e.is_dir() {
-                std::fs::remove_dir_all(&e)
+        let old = removable(path)?;
+        // Deepest first, so that a folder is empty when its turn comes.
+        for rel in old.iter().rev().filter(|r| r.as_str() != LOCK) {
+            let p = path.join(rel.trim_end_matches('/'));
+            let r = if rel.ends_with('/') {
+                std::fs::remove_dir(&p)
             } else {
-                std::fs::remove_file(&e)
+                std::fs::remove_file(&p)
             };
-            r.map_err(|err| RunError::io(&e, err))?;
+            match r {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(RunError::io(&p, e)),
+            }
         }
-        std::fs::create_dir_all(path.join("lines")).map_err(|e| RunError::io(path, e))?;
+        dir.record(LOCK)?;
+        dir.make_folder("lines")?;
         Ok(dir)
     }
-
     /// Open an existing run directory to go on with its run (`--resume`): locked, its
     /// stale temporary files removed, its files kept.
     pub fn resume(path: &Path) -> Result<Self, RunError> {
@@ -83,9 +94,11 @@ impl RunDir {
         let dir = RunDir {
             path: path.to_path_buf(),
             _lock: Some(Arc::new(lock(path)?)),
+            manifest: Arc::new(Mutex::new(read_manifest(path)?.unwrap_or_default())),
         };
         sweep_temporaries(path)?;
-        std::fs::create_dir_all(path.join("lines")).map_err(|e| RunError::io(path, e))?;
+        dir.record(LOCK)?;
+        dir.make_folder("lines")?;
         Ok(dir)
     }
 
@@ -94,12 +107,48 @@ impl RunDir {
         RunDir {
             path: path.to_path_buf(),
             _lock: None,
+            manifest: Arc::default(),
         }
     }
 
-    /// Write `rel` atomically.
+    /// Write `rel` (a `/`-separated path inside the directory) atomically, listed in the
+    /// manifest first.
     pub fn write(&self, rel: &str, bytes: &[u8]) -> Result<(), RunError> {
+        self.record(rel)?;
         write_atomic(&self.path.join(rel), bytes)
+    }
+
+    /// The folder `rel`, made (with its parents) and listed in the manifest.
+    pub fn make_folder(&self, rel: &str) -> Result<PathBuf, RunError> {
+        self.record(&format!("{}/", rel.trim_end_matches('/')))?;
+        let p = self.path.join(rel);
+        std::fs::create_dir_all(&p).map_err(|e| RunError::io(&p, e))?;
+        Ok(p)
+    }
+
+    /// List `rel` (a file, or a folder when it ends in `/`) and its parent folders in the
+    /// manifest, before it is written; the manifest is rewritten only when it gains an
+    /// entry. A handle without a lock (a reader's) records nothing.
+    pub fn record(&self, rel: &str) -> Result<(), RunError> {
+        if self._lock.is_none() {
+            return Ok(());
+        }
+        let mut m = self.manifest.lock().unwrap_or_else(|p| p.into_inner());
+        let mut added = m.insert(rel.to_string());
+        let mut parent = Path::new(rel.trim_end_matches('/')).parent();
+        while let Some(p) = parent.filter(|p| !p.as_os_str().is_empty()) {
+            added |= m.insert(format!("{}/", p.to_string_lossy()));
+            parent = p.parent();
+        }
+        if added {
+            let mut text = String::new();
+            for e in m.iter() {
+                text.push_str(e);
+                text.push('\n');
+            }
+            write_atomic(&self.path.join(MANIFEST), text.as_bytes())?;
+        }
+        Ok(())
     }
 
     /// Write `rel` as pretty JSON, atomically.
@@ -116,11 +165,86 @@ fn pretty_json<T: serde::Serialize>(v: &T) -> String {
     s
 }
 
-fn list(path: &Path) -> Result<Vec<PathBuf>, RunError> {
-    std::fs::read_dir(path)
-        .map_err(|e| RunError::io(path, e))?
-        .map(|e| e.map(|e| e.path()).map_err(|err| RunError::io(path, err)))
-        .collect()
+/// The manifest of `dir`, None where it has none.
+fn read_manifest(dir: &Path) -> Result<Option<BTreeSet<String>>, RunError> {
+    let p = dir.join(MANIFEST);
+    match std::fs::read_to_string(&p) {
+        Ok(t) => Ok(Some(
+            t.lines()
+                .filter(|l| !l.is_empty())
+                .map(str::to_string)
+                .collect(),
+        )),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(RunError::io(&p, e)),
+    }
+}
+
+/// Every file and folder below `dir` (folders ending in `/`), relative and `/`-separated,
+/// in sorted order (a folder before what it holds); links are entries, never followed.
+fn walk(dir: &Path, rel: &str, out: &mut Vec<String>) -> Result<(), RunError> {
+    let mut names: Vec<(String, bool)> = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| RunError::io(dir, e))? {
+        let e = e.map_err(|err| RunError::io(dir, err))?;
+        let is_dir = e
+            .file_type()
+            .map_err(|err| RunError::io(&e.path(), err))?
+            .is_dir();
+        names.push((e.file_name().to_string_lossy().into_owned(), is_dir));
+    }
+    names.sort();
+    for (name, is_dir) in names {
+        let r = format!("{rel}{name}");
+        if is_dir {
+            out.push(format!("{r}/"));
+            walk(&dir.join(&name), &format!("{r}/"), out)?;
+        } else {
+            out.push(r);
+        }
+    }
+    Ok(())
+}
+
+/// What `--force` may remove from `dir`: everything in it, provided its manifest lists it
+/// (the lock, the manifest and eisph's temporary files beside a listed file count as
+/// listed). Anything else is a refusal (exit 2) naming it.
+fn removable(dir: &Path) -> Result<Vec<String>, RunError> {
+    let mut all = Vec::new();
+    walk(dir, "", &mut all)?;
+    if all.is_empty() {
+        return Ok(all);
+    }
+    let listed = read_manifest(dir)?;
+    let manifest = listed.clone().unwrap_or_default();
+    let ours = |e: &str| {
+        e == MANIFEST
+            || manifest.contains(e)
+            || crate::files::temporary_of(e).is_some_and(|f| manifest.contains(&f))
+    };
+    let foreign: Vec<&String> = all
+        .iter()
+        .filter(|e| !(listed.is_some() && ours(e)) && e.as_str() != LOCK)
+        .collect();
+    if foreign.is_empty() {
+        return Ok(all);
+    }
+    let named: Vec<String> = foreign.iter().take(5).map(|e| e.to_string()).collect();
+    let more = if foreign.len() > 5 {
+        format!(" and {} more", foreign.len() - 5)
+    } else {
+        String::new()
+    };
+    let why = if listed.is_none() {
+        format!("it has no {MANIFEST}, so no eisph run is known to have written it")
+    } else {
+        format!("no eisph run wrote them (its {MANIFEST} does not list them)")
+    };
+    Err(RunError::Usage(format!(
+        "--force: {} holds {}{more}: {why}; eisph removes only the files its runs wrote, so \
+         nothing was removed: move them, or choose another --out",
+        dir.display(),
+        named.join(", ")
+    )))
 }
 
 /// Take the directory's lock, or say which run holds it.
@@ -187,7 +311,7 @@ mod tests {
         let d = RunDir::create(&run, false).unwrap();
         d.write("metrics.json", b"{}").unwrap();
         d.write("fields.csv", b"old").unwrap();
-        std::fs::create_dir_all(run.join("vtk")).unwrap();
+        d.make_folder("vtk").unwrap();
         drop(d);
         assert!(
             RunDir::create(&run, false).is_err(),
@@ -207,8 +331,56 @@ mod tests {
         std::fs::create_dir_all(&other).unwrap();
         std::fs::write(other.join("thesis.tex"), "x").unwrap();
         let e = RunDir::create(&other, true).unwrap_err().to_string();
-        assert!(e.contains("refusing to empty"), "{e}");
+        assert!(e.contains("thesis.tex") && e.contains("nothing was removed"), "{e}");
         assert!(other.join("thesis.tex").exists());
+        assert!(!other.join(LOCK).exists(), "a refused directory is left as it was");
+    }
+
+    #[test]
+    fn force_removes_only_what_the_manifest_lists() {
+        let t = tempfile::tempdir().unwrap();
+        let run = t.path().join("run");
+        let d = RunDir::create(&run, false).unwrap();
+        d.write("metrics.json", b"{}").unwrap();
+        d.make_folder("vtk").unwrap();
+        d.write("vtk/step0000001_p0.vtu", b"<x/>").unwrap();
+        drop(d);
+        let listed = read_manifest(&run).unwrap().unwrap();
+        for e in [LOCK, "lines/", "metrics.json", "vtk/", "vtk/step0000001_p0.vtu"] {
+            assert!(listed.contains(e), "{e} not in {listed:?}");
+        }
+        // A user's file in a folder the run made, or beside its files: refused, all kept.
+        for extra in ["vtk/mine.vtu", "thesis.tex", "lines/sub/a.txt"] {
+            let p = run.join(extra);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(&p, "mine").unwrap();
+            let e = RunDir::create(&run, true).unwrap_err().to_string();
+            assert!(e.contains(extra), "{extra}: {e}");
+            assert!(p.exists() && run.join("metrics.json").exists());
+            std::fs::remove_file(&p).unwrap();
+            if extra.starts_with("lines/sub") {
+                std::fs::remove_dir(run.join("lines/sub")).unwrap();
+            }
+        }
+        // A link the run did not make is refused and not followed.
+        let target = t.path().join("outside");
+        std::fs::create_dir_all(&target).unwrap();
+        std::fs::write(target.join("keep.txt"), "x").unwrap();
+        std::os::unix::fs::symlink(&target, run.join("link")).unwrap();
+        assert!(RunDir::create(&run, true).is_err());
+        std::fs::remove_file(run.join("link")).unwrap();
+        // A temporary file a killed run left beside a listed file is the run's.
+        std::fs::write(run.join(".metrics.json.4242.tmp"), "x").unwrap();
+        let d = RunDir::create(&run, true).unwrap();
+        assert!(!run.join("vtk").exists() && !run.join("metrics.json").exists());
+        assert!(run.join(LOCK).exists() && run.join("lines").is_dir());
+        assert!(target.join("keep.txt").exists());
+        drop(d);
+        // A run directory from before manifests (no manifest) is not emptied either.
+        std::fs::remove_file(run.join(MANIFEST)).unwrap();
+        std::fs::write(run.join("metrics.json"), "{}").unwrap();
+        let e = RunDir::create(&run, true).unwrap_err().to_string();
+        assert!(e.contains(MANIFEST), "{e}");
     }
 
     #[test]

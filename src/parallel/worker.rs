@@ -518,7 +518,7 @@ fn drive<const D: usize, B: Backend<D>>(
                 let (u, pr) = be.fields()?;
                 let piece = crate::output::vtk::Piece::of(lat, u, pr, k as i32);
                 let name = format!("step{step:07}_p{k}.vtu");
-                std::fs::create_dir_all(dir.path.join("vtk")).map_err(|e| format!("vtk/: {e}"))?;
+                dir.make_folder("vtk").map_err(|e| e.to_string())?;
                 dir.write(&format!("vtk/{name}"), &crate::output::vtk::vtu(&piece))
                     .map_err(|e| e.to_string())?;
                 send(Report::VtkWritten(name))?;
