@@ -5,6 +5,11 @@ use clap::Parser;
 use eisph::cli::args::Cli;
 use std::process::ExitCode;
 
+/// An allocation that fails ends the process with exit 1 and the run's failure record
+/// rather than an abort (`eisph::output::oom`).
+#[global_allocator]
+static ALLOCATOR: eisph::output::oom::Guard = eisph::output::oom::Guard;
+
 fn main() -> ExitCode {
     {
         use tracing_subscriber::Layer;

@@ -193,6 +193,13 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
     dir.write_json("profile.json", &p)
         .and_then(|()| dir.write_json("metrics.json", &record))
         .map_err(|e| fail(&world, e))?;
+    crate::output::oom::arm(
+        &dir.path.join("metrics.json"),
+        &Progress {
+            status: Status::Failed,
+            ..record.clone()
+        },
+    );
     let opts = RunOptions {
         quiet: a.quiet,
         poison_halo: a.poison_halo,

@@ -2,6 +2,7 @@
 
 pub mod checkpoint;
 pub mod lines;
+pub mod oom;
 pub mod rundir;
 pub mod vtk;
 

@@ -331,9 +331,15 @@ mod tests {
         std::fs::create_dir_all(&other).unwrap();
         std::fs::write(other.join("thesis.tex"), "x").unwrap();
         let e = RunDir::create(&other, true).unwrap_err().to_string();
-        assert!(e.contains("thesis.tex") && e.contains("nothing was removed"), "{e}");
+        assert!(
+            e.contains("thesis.tex") && e.contains("nothing was removed"),
+            "{e}"
+        );
         assert!(other.join("thesis.tex").exists());
-        assert!(!other.join(LOCK).exists(), "a refused directory is left as it was");
+        assert!(
+            !other.join(LOCK).exists(),
+            "a refused directory is left as it was"
+        );
     }
 
     #[test]
@@ -346,7 +352,13 @@ mod tests {
         d.write("vtk/step0000001_p0.vtu", b"<x/>").unwrap();
         drop(d);
         let listed = read_manifest(&run).unwrap().unwrap();
-        for e in [LOCK, "lines/", "metrics.json", "vtk/", "vtk/step0000001_p0.vtu"] {
+        for e in [
+            LOCK,
+            "lines/",
+            "metrics.json",
+            "vtk/",
+            "vtk/step0000001_p0.vtu",
+        ] {
             assert!(listed.contains(e), "{e} not in {listed:?}");
         }
         // A user's file in a folder the run made, or beside its files: refused, all kept.

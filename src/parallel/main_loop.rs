@@ -155,6 +155,12 @@ impl<const D: usize> Coordinator<'_, D> {
         umax: f64,
     ) -> Result<(Vec<f64>, f64), (RunError, bool)> {
         let (p, end, step, t) = (self.p, self.p.time.end_time, h.step, h.t);
+        crate::output::oom::at_step(step + 1);
+        if self.opts.inject == Some(Injection::Memory { step: step + 1 }) {
+            // A petabyte: more than any host's memory or address space.
+            let v: Vec<u8> = Vec::with_capacity(std::hint::black_box(1usize << 50));
+            std::hint::black_box(&v);
+        }
         let plain = |e: RunError| (e, false);
         let dt = time_step(p, umax, t);
         let stages = p.time.scheme.stages();

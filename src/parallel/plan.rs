@@ -166,7 +166,9 @@ pub fn preflight(
     Ok(())
 }
 
-/// The host-memory estimate of a run of `p` fits `limit_gib` (else the available memory).
+/// The host-memory estimate of a run of `p` fits what this process may take: the
+/// smallest of its hard limits (`ulimit -v`/`-d`, the cgroup's) and `limit_gib`, else of
+/// those and the host's available memory ([`crate::profile::estimate::memory_limits`]).
 pub fn memory_fits(p: &Profile, gpu: bool, limit_gib: Option<f64>) -> Result<(), RunError> {
     use crate::profile::estimate;
     const GIB: f64 = 1024.0 * 1024.0 * 1024.0;
@@ -177,24 +179,37 @@ pub fn memory_fits(p: &Profile, gpu: bool, limit_gib: Option<f64>) -> Result<(),
             "--memory-limit-gib: a number of GiB > 0, got {g}"
         )));
     }
-    let (limit, what) = match limit_gib {
-        Some(g) => (g * GIB, "--memory-limit-gib"),
-        None => match estimate::available_bytes() {
-            Some(a) => (a, "the memory this host has available"),
-            None => return Ok(()),
-        },
+    let mut limits = estimate::memory_limits();
+    if let Some(g) = limit_gib {
+        limits.retain(|l| l.hard);
+        limits.push(estimate::MemoryLimit {
+            what: "--memory-limit-gib".into(),
+            bytes: g * GIB,
+            hard: false,
+        });
+    }
+    let Some(limit) = limits
+        .into_iter()
+        .min_by(|a, b| a.bytes.total_cmp(&b.bytes))
+    else {
+        return Ok(());
     };
     let need = estimate::host_bytes(p, gpu).total();
-    if need > limit {
+    if need > limit.bytes {
+        let advice = if limit.hard {
+            "raise that limit, or use a larger dp (--memory-limit-gib cannot lift it)"
+        } else {
+            "use a larger dp, or give --memory-limit-gib where the estimate is too cautious"
+        };
         return Err(RunError::Profile(ProfileError::new(
             "particles.dp",
             format!(
                 "{:.3e} particles need about {:.2} GiB of host memory (estimate from the \
-                 counts), more than {what} ({:.2} GiB): use a larger dp, or give \
-                 --memory-limit-gib where the estimate is too cautious",
+                 counts), more than {} leaves ({:.2} GiB): {advice}",
                 p.particle_count(),
                 need / GIB,
-                limit / GIB
+                limit.what,
+                limit.bytes / GIB
             ),
         )));
     }

@@ -124,8 +124,9 @@ impl StartUp {
 }
 
 /// A documented debug option: make one thread or rank fail at a step, to test that the
-/// whole job ends (`--inject-failure worker:K:STEP` or `rank:K:STEP`), or make rank 0's
-/// files stop growing at a size, as on a full disk (`disk:BYTES`).
+/// whole job ends (`--inject-failure worker:K:STEP` or `rank:K:STEP`), make rank 0's
+/// files stop growing at a size, as on a full disk (`disk:BYTES`), or make rank 0 run out
+/// of memory (`memory:STEP`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Injection {
     /// Worker thread ST<k> fails at the start of step `step`.
@@ -136,16 +137,25 @@ pub enum Injection {
     /// set once the start-up's shared memory exists): a write past it fails with EFBIG, as
     /// one on a full disk fails with ENOSPC.
     Disk { bytes: u64 },
+    /// Rank 0 asks for more memory than any host has (a petabyte) at the start of step
+    /// `step`, as a run whose memory runs out does.
+    Memory { step: u64 },
 }
 
 impl std::str::FromStr for Injection {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("expected worker:K:STEP, rank:K:STEP or disk:BYTES, got {s:?}");
+        let bad =
+            || format!("expected worker:K:STEP, rank:K:STEP, disk:BYTES or memory:STEP, got {s:?}");
         let parts: Vec<&str> = s.split(':').collect();
         if let ["disk", b] = parts[..] {
             return Ok(Injection::Disk {
                 bytes: b.parse().map_err(|_| bad())?,
+            });
+        }
+        if let ["memory", k] = parts[..] {
+            return Ok(Injection::Memory {
+                step: k.parse().map_err(|_| bad())?,
             });
         }
         if parts.len() != 3 {

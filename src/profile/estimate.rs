@@ -103,29 +103,135 @@ pub fn host_bytes(p: &Profile, gpu: bool) -> Estimate {
     Estimate { terms }
 }
 
-/// The memory this host can give a run (bytes): MemAvailable, or the cgroup's limit less
-/// its usage where that is lower. None where neither can be read.
-pub fn available_bytes() -> Option<f64> {
-    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
-        let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
-        let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-        Some(kb * 1024.0)
-    });
-    let read = |f: &str| -> Option<f64> {
-        std::fs::read_to_string(format!("/sys/fs/cgroup/{f}"))
-            .ok()?
-            .trim()
-            .parse()
-            .ok()
+/// One limit on the memory a run may take: what sets it and how many bytes it leaves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MemoryLimit {
+    pub what: String,
+    pub bytes: f64,
+    /// A hard limit: the process is refused memory past it whatever the host has free (a
+    /// resource limit, a cgroup's), unlike MemAvailable, which `--memory-limit-gib` may
+    /// override.
+    pub hard: bool,
+}
+
+/// Every limit on the memory this process can still take that can be read here:
+/// `MemAvailable`; `RLIMIT_AS` less the address space in use (`VmSize`) and
+/// `RLIMIT_DATA` less the data in use (`VmData`), from `ulimit -v` and `ulimit -d`; the
+/// cgroup's `memory.max` (v2) or `memory.limit_in_bytes` (v1) less its usage, for this
+/// process's cgroup and the ones above it.
+pub fn memory_limits() -> Vec<MemoryLimit> {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let meminfo = std::fs::read_to_string("/proc/meminfo").unwrap_or_default();
+    let cgroups = std::fs::read_to_string("/proc/self/cgroup").unwrap_or_default();
+    let rlimit = |r| {
+        let mut l = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: getrlimit writes one rlimit into the struct it is given.
+        let ok = unsafe { libc::getrlimit(r, &mut l) } == 0;
+        (ok && l.rlim_cur != libc::RLIM_INFINITY).then_some(l.rlim_cur as f64)
     };
-    let cgroup = match (read("memory.max"), read("memory.current")) {
-        (Some(max), Some(cur)) => Some((max - cur).max(0.0)),
-        _ => None,
+    let cgroup_file = |path: &str| std::fs::read_to_string(path).ok();
+    limits_from(
+        &meminfo,
+        &status,
+        rlimit(libc::RLIMIT_AS),
+        rlimit(libc::RLIMIT_DATA),
+        &cgroups,
+        cgroup_file,
+    )
+}
+
+/// [`memory_limits`] from the texts it reads (for the tests).
+fn limits_from(
+    meminfo: &str,
+    status: &str,
+    rlimit_as: Option<f64>,
+    rlimit_data: Option<f64>,
+    cgroups: &str,
+    read: impl Fn(&str) -> Option<String>,
+) -> Vec<MemoryLimit> {
+    let kib = |text: &str, key: &str| -> Option<f64> {
+        let line = text.lines().find(|l| l.starts_with(key))?;
+        Some(line.split_whitespace().nth(1)?.parse::<f64>().ok()? * 1024.0)
     };
-    match (meminfo, cgroup) {
-        (Some(a), Some(b)) => Some(a.min(b)),
-        (a, b) => a.or(b),
+    let mut out = Vec::new();
+    if let Some(a) = kib(meminfo, "MemAvailable:") {
+        out.push(MemoryLimit {
+            what: "the memory this host has available (MemAvailable)".into(),
+            bytes: a,
+            hard: false,
+        });
     }
+    for (lim, used, name) in [
+        (
+            rlimit_as,
+            "VmSize:",
+            "the address-space limit (RLIMIT_AS, ulimit -v)",
+        ),
+        (
+            rlimit_data,
+            "VmData:",
+            "the data limit (RLIMIT_DATA, ulimit -d)",
+        ),
+    ] {
+        if let Some(l) = lim {
+            out.push(MemoryLimit {
+                what: name.into(),
+                bytes: (l - kib(status, used).unwrap_or(0.0)).max(0.0),
+                hard: true,
+            });
+        }
+    }
+    let number = |t: Option<String>| t.and_then(|t| t.trim().parse::<f64>().ok());
+    for line in cgroups.lines() {
+        // "0::/path" (v2) or "N:memory:/path" (v1, also "N:memory,…:/path").
+        let mut f = line.splitn(3, ':');
+        let (_, ctl, path) = (f.next(), f.next().unwrap_or(""), f.next().unwrap_or(""));
+        let (root, max, cur) = if ctl.is_empty() {
+            ("/sys/fs/cgroup", "memory.max", "memory.current")
+        } else if ctl.split(',').any(|c| c == "memory") {
+            (
+                "/sys/fs/cgroup/memory",
+                "memory.limit_in_bytes",
+                "memory.usage_in_bytes",
+            )
+        } else {
+            continue;
+        };
+        // This cgroup and each above it ("/" included) may set a limit.
+        let mut dir = std::path::PathBuf::from(path);
+        loop {
+            let base = format!("{root}{}", dir.display()).replace("//", "/");
+            let base = base.trim_end_matches('/');
+            if let (Some(m), Some(c)) = (
+                number(read(&format!("{base}/{max}"))),
+                number(read(&format!("{base}/{cur}"))),
+            ) {
+                // v1 says "no limit" with a huge number (the page-rounded i64 maximum).
+                if m < 1e18 {
+                    out.push(MemoryLimit {
+                        what: format!("the cgroup's {max} ({base})"),
+                        bytes: (m - c).max(0.0),
+                        hard: true,
+                    });
+                }
+            }
+            if !dir.pop() {
+                break;
+            }
+        }
+    }
+    out
+}
+
+/// The memory this process can give a run (bytes) and what sets it: the smallest of
+/// [`memory_limits`]. None where none can be read.
+pub fn available_bytes() -> Option<MemoryLimit> {
+    memory_limits()
+        .into_iter()
+        .min_by(|a, b| a.bytes.total_cmp(&b.bytes))
 }
 
 #[cfg(test)]
@@ -137,5 +243,44 @@ mod tests {
         // h/dp = √2: 2h = 2√2 dp, the points with i² + j² < 8 (20 in 2D), 80 in 3D.
         assert_eq!(neighbours_per_particle(2, 2f64.sqrt()), 20.0);
         assert_eq!(neighbours_per_particle(3, 2f64.sqrt()), 80.0);
+    }
+
+    #[test]
+    fn every_memory_limit_is_read_and_the_smallest_wins() {
+        let meminfo = "MemTotal: 24000000 kB\nMemAvailable: 20000000 kB\n";
+        let status = "VmSize:   100000 kB\nVmData:    50000 kB\n";
+        let files = |p: &str| -> Option<String> {
+            match p {
+                "/sys/fs/cgroup/user.slice/memory.max" => Some("2000000000\n".into()),
+                "/sys/fs/cgroup/user.slice/memory.current" => Some("500000000\n".into()),
+                "/sys/fs/cgroup/memory.max" => Some("max\n".into()),
+                "/sys/fs/cgroup/memory/job/memory.limit_in_bytes" => {
+                    Some("9223372036854771712".into())
+                }
+                "/sys/fs/cgroup/memory/job/memory.usage_in_bytes" => Some("1".into()),
+                _ => None,
+            }
+        };
+        let cg = "0::/user.slice\n5:memory:/job\n3:cpu:/x\n";
+        let l = limits_from(meminfo, status, Some(4.096e9), None, cg, files);
+        let by = |w: &str| l.iter().find(|m| m.what.contains(w)).map(|m| m.bytes);
+        assert_eq!(by("MemAvailable"), Some(20000000.0 * 1024.0));
+        assert_eq!(by("RLIMIT_AS"), Some(4.096e9 - 100000.0 * 1024.0));
+        assert_eq!(by("memory.max"), Some(1.5e9));
+        assert!(
+            by("RLIMIT_DATA").is_none() && by("limit_in_bytes").is_none(),
+            "{l:?}"
+        );
+        let min = l.iter().min_by(|a, b| a.bytes.total_cmp(&b.bytes)).unwrap();
+        assert!(min.what.contains("memory.max") && min.hard);
+        // A v1 limit that is set counts, less its usage.
+        let files1 = |p: &str| match p {
+            "/sys/fs/cgroup/memory/job/memory.limit_in_bytes" => Some("1000".to_string()),
+            "/sys/fs/cgroup/memory/job/memory.usage_in_bytes" => Some("400".to_string()),
+            _ => None,
+        };
+        let l = limits_from("", "", None, None, "5:memory:/job\n", files1);
+        assert_eq!(l.len(), 1);
+        assert_eq!(l[0].bytes, 600.0);
     }
 }
