@@ -40,6 +40,14 @@ pub enum RunError {
         step: u64,
         option: String,
     },
+    /// A solver rank that did not answer in time (stopped, hung or gone).
+    #[error("step {step}: solver rank {rank} {what} (waited {waited:.1} s)")]
+    RankSilent {
+        rank: usize,
+        step: u64,
+        waited: f64,
+        what: String,
+    },
     #[error("step {step}: reached time.max_steps before end_time (t = {time:.6} of {end_time})")]
     MaxSteps { step: u64, time: f64, end_time: f64 },
     /// A failure after which the last good state was written to its own file.
@@ -81,6 +89,7 @@ impl RunError {
             | RunError::BlowUp { .. }
             | RunError::MaxSteps { .. }
             | RunError::Worker { .. }
+            | RunError::RankSilent { .. }
             | RunError::Injected { .. } => 1,
         }
     }
@@ -91,6 +100,7 @@ impl RunError {
             RunError::KeptState { source, .. } => source.step(),
             RunError::BlowUp { step, .. }
             | RunError::MaxSteps { step, .. }
+            | RunError::RankSilent { step, .. }
             | RunError::Injected { step, .. } => Some(*step),
             RunError::Solver(SolverError::NotConverged { step, .. })
             | RunError::Solver(SolverError::NonFinite { step, .. })

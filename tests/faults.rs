@@ -15,6 +15,8 @@
 //! and prints the table of the README's reliability section.
 
 mod common;
+#[path = "faults/stall.rs"]
+mod stall;
 
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -1184,7 +1186,7 @@ fn assert_class(class: &str, f: fn(&Path) -> Vec<Check>) -> Vec<Check> {
 /// A class of faults: its name and the function that runs its scenarios.
 type Class = (&'static str, fn(&Path) -> Vec<Check>);
 
-const CLASSES: [Class; 9] = [
+const CLASSES: [Class; 10] = [
     ("1 resume against another problem", class_resume),
     ("2 checkpoint integrity", class_checkpoint),
     ("3 --force, locks and status", class_force),
@@ -1194,7 +1196,13 @@ const CLASSES: [Class; 9] = [
     ("7 disk full and signals", class_disk_and_signals),
     ("8 silently accepted input", class_accepted),
     ("9 metrics", class_metrics),
+    ("10 a stopped solver rank", stall::class_stalled_rank),
 ];
+
+#[test]
+fn a_stopped_rank_ends_the_job_promptly() {
+    assert_class(CLASSES[9].0, CLASSES[9].1);
+}
 
 #[test]
 fn resume_against_another_problem_is_refused() {

@@ -382,6 +382,29 @@ pub struct Doorbell<'a> {
     word: &'a AtomicU32,
 }
 
+/// Element `i` of a `u32` buffer as an atomic word, for the control words that another
+/// process reads or writes while this one runs (`i` must lie in the buffer).
+fn word_at(map: &Map, len: usize, i: usize) -> &AtomicU32 {
+    assert!(i < len, "control word {i} past a buffer of {len}");
+    // SAFETY: element i lies in the mapping (checked), is 4-byte aligned (the data start
+    // is 64-byte aligned), and lives as long as the map it borrows.
+    unsafe { &*(map.data::<u32>().add(i) as *const AtomicU32) }
+}
+
+impl SharedBuf<u32> {
+    /// Element `i` as an atomic word, shared with the processes that opened the buffer.
+    pub fn word(&self, i: usize) -> &AtomicU32 {
+        word_at(&self.map, self.len, i)
+    }
+}
+
+impl Mapping<u32> {
+    /// Element `i` as an atomic word, shared with the exporter and the other importers.
+    pub fn word(&self, i: usize) -> &AtomicU32 {
+        word_at(&self.map, self.len, i)
+    }
+}
+
 impl<'a> Doorbell<'a> {
     /// The doorbell in element 0 of an exported `u32` buffer.
     pub fn of_buf(buf: &'a SharedBuf<u32>) -> Self {

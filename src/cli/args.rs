@@ -275,10 +275,19 @@ pub struct RunArgs {
     /// memory this host has available.
     #[arg(long, value_name = "GIB")]
     pub memory_limit_gib: Option<f64>,
+    /// End the job when a solver rank has not answered for this long (s; at least 50
+    /// times the slowest step so far; default 120), naming the rank and the step.
+    #[arg(long, value_name = "SECONDS")]
+    pub rank_timeout: Option<f64>,
     /// Debug: make worker thread K or solver rank K fail at step STEP
     /// (`worker:K:STEP`, `rank:K:STEP`), to check that the whole job ends; or let rank 0
-    /// write no file past BYTES (`disk:BYTES`), as on a full disk.
-    #[arg(long, hide = true, value_name = "worker|rank:K:STEP|disk:BYTES")]
+    /// write no file past BYTES (`disk:BYTES`), as on a full disk; or run rank 0 out of
+    /// memory at step STEP (`memory:STEP`).
+    #[arg(
+        long,
+        hide = true,
+        value_name = "worker|rank:K:STEP|disk:BYTES|memory:STEP"
+    )]
     pub inject_failure: Option<Injection>,
     /// Debug: fill every halo with NaN before each transfer, so that a row that reads
     /// its halo before the copy makes the run fail.

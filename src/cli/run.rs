@@ -77,18 +77,17 @@ fn load_for_run(path: &Path, size: usize) -> Result<Profile, RunError> {
 /// `--inject-failure` names a worker or rank that the job has.
 fn check_injection(i: Option<Injection>, size: usize) -> Result<(), RunError> {
     match i {
-        Some(Injection::Worker { k, .. } | Injection::Rank { k, .. }) if k >= size => {
-            Err(RunError::Usage(format!(
-                "--inject-failure: {} {k} does not exist: this job has {size} partition(s), \
+        Some(
+            Injection::Worker { k, .. } | Injection::Rank { k, .. } | Injection::Stall { k, .. },
+        ) if k >= size => Err(RunError::Usage(format!(
+            "--inject-failure: {} {k} does not exist: this job has {size} partition(s), \
                  0 ..= {}",
-                if matches!(i, Some(Injection::Worker { .. })) {
-                    "worker"
-                } else {
-                    "rank"
-                },
-                size - 1
-            )))
-        }
+            match i {
+                Some(Injection::Worker { .. }) => "worker",
+                _ => "rank",
+            },
+            size - 1
+        ))),
         _ => Ok(()),
     }
 }
@@ -123,6 +122,13 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         let p = parallel::resolve_profile(&p, kind)?;
         parallel::preflight(&p, size, kind == BackendKind::Cuda, a.memory_limit_gib)?;
         check_injection(a.inject_failure, size)?;
+        if let Some(t) = a.rank_timeout
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(RunError::Usage(format!(
+                "--rank-timeout: a number of seconds > 0, got {t}"
+            )));
+        }
         Ok(p)
     });
     let p = match checked {
@@ -208,6 +214,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         resume: start,
         terminate: Some(terminate),
         trace: a.trace.clone(),
+        rank_timeout: a.rank_timeout,
     };
     match parallel::run(&p, &dir, &world, &opts) {
         Ok(o) if o.metrics.status == Status::Terminated => {

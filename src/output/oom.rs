@@ -167,7 +167,32 @@ fn out_of_memory(size: usize) -> ! {
         " (the host's free memory or a ulimit/cgroup limit): use a larger particles.dp or \
          more memory"
     );
-    let text = &msg.bytes[..msg.len];
+    last_word(&msg.bytes[..msg.len], (step != u64::MAX).then_some(step))
+}
+
+/// End the process now (exit 1) with `message` as the run's failure at `step`: the
+/// `eisph: error:` line and, where [`arm`] registered one, the failure record. For a
+/// thread that watches a main thread stuck where it cannot be told to stop (a collective
+/// waiting for a rank that never comes).
+pub fn fail_now(message: &str, step: u64) -> ! {
+    // The message as a JSON string's inside (quotes and backslashes escaped).
+    let quoted = serde_json::to_string(message).unwrap_or_default();
+    let inner = quoted
+        .strip_prefix('"')
+        .and_then(|q| q.strip_suffix('"'))
+        .unwrap_or("");
+    if FIRED.swap(true, Ordering::SeqCst) {
+        loop {
+            // SAFETY: sleeps this thread; another is ending the process.
+            unsafe { libc::usleep(100_000) };
+        }
+    }
+    last_word(inner.as_bytes(), Some(step))
+}
+
+/// Say `text` on stderr, write the failure record with it, exit 1.
+fn last_word(text: &[u8], step: Option<u64>) -> ! {
+    use std::fmt::Write as _;
     write_all(2, b"eisph: error: ");
     write_all(2, text);
     write_all(2, b"\n");
@@ -187,10 +212,9 @@ fn out_of_memory(size: usize) -> ! {
                 bytes: [0; 512],
                 len: 0,
             };
-            let _ = if step == u64::MAX {
-                write!(tail, "\",\n  \"failed_at_step\": null\n}}\n")
-            } else {
-                write!(tail, "\",\n  \"failed_at_step\": {step}\n}}\n")
+            let _ = match step {
+                None => write!(tail, "\",\n  \"failed_at_step\": null\n}}\n"),
+                Some(k) => write!(tail, "\",\n  \"failed_at_step\": {k}\n}}\n"),
             };
             write_all(fd, &tail.bytes[..tail.len]);
             // SAFETY: `fd` is the file opened above; the paths are `arm`'s.

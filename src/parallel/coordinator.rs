@@ -55,6 +55,9 @@ pub struct RunOptions {
     pub trace: Option<std::path::PathBuf>,
     /// Set by a signal: checkpoint at the end of the step and stop.
     pub terminate: Option<Arc<AtomicBool>>,
+    /// The rank timeout's floor (s; `--rank-timeout`, default
+    /// [`super::watch::DEFAULT_SECONDS`]).
+    pub rank_timeout: Option<f64>,
 }
 
 /// What a finished run returns.
@@ -195,7 +198,9 @@ pub(super) struct Solve0 {
     /// The history of partition 0's solutions (device buffers on `gpu`).
     pub(super) guess: super::guess::Guess,
     pub(super) owned: usize,
-    pub(super) controls: Vec<SharedBuf<u32>>,
+    pub(super) controls: Arc<Vec<SharedBuf<u32>>>,
+    /// The watch over the solver ranks ([`super::watch`]).
+    pub(super) watch: Arc<super::watch::Watch>,
     pub(super) _lib: Arc<HypreLibrary>,
     pub(super) gpu: Option<Arc<Gpu>>,
 }
@@ -280,6 +285,7 @@ impl<const D: usize> Coordinator<'_, D> {
                 .send(&msg.to_bytes()[..]);
             controls.push(ctl);
         }
+        let controls = Arc::new(controls);
         let e0 = &exported[0].0;
         // Partition 0's GPU context, current on MT while it opens and copies CUDA buffers.
         let gpu = exports::gpu_for(e0)?;
@@ -339,6 +345,11 @@ impl<const D: usize> Coordinator<'_, D> {
                 io: Some(io),
                 guess: super::guess::Guess::new(p.solver.initial_guess, gpu.clone()),
                 owned,
+                watch: super::watch::Watch::new(
+                    controls.clone(),
+                    self.opts.terminate.clone(),
+                    self.opts.rank_timeout,
+                ),
                 controls,
                 _lib: lib,
                 gpu,
@@ -527,10 +538,12 @@ fn root_failure<const D: usize>(
 }
 
 /// Ring solver rank k's control block with a command.
-pub(super) fn ring(ctl: &mut SharedBuf<u32>, command: u32, step: u64) {
-    ctl[control::COMMAND] = command;
-    ctl[control::STEP_LO] = step as u32;
-    ctl[control::STEP_HI] = (step >> 32) as u32;
+pub(super) fn ring(ctl: &SharedBuf<u32>, command: u32, step: u64) {
+    use std::sync::atomic::Ordering::Release;
+    ctl.word(control::COMMAND).store(command, Release);
+    ctl.word(control::STEP_LO).store(step as u32, Release);
+    ctl.word(control::STEP_HI)
+        .store((step >> 32) as u32, Release);
     Doorbell::of_buf(ctl).ring();
 }
 

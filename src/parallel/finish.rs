@@ -23,7 +23,7 @@ impl<const D: usize> Coordinator<'_, D> {
         end: LoopEnd,
     ) -> Result<RunOutcome, RunError> {
         let (p, n, lat) = (self.p, self.n(), self.lat);
-        for ctl in solve.controls.iter_mut() {
+        for ctl in solve.controls.iter() {
             ring(ctl, control::STOP, h.step);
         }
         drop(solve.io.take());

@@ -12,7 +12,6 @@ use crate::measure::memory;
 use crate::measure::stage;
 use crate::profile::{BoundaryData, ProgressMode};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mpi::collective::CommunicatorCollectives;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 use tracing::info_span;
@@ -48,6 +47,7 @@ impl<const D: usize> Coordinator<'_, D> {
             unsafe { libc::setrlimit(libc::RLIMIT_FSIZE, &lim) };
         }
         let loop_start = Instant::now();
+        let _watching = solve.watch.start();
         let main_loop = info_span!(stage::MAIN_LOOP).entered();
         let mut kept: Option<Kept> = None;
         let (mut steady, mut terminated) = (false, false);
@@ -80,6 +80,8 @@ impl<const D: usize> Coordinator<'_, D> {
                 len: h.dts.len(),
                 umax,
             };
+            solve.watch.progress(h.step);
+            let step_start = Instant::now();
             let (after, change) = match self.step(solve, h, umax) {
                 Ok(r) => r,
                 Err((e, keep)) => {
@@ -90,6 +92,8 @@ impl<const D: usize> Coordinator<'_, D> {
                     });
                 }
             };
+            solve.watch.step_took(step_start.elapsed().as_secs_f64());
+            solve.watch.progress(h.step);
             kept = Some(start);
             ready = after;
             let dt = *h.dts.last().unwrap_or(&0.0);
@@ -155,8 +159,8 @@ impl<const D: usize> Coordinator<'_, D> {
         umax: f64,
     ) -> Result<(Vec<f64>, f64), (RunError, bool)> {
         let (p, end, step, t) = (self.p, self.p.time.end_time, h.step, h.t);
-        crate::output::oom::at_step(step + 1);
-        if self.opts.inject == Some(Injection::Memory { step: step + 1 }) {
+        crate::output::oom::at_step(step);
+        if self.opts.inject == Some(Injection::Memory { step }) {
             // A petabyte: more than any host's memory or address space.
             let v: Vec<u8> = Vec::with_capacity(std::hint::black_box(1usize << 50));
             std::hint::black_box(&v);
@@ -190,9 +194,12 @@ impl<const D: usize> Coordinator<'_, D> {
             }
             let info = {
                 let _s = info_span!(stage::SOLVE_PPE).entered();
-                for ctl in solve.controls.iter_mut() {
+                for ctl in solve.controls.iter() {
                     ring(ctl, control::SOLVE, step);
                 }
+                // No collective before every rank has taken the solve up: a rank that
+                // does not answer is named, and a signal is heard, while rank 0 waits.
+                solve.watch.await_taken(step).map_err(plain)?;
                 if self.opts.inject == Some(Injection::Rank { k: 0, step }) {
                     return Err(plain(RunError::Injected {
                         rank: 0,
@@ -216,7 +223,7 @@ impl<const D: usize> Coordinator<'_, D> {
             {
                 let _s = info_span!(stage::SYNCHRONISE_POST_SOLVE).entered();
                 // Every rank has written its pressure.
-                self.world.barrier();
+                super::watch::quiet_barrier(self.world);
             }
             self.broadcast(Command::PressureReady).map_err(plain)?;
             after = self

@@ -16,6 +16,7 @@ pub mod protocol;
 pub mod solver_rank;
 pub mod split;
 pub mod uses;
+pub mod watch;
 pub mod worker;
 
 pub use coordinator::{RunOptions, RunOutcome, run};

@@ -96,9 +96,21 @@ pub mod control {
     /// Step number, low and high halves.
     pub const STEP_LO: usize = 2;
     pub const STEP_HI: usize = 3;
-    pub const LEN: usize = 4;
+    /// Written by the solver rank (atomically): [`mark`] of the step whose command it
+    /// took up, then of the step it has solved; rank 0 waits on the first with a bound
+    /// and names a rank that does not answer.
+    pub const TAKEN: usize = 4;
+    pub const SOLVED: usize = 5;
+    pub const LEN: usize = 6;
     pub const SOLVE: u32 = 1;
     pub const STOP: u32 = 2;
+
+    /// The word [`TAKEN`] and [`SOLVED`] hold for `step`: never 0, the words' value
+    /// before any step (wrapping after 2^32 - 1 steps is harmless: rank 0 waits for one
+    /// step at a time).
+    pub fn mark(step: u64) -> u32 {
+        (step as u32).wrapping_add(1).max(1)
+    }
 }
 
 /// The start-up message to solver rank k: its partition's exports and its control block.
@@ -137,6 +149,9 @@ pub enum Injection {
     /// set once the start-up's shared memory exists): a write past it fails with EFBIG, as
     /// one on a full disk fails with ENOSPC.
     Disk { bytes: u64 },
+    /// Solver rank k stops itself (SIGSTOP) when rung for step `step`, before it takes
+    /// the command up, as a rank stopped by a user or a hung node does.
+    Stall { k: usize, step: u64 },
     /// Rank 0 asks for more memory than any host has (a petabyte) at the start of step
     /// `step`, as a run whose memory runs out does.
     Memory { step: u64 },
@@ -166,6 +181,7 @@ impl std::str::FromStr for Injection {
         match parts[0] {
             "worker" => Ok(Injection::Worker { k, step }),
             "rank" => Ok(Injection::Rank { k, step }),
+            "stall" if k > 0 => Ok(Injection::Stall { k, step }),
             _ => Err(bad()),
         }
     }

@@ -98,9 +98,16 @@ pub fn run(
         seen = Doorbell::of_mapping(&ctl).wait(seen);
         drop(wait);
         let (command, step) = (
-            ctl[control::COMMAND],
-            ctl[control::STEP_LO] as u64 | (ctl[control::STEP_HI] as u64) << 32,
+            ctl.word(control::COMMAND).load(Ordering::Acquire),
+            ctl.word(control::STEP_LO).load(Ordering::Acquire) as u64
+                | (ctl.word(control::STEP_HI).load(Ordering::Acquire) as u64) << 32,
         );
+        if inject == Some(Injection::Stall { k: rank, step }) {
+            // SAFETY: stops this process until a SIGCONT; no memory is touched.
+            unsafe { libc::raise(libc::SIGSTOP) };
+        }
+        ctl.word(control::TAKEN)
+            .store(control::mark(step), Ordering::Release);
         match command {
             control::SOLVE => {
                 if inject == Some(Injection::Rank { k: rank, step }) {
@@ -115,7 +122,9 @@ pub fn run(
                     io.solve(&mut solver, owned, step, &mut guess)
                 };
                 match solved {
-                    Ok(_) => {}
+                    Ok(_) => ctl
+                        .word(control::SOLVED)
+                        .store(control::mark(step), Ordering::Release),
                     // A failed solve fails on rank 0 too (the residual is global): rank 0
                     // writes the last good state and then ends the job, so this rank must
                     // not end it first. It joins the barrier as if it had solved (where
@@ -124,7 +133,7 @@ pub fn run(
                     Err(e @ RunError::Solver(_)) => {
                         {
                             let _s = info_span!(stage::SYNCHRONISE_POST_SOLVE).entered();
-                            world.barrier();
+                            crate::parallel::watch::quiet_barrier(world);
                         }
                         Doorbell::of_mapping(&ctl).wait(seen);
                         return Err(e);
@@ -132,7 +141,7 @@ pub fn run(
                     Err(e) => return Err(e),
                 }
                 let _s = info_span!(stage::SYNCHRONISE_POST_SOLVE).entered();
-                world.barrier();
+                crate::parallel::watch::quiet_barrier(world);
             }
             control::STOP => {
                 drop(main_loop);

@@ -1,0 +1,246 @@
+//! Rank 0's watch over the solver ranks, so that a rank that stops (SIGSTOP, a hung
+//! node, a lost process) ends the job promptly with its name instead of stalling it.
+//!
+//! - Before rank 0 enters a solve (whose MPI collectives would wait for every rank with
+//!   no bound and no way out), it waits until each solver rank has taken the step's
+//!   command up (the rank writes the step into its control block's `TAKEN` word). The
+//!   wait sleeps between looks (no spinning), gives way to a signal (SIGTERM, SIGINT) and
+//!   ends after the rank timeout with an error naming the rank and the step.
+//! - A rank that stops inside a solve leaves rank 0 inside hypre's collectives: a watch
+//!   thread sees that the step has made no progress for the rank timeout (or for a few
+//!   seconds after a signal) and ends the process, with the failure record written and
+//!   the ranks that had not finished the step (`SOLVED`) named; mpirun then ends the job.
+//!
+//! The rank timeout is `--rank-timeout` seconds (default [`DEFAULT_SECONDS`]) or
+//! [`STEP_FACTOR`] times the slowest step so far, whichever is longer.
+
+use super::protocol::control;
+use crate::error::RunError;
+use ipc::host::SharedBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// The rank timeout's floor (s) when `--rank-timeout` is not given.
+pub const DEFAULT_SECONDS: f64 = 120.0;
+/// The rank timeout is at least this many times the slowest step so far.
+pub const STEP_FACTOR: f64 = 50.0;
+/// After a signal, how long a step may still wait for the ranks before the job ends (s).
+pub const SIGNAL_GRACE_SECONDS: f64 = 5.0;
+
+/// What the main loop and the watch thread share.
+pub struct Watch {
+    controls: Arc<Vec<SharedBuf<u32>>>,
+    terminate: Option<Arc<AtomicBool>>,
+    floor: f64,
+    start: Instant,
+    /// The step in progress.
+    step: AtomicU64,
+    /// When the main loop last made progress (ms since `start`).
+    progress_ms: AtomicU64,
+    /// The slowest step so far (µs).
+    slowest_us: AtomicU64,
+    /// Set when the loop is over: the thread ends.
+    done: AtomicBool,
+}
+
+impl Watch {
+    /// A watch over `controls` (solver ranks 1, 2, …), with the rank timeout's floor
+    /// `seconds` (None: [`DEFAULT_SECONDS`]).
+    pub fn new(
+        controls: Arc<Vec<SharedBuf<u32>>>,
+        terminate: Option<Arc<AtomicBool>>,
+        seconds: Option<f64>,
+    ) -> Arc<Self> {
+        Arc::new(Watch {
+            controls,
+            terminate,
+            floor: seconds.unwrap_or(DEFAULT_SECONDS),
+            start: Instant::now(),
+            step: AtomicU64::new(0),
+            progress_ms: AtomicU64::new(0),
+            slowest_us: AtomicU64::new(0),
+            done: AtomicBool::new(false),
+        })
+    }
+
+    /// The rank timeout now (s).
+    pub fn limit(&self) -> f64 {
+        let slowest = self.slowest_us.load(Ordering::Relaxed) as f64 * 1e-6;
+        self.floor.max(STEP_FACTOR * slowest)
+    }
+
+    fn now_ms(&self) -> u64 {
+        self.start.elapsed().as_millis() as u64
+    }
+
+    fn signalled(&self) -> bool {
+        self.terminate
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+
+    /// The main loop is alive (in `step`).
+    pub fn progress(&self, step: u64) {
+        self.step.store(step, Ordering::Relaxed);
+        self.progress_ms.store(self.now_ms(), Ordering::Relaxed);
+    }
+
+    /// A step took `seconds`.
+    pub fn step_took(&self, seconds: f64) {
+        self.slowest_us
+            .fetch_max((seconds * 1e6) as u64, Ordering::Relaxed);
+    }
+
+    /// Wait until every solver rank has taken up `step`'s command: sleeping between
+    /// looks, until the rank timeout, or a few seconds after a signal.
+    pub fn await_taken(&self, step: u64) -> Result<(), RunError> {
+        let mark = control::mark(step);
+        let t0 = Instant::now();
+        let mut pause = Duration::from_micros(20);
+        let mut signalled_at: Option<Instant> = None;
+        loop {
+            let late = self
+                .controls
+                .iter()
+                .position(|c| c.word(control::TAKEN).load(Ordering::Acquire) != mark);
+            let Some(k) = late else {
+                return Ok(());
+            };
+            let waited = t0.elapsed().as_secs_f64();
+            if self.signalled() {
+                let at = *signalled_at.get_or_insert_with(Instant::now);
+                if at.elapsed().as_secs_f64() > SIGNAL_GRACE_SECONDS {
+                    return Err(RunError::RankSilent {
+                        rank: k + 1,
+                        step,
+                        waited,
+                        what: "has not taken up the solve, and a signal asked the job to \
+                               stop: it ends without a checkpoint of this step"
+                            .into(),
+                    });
+                }
+            }
+            let limit = self.limit();
+            if waited > limit {
+                return Err(RunError::RankSilent {
+                    rank: k + 1,
+                    step,
+                    waited,
+                    what: format!(
+                        "has not taken up the solve within the rank timeout of {limit:.0} s \
+                         (--rank-timeout, or {STEP_FACTOR} times the slowest step): it is \
+                         stopped, hung or gone"
+                    ),
+                });
+            }
+            std::thread::sleep(pause);
+            pause = (pause * 2).min(Duration::from_millis(20));
+        }
+    }
+
+    /// The solver ranks (1, 2, …) that have not finished solving `step`.
+    fn unsolved(&self, step: u64) -> Vec<usize> {
+        let mark = control::mark(step);
+        self.controls
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.word(control::SOLVED).load(Ordering::Acquire) != mark)
+            .map(|(k, _)| k + 1)
+            .collect()
+    }
+
+    /// Start the watch thread: it ends the process (exit 1, the failure record written)
+    /// when the main loop makes no progress for the rank timeout, or for
+    /// [`SIGNAL_GRACE_SECONDS`] after a signal. It ends when the guard is dropped.
+    pub fn start(self: &Arc<Self>) -> Watching {
+        self.done.store(false, Ordering::Relaxed);
+        self.progress_ms.store(self.now_ms(), Ordering::Relaxed);
+        let thread = if self.controls.is_empty() {
+            None
+        } else {
+            let w = self.clone();
+            std::thread::Builder::new()
+                .name("watch".into())
+                .spawn(move || w.watch())
+                .ok()
+        };
+        Watching {
+            watch: self.clone(),
+            thread,
+        }
+    }
+
+    fn watch(&self) {
+        let mut signalled_at: Option<(Instant, u64)> = None;
+        while !self.done.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(100));
+            let idle = (self.now_ms() - self.progress_ms.load(Ordering::Relaxed)) as f64 * 1e-3;
+            let step = self.step.load(Ordering::Relaxed);
+            let progress = self.progress_ms.load(Ordering::Relaxed);
+            let mut why = None;
+            if self.signalled() {
+                let (at, seen) = *signalled_at.get_or_insert((Instant::now(), progress));
+                if seen == progress && at.elapsed().as_secs_f64() > SIGNAL_GRACE_SECONDS + 2.0 {
+                    why = Some(format!(
+                        "a signal asked the job to stop while step {step} waited {idle:.1} s \
+                         in the solve"
+                    ));
+                }
+            }
+            // Past the waits' own limit, so that a wait that can name its rank does.
+            let limit = self.limit() + 2.0;
+            if why.is_none() && idle > limit {
+                why = Some(format!(
+                    "step {step} has made no progress for {idle:.0} s, past the rank timeout \
+                     of {limit:.0} s (--rank-timeout, or {STEP_FACTOR} times the slowest step)"
+                ));
+            }
+            if let Some(why) = why {
+                let late = self.unsolved(step);
+                let ranks = if late.is_empty() {
+                    "no solver rank is behind: rank 0 itself is stuck".to_string()
+                } else {
+                    format!(
+                        "solver rank(s) {} have not finished it (stopped, hung or gone)",
+                        late.iter()
+                            .map(|r| r.to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                };
+                crate::output::oom::fail_now(&format!("{why}: {ranks}; the job ends"), step);
+            }
+        }
+    }
+}
+
+/// The watch thread while it runs; dropping it ends the thread.
+pub struct Watching {
+    watch: Arc<Watch>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for Watching {
+    fn drop(&mut self) {
+        self.watch.done.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// MPI_Barrier without its busy wait: an MPI_Ibarrier tested with growing sleeps between
+/// tests (up to 1 ms), so that a rank waiting for a stopped one leaves its core idle.
+pub fn quiet_barrier<C: mpi::collective::CommunicatorCollectives>(c: &C) {
+    let mut req = c.immediate_barrier();
+    let mut pause = Duration::from_micros(2);
+    loop {
+        match req.test() {
+            Ok(_) => return,
+            Err(r) => req = r,
+        }
+        std::thread::sleep(pause);
+        pause = (pause * 2).min(Duration::from_millis(1));
+    }
+}
