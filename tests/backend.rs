@@ -74,12 +74,30 @@ fn what_this_machine_cannot_solve_is_an_error_naming_the_field() {
         t.contains("`solver.amg.smoother`") && t.contains("l1_jacobi"),
         "{t}"
     );
-    // Left out, the options are the device's (the profile is valid).
+    // Left out, the options are the device's: valid where run would take it, and where
+    // this machine cannot (no GPU, no CUDA hypre) `check` refuses it with the words `run`
+    // uses.
     let v = short("devdefault", |v| v["solver"]["location"] = "device".into());
     let path = tmp.path().join("devdefault.json");
     std::fs::write(&path, v.to_string()).unwrap();
-    let o = common::run(&["check", path.to_str().unwrap()], tmp.path());
-    assert!(o.status.success(), "{}", common::text(&o));
+    let c = common::run(&["check", path.to_str().unwrap()], tmp.path());
+    let (r, _) = common::run_profile_n(tmp.path(), &v, 1, &[]);
+    let error = |o: &std::process::Output| {
+        common::text(o)
+            .lines()
+            .find(|l| l.starts_with("eisph: error:"))
+            .map(str::to_string)
+    };
+    if c.status.success() {
+        assert!(
+            r.status.success(),
+            "check passed, run refused: {}",
+            common::text(&r)
+        );
+    } else {
+        assert_eq!(c.status.code(), Some(2), "{}", common::text(&c));
+        assert_eq!(error(&c), error(&r), "check and run disagree");
+    }
 }
 
 #[test]

@@ -69,6 +69,16 @@ fn the_shipped_profiles_are_valid() {
     for name in ["tgv2d", "tgv3d", "ldc2d", "ldc3d", "tgv2d-device"] {
         let path = common::repo().join("profiles").join(format!("{name}.json"));
         let o = common::run(&["check", path.to_str().unwrap()], &common::repo());
+        // The device profile is valid where a GPU and the CUDA hypre are; elsewhere check
+        // says so, as run would.
+        if name == "tgv2d-device" && !o.status.success() {
+            let t = common::text(&o);
+            assert!(
+                o.status.code() == Some(2) && t.contains("`solver.location`"),
+                "{t}"
+            );
+            continue;
+        }
         assert!(o.status.success(), "{name}: {}", common::text(&o));
         assert!(common::text(&o).contains("is valid"));
     }

@@ -56,17 +56,10 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
         } => {
             let p = profile::load(&profile)?;
             let n = at_least_one("--partitions", partitions.or(p.partitions).unwrap_or(1))?;
-            // What `run` refuses, `check` refuses too, before it builds anything. A
-            // profile that asks for the device solve is checked as on a GPU machine with
-            // the CUDA hypre, where this one is not.
+            // What `run` refuses, `check` refuses too, with the same words, before it
+            // builds anything: the profile is resolved for this machine as `run` does.
             let kind = backend.resolve()?;
-            let p = if p.solver.location == Some(crate::profile::SolverLocation::Device)
-                && kind == BackendKind::Cpu
-            {
-                profile::resolve::for_run(&p, true, Ok(std::path::Path::new("")))?
-            } else {
-                crate::parallel::resolve_profile(&p, kind)?
-            };
+            let p = crate::parallel::resolve_profile(&p, kind)?;
             crate::parallel::preflight(&p, n, kind == BackendKind::Cuda, memory_limit_gib)?;
             let r = check::resolve(&p, Some(n))?;
             if json {

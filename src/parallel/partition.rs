@@ -164,10 +164,25 @@ impl Decomposition {
     /// The decomposition of a lattice of this shape: the same cuts as [`Decomposition::new`]
     /// makes, computed before any particle exists (so that a refused partition count is
     /// known before a run directory is made or memory taken).
+    ///
+    /// A count that does not fit is refused with the largest count that does.
     pub fn of_shape(shape: Shape, support: f64, n: usize) -> Result<Self, PartitionError> {
         if n == 0 {
             return Err(PartitionError("must be ≥ 1".into()));
         }
+        Self::cut(shape, support, n).map_err(|(e, ncol)| {
+            // The counts below n that could fit, from the largest: the first that does.
+            let most = (1..n.min(ncol + 1))
+                .rev()
+                .find(|&m| Self::cut(shape, support, m).is_ok())
+                .unwrap_or(1);
+            PartitionError(format!("{e}; use at most {most}"))
+        })
+    }
+
+    /// [`Decomposition::of_shape`] for `n ≥ 1`; a refusal says why and how many columns
+    /// the lattice has.
+    fn cut(shape: Shape, support: f64, n: usize) -> Result<Self, (String, usize)> {
         let planes = shape.planes;
         let plane = shape.plane;
         // The neighbour search's cell columns along x (as in Neighbours::build).
@@ -188,10 +203,13 @@ impl Decomposition {
         }
         let ncol = col_start.len();
         if n > ncol {
-            return Err(PartitionError(format!(
-                "{n} partitions, but the lattice has only {ncol} neighbour-list columns along x \
-                 (cell edge {edge:.4e}); use at most {ncol}"
-            )));
+            return Err((
+                format!(
+                    "{n} partitions, but the lattice has only {ncol} neighbour-list columns \
+                     along x (cell edge {edge:.4e})"
+                ),
+                ncol,
+            ));
         }
         col_start.push(planes);
         // Cut k at the column boundary nearest to k/n of the planes, keeping ≥ 1 column each;
@@ -210,10 +228,13 @@ impl Decomposition {
                     da.total_cmp(&db)
                 })
                 .ok_or_else(|| {
-                    PartitionError(format!(
-                        "{n} partitions do not fit: {planes} planes along x in {ncol} columns, and \
-                         each end partition needs {edge_planes} planes; use fewer"
-                    ))
+                    (
+                        format!(
+                            "{n} partitions do not fit: {planes} planes along x in {ncol} \
+                             columns, and each end partition needs {edge_planes} planes"
+                        ),
+                        ncol,
+                    )
                 })?;
             cuts.push(best);
         }
@@ -237,11 +258,14 @@ impl Decomposition {
             };
             for (side, h) in [("left", &left), ("right", &right)] {
                 if !h.is_empty() && h.len() < reach * plane {
-                    return Err(PartitionError(format!(
-                        "partition {k}'s {side} neighbour is narrower than the kernel support \
-                         ({} planes, {reach} needed)",
-                        h.len() / plane
-                    )));
+                    return Err((
+                        format!(
+                            "partition {k}'s {side} neighbour is narrower than the kernel \
+                             support ({} planes, {reach} needed)",
+                            h.len() / plane
+                        ),
+                        ncol,
+                    ));
                 }
             }
             let owned = (p1 - p0) * plane;
@@ -355,5 +379,37 @@ mod tests {
         let lat = Lattice::<2>::new(dp, [10, 10], 3);
         let e = Decomposition::new(&lat, 2.0 * 2f64.sqrt() * dp, 7).unwrap_err();
         assert!(e.to_string().contains("partitions"), "{e}");
+    }
+
+    /// The count a refusal advises fits, and one more does not.
+    #[test]
+    fn the_advised_most_partitions_fit() {
+        for (cells, layers, h) in [(64, 3, 2f64.sqrt()), (26, 3, 2f64.sqrt()), (90, 4, 2.0)] {
+            let dp = 1.0 / cells as f64;
+            let shape = Shape {
+                dp,
+                layers,
+                cells_x: cells,
+                planes: cells + 1 + 2 * layers,
+                plane: cells + 1 + 2 * layers,
+            };
+            let support = 2.0 * h * dp;
+            for n in [cells, cells / 2, 200] {
+                let Err(e) = Decomposition::of_shape(shape, support, n) else {
+                    continue;
+                };
+                let most: usize =
+                    e.0.rsplit("use at most ")
+                        .next()
+                        .and_then(|m| m.parse().ok())
+                        .unwrap_or_else(|| panic!("no advice: {e}"));
+                assert!(most < n, "{e}");
+                assert!(Decomposition::of_shape(shape, support, most).is_ok(), "{e}");
+                assert!(
+                    Decomposition::of_shape(shape, support, most + 1).is_err(),
+                    "{e}"
+                );
+            }
+        }
     }
 }

@@ -20,6 +20,42 @@ pub(crate) fn num(v: f64) -> String {
     }
 }
 
+/// `text` with each decimal number longer than 20 characters (`1000…0`, `0.000…01`, as
+/// `{}` writes a huge or tiny f64) rewritten as [`num`] writes it.
+pub(crate) fn tidy_numbers(text: &str) -> String {
+    let b = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < b.len() {
+        let start = i;
+        // A number: an optional minus, digits, an optional fraction.
+        let mut j = i + usize::from(b[i] == b'-');
+        let digits = j;
+        while j < b.len() && b[j].is_ascii_digit() {
+            j += 1;
+        }
+        if j > digits && j + 1 < b.len() && b[j] == b'.' && b[j + 1].is_ascii_digit() {
+            j += 1;
+            while j < b.len() && b[j].is_ascii_digit() {
+                j += 1;
+            }
+        }
+        let after_word =
+            start > 0 && (b[start - 1].is_ascii_alphanumeric() || b[start - 1] == b'.');
+        if j > digits && j - start > 20 && !after_word {
+            if let Ok(v) = text[start..j].parse::<f64>() {
+                out.push_str(&num(v));
+                i = j;
+                continue;
+            }
+        }
+        let n = text[i..].chars().next().map_or(1, char::len_utf8);
+        out.push_str(&text[i..i + n]);
+        i += n;
+    }
+    out
+}
+
 fn positive(path: &str, v: f64) -> Result<(), ProfileError> {
     if !(v.is_finite() && v > 0.0) {
         return err(path, format!("must be a finite number > 0, got {}", num(v)));
@@ -152,13 +188,28 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
     if !(hr.is_finite() && hr >= 1.0) {
         return err(
             "particles.h_over_dp",
-            format!("must be ≥ 1 (the kernel support must reach the next particles), got {hr}"),
+            format!(
+                "must be ≥ 1 (the kernel support must reach the next particles), got {}",
+                num(hr)
+            ),
+        );
+    }
+    if hr <= 1.0 && p.operators.gradient_correction == super::GradientCorrection::FourthOrder {
+        return err(
+            "particles.h_over_dp",
+            "must be > 1 with operators.gradient_correction = \"fourth_order\": its moment \
+             conditions need the second neighbours along each axis (at 2 dp) inside the \
+             support 2h, and at h = dp the kernel vanishes there; use √2 (the default)"
+                .to_string(),
         );
     }
     if hr > 4.0 {
         return err(
             "particles.h_over_dp",
-            format!("must be ≤ 4 (wider supports cost memory for no gain here), got {hr}"),
+            format!(
+                "must be ≤ 4 (wider supports cost memory for no gain here), got {}",
+                num(hr)
+            ),
         );
     }
     for (a, &l) in p.domain.length.iter().enumerate() {
@@ -211,8 +262,9 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
         return err(
             "particles.dummy_layers",
             format!(
-                "{layers} layers of dp = {dp} are {:.6} thick, thinner than the kernel support \
+                "{layers} layers of dp = {} are {:.6} thick, thinner than the kernel support \
                  2h = {:.6}: need at least {}",
+                num(dp),
                 layers as f64 * dp,
                 2.0 * p.h(),
                 (2.0 * hr - 1e-9).ceil()
@@ -333,7 +385,7 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
     {
         return err(
             "solver.tolerance",
-            format!("must lie in (0, 1) (or be \"auto\"), got {t}"),
+            format!("must lie in (0, 1) (or be \"auto\"), got {}", num(t)),
         );
     }
     count(
@@ -425,8 +477,10 @@ fn resolvable(k: f64, dp: f64) -> Result<(), ProfileError> {
         return err(
             "case.wavenumber",
             format!(
-                "k = {k} is not resolved by dp = {dp}: k dp = {:.3} > π (fewer than two \
+                "k = {} is not resolved by dp = {}: k dp = {:.3} > π (fewer than two \
                  particles a wavelength)",
+                num(k),
+                num(dp),
                 k * dp
             ),
         );
@@ -448,6 +502,20 @@ fn steps(p: &Profile) -> Result<(), ProfileError> {
                 "Δt = min(dp/(C u_ref), C_ν dp²/ν) = {dt:.3e} cannot advance t to {} \
                  (time.dt_factor, time.viscous_dt_factor, fluid.reynolds)",
                 num(end)
+            ),
+        );
+    }
+    // A step that short divides the divergence by a Δt that overflows the right-hand side
+    // (ρ/Δt ∇·u*): nothing is resolved in a millionth of a step either.
+    if end < 1e-6 * dt {
+        return err(
+            "time.end_time",
+            format!(
+                "t = {} is less than a millionth of the step Δt = {dt:.3e}: the only step \
+                 would be that short, and its pressure (∝ 1/Δt) would not be finite; use an \
+                 end time of at least {:.3e}",
+                num(end),
+                1e-6 * dt
             ),
         );
     }
@@ -527,4 +595,21 @@ pub(crate) fn gpu_capable(a: &super::AmgOptions, why: &str) -> Result<(), Profil
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_numbers_are_written_in_scientific_notation() {
+        let huge = format!("got {}, and {}", 1e308, -1e-300);
+        assert_eq!(tidy_numbers(&huge), "got 1e308, and -1e-300");
+        let plain = "dp = 0.015625 at k = 6.283185307179586, ε ≤ 3.14";
+        assert_eq!(tidy_numbers(plain), plain);
+        assert_eq!(
+            tidy_numbers("ids 12345678901234567890123 and x1234567890123456789012345"),
+            "ids 1.2345678901234568e22 and x1234567890123456789012345"
+        );
+    }
 }

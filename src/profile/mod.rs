@@ -47,10 +47,12 @@ pub struct ProfileError {
 }
 
 impl ProfileError {
+    /// An error at `path`; a number in `reason` written out to more than 20 characters (a
+    /// huge or tiny float in plain notation) is put in scientific notation.
     pub fn new(path: impl Into<String>, reason: impl Into<String>) -> Self {
         ProfileError {
             path: path.into(),
-            reason: reason.into(),
+            reason: check::tidy_numbers(&reason.into()),
         }
     }
 }

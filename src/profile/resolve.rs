@@ -21,6 +21,14 @@ pub fn for_run(
         None => SolverLocation::Host,
     };
     if at == SolverLocation::Device {
+        // What the profile itself asks that no GPU runs comes first: it is wrong on any
+        // machine.
+        let why = if p.solver.location.is_some() {
+            "solver.location = device"
+        } else {
+            "chosen: the SPH steps run on a GPU and the CUDA hypre is here"
+        };
+        super::check::gpu_capable(&p.solver.amg, why)?;
         if !sph_on_gpu {
             return err(
                 "solver.location",
@@ -39,12 +47,6 @@ pub fn for_run(
                 ),
             );
         }
-        let why = if p.solver.location.is_some() {
-            "solver.location = device"
-        } else {
-            "chosen: the SPH steps run on a GPU and the CUDA hypre is here"
-        };
-        super::check::gpu_capable(&p.solver.amg, why)?;
     } else if p.solver.galerkin_row_blocks > 1 {
         return err(
             "solver.galerkin_row_blocks",
