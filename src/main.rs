@@ -8,7 +8,7 @@ use std::process::ExitCode;
 /// An allocation that fails ends the process with exit 1 and the run's failure record
 /// rather than an abort (`eisph::output::oom`).
 #[global_allocator]
-static ALLOCATOR: eisph::output::oom::Guard = eisph::output::oom::Guard;
+static ALLOCATOR: eisph::output::last_word::Guard = eisph::output::last_word::Guard;
 
 fn main() -> ExitCode {
     {

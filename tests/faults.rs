@@ -15,6 +15,10 @@
 //! and prints the table of the README's reliability section.
 
 mod common;
+#[path = "faults/records.rs"]
+mod records;
+#[path = "faults/refusals.rs"]
+mod refusals;
 #[path = "faults/stall.rs"]
 mod stall;
 
@@ -1186,7 +1190,7 @@ fn assert_class(class: &str, f: fn(&Path) -> Vec<Check>) -> Vec<Check> {
 /// A class of faults: its name and the function that runs its scenarios.
 type Class = (&'static str, fn(&Path) -> Vec<Check>);
 
-const CLASSES: [Class; 10] = [
+const CLASSES: [Class; 12] = [
     ("1 resume against another problem", class_resume),
     ("2 checkpoint integrity", class_checkpoint),
     ("3 --force, locks and status", class_force),
@@ -1197,7 +1201,19 @@ const CLASSES: [Class; 10] = [
     ("8 silently accepted input", class_accepted),
     ("9 metrics", class_metrics),
     ("10 a stopped solver rank", stall::class_stalled_rank),
+    ("11 failure records", records::class_failure_records),
+    ("12 check's refusals", refusals::class_refusals),
 ];
+
+#[test]
+fn every_failure_is_recorded_with_its_step() {
+    assert_class(CLASSES[10].0, CLASSES[10].1);
+}
+
+#[test]
+fn check_refuses_what_run_would_and_no_more() {
+    assert_class(CLASSES[11].0, CLASSES[11].1);
+}
 
 #[test]
 fn a_stopped_rank_ends_the_job_promptly() {

@@ -148,6 +148,15 @@ impl<T: Element> SharedBuf<T> {
         if fd < 0 {
             return Err(os_error("memfd_create"));
         }
+        // memfd_create makes the file mode 0777: the owner alone may open it (the ranks of
+        // a job run as one user).
+        // SAFETY: fd is the memory file just created.
+        if unsafe { libc::fchmod(fd, 0o600) } != 0 {
+            let e = os_error("fchmod");
+            // SAFETY: fd is ours and closed once.
+            unsafe { libc::close(fd) };
+            return Err(e);
+        }
         let bytes = HEADER + len.max(1) * std::mem::size_of::<T>();
         // SAFETY: fd is the memory file just created.
         if unsafe { libc::ftruncate(fd, bytes as libc::off_t) } != 0 {
@@ -468,6 +477,14 @@ impl<'a> Doorbell<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn segments_are_the_owners_alone() {
+        use std::os::unix::fs::PermissionsExt;
+        let b = SharedBuf::<f64>::new(10).unwrap();
+        let meta = std::fs::metadata(format!("/proc/self/fd/{}", b.fd)).unwrap();
+        assert_eq!(meta.permissions().mode() & 0o777, 0o600);
+    }
 
     #[test]
     fn export_open_share_the_same_memory() {

@@ -199,7 +199,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
     dir.write_json("profile.json", &p)
         .and_then(|()| dir.write_json("metrics.json", &record))
         .map_err(|e| fail(&world, e))?;
-    crate::output::oom::arm(
+    crate::output::last_word::arm(
         &dir.path.join("metrics.json"),
         &Progress {
             status: Status::Failed,
@@ -260,7 +260,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
             // (metrics.json then still says "running": no result).
             record.status = Status::Failed;
             record.error = Some(e.to_string());
-            record.failed_at_step = e.step();
+            record.failed_at_step = e.step().or_else(crate::output::last_word::current_step);
             if let Err(w) = dir.write_json("metrics.json", &record) {
                 say_error(&format!(
                     "the failure record could not be written either: {w}"

@@ -1,12 +1,31 @@
 //! What a run writes: the run directory, `metrics.json`, line profiles.
 
 pub mod checkpoint;
+pub mod last_word;
 pub mod lines;
-pub mod oom;
 pub mod rundir;
 pub mod vtk;
 
 pub use rundir::RunDir;
+
+/// Mark the run whose `metrics.json` is at `path` failed, with `error` and the step (for
+/// a process other than rank 0, which holds the run's record: a failing solver rank).
+/// The record rank 0 wrote is kept but for the status, error and step.
+pub fn record_failure(
+    path: &std::path::Path,
+    error: &str,
+    step: Option<u64>,
+) -> Result<(), crate::error::RunError> {
+    let text = std::fs::read_to_string(path).map_err(|e| crate::error::RunError::io(path, e))?;
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+    if !v.is_object() {
+        v = serde_json::json!({});
+    }
+    v["status"] = serde_json::to_value(Status::Failed).unwrap_or_default();
+    v["error"] = error.into();
+    v["failed_at_step"] = step.into();
+    rundir::write_json_atomic(path, &v)
+}
 
 use serde::{Deserialize, Serialize};
 

@@ -279,6 +279,7 @@ impl<const D: usize> Coordinator<'_, D> {
                 exports: (**e).clone(),
                 control: ctl.export(),
                 leader_pid: std::process::id(),
+                metrics: self.dir.path.join("metrics.json"),
             };
             self.world
                 .process_at_rank(k as i32)

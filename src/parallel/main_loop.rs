@@ -159,7 +159,7 @@ impl<const D: usize> Coordinator<'_, D> {
         umax: f64,
     ) -> Result<(Vec<f64>, f64), (RunError, bool)> {
         let (p, end, step, t) = (self.p, self.p.time.end_time, h.step, h.t);
-        crate::output::oom::at_step(step);
+        crate::output::last_word::at_step(step);
         if self.opts.inject == Some(Injection::Memory { step }) {
             // A petabyte: more than any host's memory or address space.
             let v: Vec<u8> = Vec::with_capacity(std::hint::black_box(1usize << 50));

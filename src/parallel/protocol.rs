@@ -121,6 +121,9 @@ pub struct StartUp {
     /// Rank 0's process, to which a solver rank forwards a signal it gets (SIGUSR1): the
     /// ranks of a job share one node.
     pub leader_pid: u32,
+    /// The run's metrics.json, where a solver rank that fails records the failure before
+    /// it ends the job (rank 0, ended by mpirun then, cannot).
+    pub metrics: std::path::PathBuf,
 }
 
 impl StartUp {
@@ -216,6 +219,7 @@ mod tests {
             },
             control: h(4),
             leader_pid: 77,
+            metrics: "runs/x/metrics.json".into(),
         };
         let b = s.to_bytes();
         let r = StartUp::from_bytes(&b).unwrap();

@@ -61,6 +61,24 @@ pub fn run(
     let msg =
         StartUp::from_bytes(&bytes).map_err(|e| RunError::Internal(format!("rank {rank}: {e}")))?;
     forward_signals(signalled.clone(), msg.leader_pid);
+    serve(p, world, &msg, inject).inspect_err(|e| {
+        // Recorded before the job is ended (by the caller's abort, which ends rank 0 too).
+        if let Err(w) =
+            crate::output::record_failure(&msg.metrics, &format!("rank {rank}: {e}"), e.step())
+        {
+            tracing::warn!("rank {rank}: the failure could not be recorded: {w}");
+        }
+    })
+}
+
+/// [`run`] once the start-up message is in.
+fn serve(
+    p: &Profile,
+    world: &SimpleCommunicator,
+    msg: &StartUp,
+    inject: Option<Injection>,
+) -> Result<(), RunError> {
+    let rank = world.rank() as usize;
     let e = &msg.exports;
     let ctl = Mapping::<u32>::open(&msg.control, control::LEN as u64)?;
     let _gpu = crate::parallel::exports::gpu_for(e)?;

@@ -209,7 +209,7 @@ impl Watch {
                             .join(", ")
                     )
                 };
-                crate::output::oom::fail_now(&format!("{why}: {ranks}; the job ends"), step);
+                crate::output::last_word::fail_now(&format!("{why}: {ranks}; the job ends"), step);
             }
         }
     }

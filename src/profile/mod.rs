@@ -1135,10 +1135,40 @@ pub fn parse(text: &str) -> Result<Profile, ProfileError> {
 
 /// Read, parse and check a profile file.
 pub fn load(path: &Path) -> Result<Profile, ProfileError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ProfileError::new(".", format!("cannot read {}: {e}", path.display())))?;
+    use std::io::Read;
+    let cannot =
+        |e: std::io::Error| ProfileError::new(".", format!("cannot read {}: {e}", path.display()));
+    let f = std::fs::File::open(path).map_err(cannot)?;
+    if f.metadata().map_err(cannot)?.is_dir() {
+        return Err(ProfileError::new(
+            ".",
+            format!("{} is a folder, not a profile", path.display()),
+        ));
+    }
+    // Read no more than a profile can be, so that a device or a huge file (/dev/zero, a
+    // data file given by mistake) is refused instead of filling the memory.
+    let mut bytes = Vec::new();
+    f.take(MAX_PROFILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_PROFILE_BYTES {
+        return Err(ProfileError::new(
+            ".",
+            format!(
+                "{} holds more than {} KiB, more than any profile: is it the profile?",
+                path.display(),
+                MAX_PROFILE_BYTES / 1024
+            ),
+        ));
+    }
+    let text = String::from_utf8(bytes).map_err(|e| {
+        ProfileError::new(".", format!("{} is not UTF-8 text: {e}", path.display()))
+    })?;
     parse(&text)
 }
+
+/// The largest profile file read (bytes): a profile is a page of JSON.
+pub const MAX_PROFILE_BYTES: u64 = 1 << 20;
 
 #[cfg(test)]
 mod tests {

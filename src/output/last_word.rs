@@ -1,5 +1,7 @@
-//! The last word of a process whose memory ran out. Rust's allocation failure aborts the
-//! process (SIGABRT, exit 134) and leaves `metrics.json` at `"running"`; [`Guard`], the
+//! The last word of a process that must end where it cannot unwind: memory that ran
+//! out, or a main thread stuck where nothing can tell it to stop ([`fail_now`]).
+//!
+//! Rust's allocation failure aborts the process (SIGABRT, exit 134) and leaves `metrics.json` at `"running"`; [`Guard`], the
 //! binary's global allocator, catches the failure instead: it prints an `eisph: error:`
 //! line naming the request's size and the step, writes the run's failure record
 //! (`"status": "failed"`, the error, `failed_at_step`) where [`arm`] registered one, and
@@ -110,6 +112,12 @@ pub fn arm<T: serde::Serialize>(metrics: &std::path::Path, failed: &T) {
 /// The step the run is in, for the failure record.
 pub fn at_step(step: u64) {
     STEP.store(step, Ordering::Relaxed);
+}
+
+/// The step the run is in (None before the main loop), for a failure whose error does
+/// not say it (a worker's, a full disk's).
+pub fn current_step() -> Option<u64> {
+    Some(STEP.load(Ordering::Relaxed)).filter(|&s| s != u64::MAX)
 }
 
 /// A fixed buffer that formats without allocating; what does not fit is cut.
