@@ -42,12 +42,14 @@ pub(crate) fn tidy_numbers(text: &str) -> String {
         }
         let after_word =
             start > 0 && (b[start - 1].is_ascii_alphanumeric() || b[start - 1] == b'.');
-        if j > digits && j - start > 20 && !after_word {
-            if let Ok(v) = text[start..j].parse::<f64>() {
-                out.push_str(&num(v));
-                i = j;
-                continue;
-            }
+        if j > digits
+            && j - start > 20
+            && !after_word
+            && let Ok(v) = text[start..j].parse::<f64>()
+        {
+            out.push_str(&num(v));
+            i = j;
+            continue;
         }
         let n = text[i..].chars().next().map_or(1, char::len_utf8);
         out.push_str(&text[i..i + n]);
