@@ -19,6 +19,8 @@ mod common;
 mod records;
 #[path = "faults/refusals.rs"]
 mod refusals;
+#[path = "faults/signals.rs"]
+mod signals;
 #[path = "faults/stall.rs"]
 mod stall;
 

@@ -102,6 +102,10 @@ pub enum Command {
         /// replaced, its step limit lifted): long enough for an unstable cell to show itself.
         #[arg(long, default_value_t = 2.0)]
         flow_times: f64,
+        /// A cell that reaches the horizon with a relative L2 velocity error past this
+        /// (cases with an exact solution) is inaccurate, not stable.
+        #[arg(long, default_value_t = crate::study::stability::ERROR_BOUND)]
+        error_bound: f64,
         /// Operator sets (operators.gradient_correction), one map panel each; default: the
         /// profile's.
         #[arg(long, value_enum, value_delimiter = ',')]

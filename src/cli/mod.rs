@@ -95,6 +95,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             dt_factors,
             reynolds,
             flow_times,
+            error_bound,
             operators,
             partitions,
             h_over_dp,
@@ -126,6 +127,11 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
                     "--flow-times: a positive number, not {flow_times}"
                 )));
             }
+            if !(error_bound.is_finite() && error_bound > 0.0) {
+                return Err(RunError::Usage(format!(
+                    "--error-bound: a positive relative error, not {error_bound}"
+                )));
+            }
             let operators = if operators.is_empty() {
                 vec![p.operators.gradient_correction]
             } else {
@@ -136,6 +142,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
                 reynolds: &reynolds,
                 operators: &operators,
                 flow_times,
+                error_bound,
             };
             let out = default_out(out, "stability-", &p);
             let m = study::stability::run(&p, &grid, partitions, backend, &out)?;

@@ -16,12 +16,23 @@ pub fn record_failure(
     error: &str,
     step: Option<u64>,
 ) -> Result<(), crate::error::RunError> {
+    record_status(path, Status::Failed, error, step)
+}
+
+/// Set the status, the error (what happened) and the step of the record in the
+/// `metrics.json` at `path`, keeping the rest of it.
+pub fn record_status(
+    path: &std::path::Path,
+    status: Status,
+    error: &str,
+    step: Option<u64>,
+) -> Result<(), crate::error::RunError> {
     let text = std::fs::read_to_string(path).map_err(|e| crate::error::RunError::io(path, e))?;
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
     if !v.is_object() {
         v = serde_json::json!({});
     }
-    v["status"] = serde_json::to_value(Status::Failed).unwrap_or_default();
+    v["status"] = serde_json::to_value(status).unwrap_or_default();
     v["error"] = error.into();
     v["failed_at_step"] = step.into();
     rundir::write_json_atomic(path, &v)

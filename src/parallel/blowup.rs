@@ -29,6 +29,74 @@ pub fn blown_up(p: &Profile, umax: f64, before: Option<f64>) -> Option<String> {
     }
 }
 
+/// Below this max |u| (in u_ref) a flow's speed is rounding, and its rise no sign of
+/// growth.
+pub const RISE_FLOOR: f64 = 1e-9;
+/// The state at a step's start is kept as the last good one while max |u| is within this
+/// fraction above its lowest value so far (a flow without forcing), or within this
+/// fraction above u_ref (a forced one, whose speed the lid or the force sets).
+pub const KEEP_SLACK: f64 = 1e-3;
+/// ... for a forced flow: max |u| up to this many u_ref.
+pub const FORCED_KEEP: f64 = 1.05;
+
+/// max |u| over a run, for the tests that see growth before it is large and for the
+/// choice of the state kept as the last good one: the state from before growth began.
+#[derive(Debug, Clone, Copy)]
+pub struct Speeds {
+    /// No forcing: the speed may only fall.
+    unforced: bool,
+    /// The lowest max |u| so far, and its step.
+    min: f64,
+    min_step: u64,
+}
+
+impl Speeds {
+    pub fn new(p: &Profile) -> Self {
+        use crate::profile::Case;
+        Speeds {
+            unforced: matches!(p.case, Case::TaylorGreen { .. } | Case::Antuono { .. })
+                && p.fluid.body_force.is_none(),
+            min: f64::INFINITY,
+            min_step: 0,
+        }
+    }
+
+    /// Whether the state at the start of `step`, with max |u| = `umax`, is one to keep as
+    /// the last good state: not yet grown (above).
+    pub fn keep(&self, p: &Profile, umax: f64) -> bool {
+        umax.is_finite()
+            && if self.unforced {
+                umax <= self.min.min(umax) * (1.0 + KEEP_SLACK) || self.min.is_infinite()
+            } else {
+                umax <= FORCED_KEEP * p.u_ref()
+            }
+    }
+
+    /// Why `umax` at the start of `step` shows growth in a flow without forcing, if it
+    /// does: risen past `time.max_speed_rise` over the lowest max |u| so far.
+    pub fn rose(&self, p: &Profile, umax: f64) -> Option<String> {
+        let rise = p.time.max_speed_rise;
+        (self.unforced && umax > RISE_FLOOR * p.u_ref() && umax > rise * self.min).then(|| {
+            format!(
+                "max |u| rose from {:.4e} (its lowest, at step {}) to {umax:.4e} (× {:.3}, \
+                 more than time.max_speed_rise = {rise}): a flow without forcing only slows \
+                 down",
+                self.min,
+                self.min_step,
+                umax / self.min
+            )
+        })
+    }
+
+    /// Take the start of `step` in.
+    pub fn see(&mut self, umax: f64, step: u64) {
+        if umax < self.min {
+            self.min = umax;
+            self.min_step = step;
+        }
+    }
+}
+
 /// What to change in the run directory's profile.json before resuming from the last good
 /// state after `e`; `umax` is that state's max |u|, from which the failed step's Δt and
 /// its viscous number ν Δt / dp² follow.

@@ -2,7 +2,7 @@
 //! workers, the solve on every rank, step 3; the periodic checkpoints, the VTK series, a
 //! signal's stop and the steady state.
 
-use super::blowup::blown_up;
+use super::blowup::{Speeds, blown_up};
 use super::coordinator::{Coordinator, History, Kept, LoopEnd, Solve0, ring};
 use super::plan::time_step;
 use super::protocol::{Command, Injection, Report, StageCommand, control};
@@ -48,8 +48,12 @@ impl<const D: usize> Coordinator<'_, D> {
         }
         let loop_start = Instant::now();
         let _watching = solve.watch.start();
+        let mut last_checkpoint = Instant::now();
         let main_loop = info_span!(stage::MAIN_LOOP).entered();
         let mut kept: Option<Kept> = None;
+        // max |u| at the start of the step before, for the one-step growth test.
+        let mut before: Option<f64> = None;
+        let mut speeds = Speeds::new(p);
         let (mut steady, mut terminated) = (false, false);
         while h.t < end * (1.0 - 1e-12) {
             if let Some(m) = p.time.max_steps
@@ -65,7 +69,7 @@ impl<const D: usize> Coordinator<'_, D> {
                 .iter()
                 .fold(0.0f64, |m, &u| if u.is_nan() { f64::NAN } else { m.max(u) });
             tracing::debug!(step = h.step, t = h.t, umax, "start of step");
-            if let Some(what) = blown_up(p, umax, kept.map(|k| k.umax)) {
+            if let Some(what) = blown_up(p, umax, before).or_else(|| speeds.rose(p, umax)) {
                 let e = RunError::BlowUp {
                     step: h.step,
                     time: h.t,
@@ -73,7 +77,12 @@ impl<const D: usize> Coordinator<'_, D> {
                 };
                 return Err(self.keep_last_good(e, kept, h));
             }
-            // The workers keep the state at the start of this step (the last good one).
+            // The workers keep the state at the start of this step as the last good one,
+            // unless it shows growth already: then the kept one stays the state from
+            // before growth began.
+            let keep_this = speeds.keep(p, umax);
+            speeds.see(umax, h.step);
+            before = Some(umax);
             let start = Kept {
                 step: h.step,
                 t: h.t,
@@ -82,11 +91,11 @@ impl<const D: usize> Coordinator<'_, D> {
             };
             solve.watch.progress(h.step);
             let step_start = Instant::now();
-            let (after, change) = match self.step(solve, h, umax) {
+            let (after, change) = match self.step(solve, h, umax, keep_this) {
                 Ok(r) => r,
                 Err((e, keep)) => {
                     return Err(if keep {
-                        self.keep_last_good(e, Some(start), h)
+                        self.keep_last_good(e, if keep_this { Some(start) } else { kept }, h)
                     } else {
                         e
                     });
@@ -94,7 +103,9 @@ impl<const D: usize> Coordinator<'_, D> {
             };
             solve.watch.step_took(step_start.elapsed().as_secs_f64());
             solve.watch.progress(h.step);
-            kept = Some(start);
+            if keep_this {
+                kept = Some(start);
+            }
             ready = after;
             let dt = *h.dts.last().unwrap_or(&0.0);
             bar.set_position((1000.0 * h.t / end) as u64);
@@ -117,14 +128,19 @@ impl<const D: usize> Coordinator<'_, D> {
                 .is_some_and(|f| f.load(Ordering::Relaxed))
             {
                 self.save_periodic(h)?;
+                solve.watch.checkpointed(h.step);
                 terminated = true;
                 break;
             }
+            let every = p.output.checkpoint_interval_seconds;
             if p.output
                 .checkpoint_interval_steps
                 .is_some_and(|k| h.step.is_multiple_of(k))
+                || (every > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= every)
             {
                 self.save_periodic(h)?;
+                solve.watch.checkpointed(h.step);
+                last_checkpoint = Instant::now();
             }
             if let Some(tol) = p.time.steady_tolerance
                 && change / dt < tol
@@ -132,6 +148,19 @@ impl<const D: usize> Coordinator<'_, D> {
                 steady = true;
                 break;
             }
+        }
+        // A signal that came in the last step: the job stops as for any signal (mpirun ends
+        // it with exit 1 whatever this rank does), with its checkpoint, not "completed".
+        if !terminated
+            && self
+                .opts
+                .terminate
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
+            self.save_periodic(h)?;
+            solve.watch.checkpointed(h.step);
+            terminated = true;
         }
         drop(main_loop);
         memory::checkpoint(
@@ -157,6 +186,7 @@ impl<const D: usize> Coordinator<'_, D> {
         solve: &mut Solve0,
         h: &mut History,
         umax: f64,
+        keep_good: bool,
     ) -> Result<(Vec<f64>, f64), (RunError, bool)> {
         let (p, end, step, t) = (self.p, self.p.time.end_time, h.step, h.t);
         crate::output::last_word::at_step(step);
@@ -173,6 +203,7 @@ impl<const D: usize> Coordinator<'_, D> {
         for (k, st) in stages.iter().enumerate() {
             let this = StageCommand {
                 first: k == 0,
+                keep_good: k == 0 && keep_good,
                 keep_start: k == 0 && stages.len() > 1,
                 keep: st.keep,
                 t_end: t + st.end * dt,

@@ -241,8 +241,11 @@ mod tests {
 /// A stage of a step, as the workers run it ([`crate::profile::Stage`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StageCommand {
-    /// The step's first stage (the state it starts from is the last good one).
+    /// The step's first stage.
     pub first: bool,
+    /// Keep the state this stage starts from as the last good one (a first stage whose
+    /// state shows no growth yet: `blowup::Speeds::keep`).
+    pub keep_good: bool,
     /// The first stage of a multi-stage step: keep uⁿ first.
     pub keep_start: bool,
     /// After step 3, u = keep·uⁿ + (1 − keep)·u (0: no blend).

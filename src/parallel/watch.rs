@@ -42,6 +42,10 @@ pub struct Watch {
     slowest_us: AtomicU64,
     /// Set when the loop is over: the thread ends.
     done: AtomicBool,
+    /// The step of the newest checkpoint (u64::MAX: none yet).
+    checkpoint_step: AtomicU64,
+    /// The run's metrics.json, where a signal is recorded at once ([`Watch::watch`]).
+    metrics: Option<std::path::PathBuf>,
 }
 
 impl Watch {
@@ -51,8 +55,16 @@ impl Watch {
         controls: Arc<Vec<SharedBuf<u32>>>,
         terminate: Option<Arc<AtomicBool>>,
         seconds: Option<f64>,
+        metrics: Option<std::path::PathBuf>,
     ) -> Arc<Self> {
+        // A resumed run's directory may hold a checkpoint already.
+        let newest = metrics
+            .as_ref()
+            .and_then(|m| m.parent())
+            .and_then(|d| crate::output::checkpoint::peek_step(&d.join("checkpoint.bin")));
         Arc::new(Watch {
+            checkpoint_step: AtomicU64::new(newest.unwrap_or(u64::MAX)),
+            metrics,
             controls,
             terminate,
             floor: seconds.unwrap_or(DEFAULT_SECONDS),
@@ -84,6 +96,11 @@ impl Watch {
     pub fn progress(&self, step: u64) {
         self.step.store(step, Ordering::Relaxed);
         self.progress_ms.store(self.now_ms(), Ordering::Relaxed);
+    }
+
+    /// checkpoint.bin now holds `step`.
+    pub fn checkpointed(&self, step: u64) {
+        self.checkpoint_step.store(step, Ordering::Relaxed);
     }
 
     /// A step took `seconds`.
@@ -156,18 +173,48 @@ impl Watch {
     pub fn start(self: &Arc<Self>) -> Watching {
         self.done.store(false, Ordering::Relaxed);
         self.progress_ms.store(self.now_ms(), Ordering::Relaxed);
-        let thread = if self.controls.is_empty() {
-            None
-        } else {
-            let w = self.clone();
-            std::thread::Builder::new()
-                .name("watch".into())
-                .spawn(move || w.watch())
-                .ok()
-        };
+        let w = self.clone();
+        let thread = std::thread::Builder::new()
+            .name("watch".into())
+            .spawn(move || w.watch())
+            .ok();
         Watching {
             watch: self.clone(),
             thread,
+        }
+    }
+
+    /// What a signal leaves in metrics.json at once, before the step's end writes the
+    /// signal's own checkpoint and the final record over it: so that a job that mpirun
+    /// (or anyone) kills before that says how it ended and where its newest state is,
+    /// never "running".
+    fn record_signal(&self, step: u64) {
+        let Some(path) = &self.metrics else {
+            return;
+        };
+        let dir = path.parent().unwrap_or(std::path::Path::new("."));
+        let (status, text, at) = match self.checkpoint_step.load(Ordering::Relaxed) {
+            u64::MAX => (
+                crate::output::Status::Failed,
+                format!(
+                    "a signal stopped the run in step {step}, before any checkpoint was \
+                     written: there is nothing to resume from"
+                ),
+                Some(step),
+            ),
+            k => (
+                crate::output::Status::Terminated,
+                format!(
+                    "a signal stopped the run in step {step}, and the process ended before \
+                     the signal's own checkpoint was written: checkpoint.bin holds step {k}; \
+                     continue with `eisph run --resume {}`",
+                    dir.display()
+                ),
+                None,
+            ),
+        };
+        if let Err(e) = crate::output::record_status(path, status, &text, at) {
+            tracing::warn!("the signal could not be recorded in metrics.json: {e}");
         }
     }
 
@@ -175,11 +222,21 @@ impl Watch {
         let mut signalled_at: Option<(Instant, u64)> = None;
         while !self.done.load(Ordering::Relaxed) {
             std::thread::sleep(Duration::from_millis(100));
+            if self.controls.is_empty() {
+                if self.signalled() && signalled_at.is_none() {
+                    signalled_at = Some((Instant::now(), 0));
+                    self.record_signal(self.step.load(Ordering::Relaxed));
+                }
+                continue;
+            }
             let idle = (self.now_ms() - self.progress_ms.load(Ordering::Relaxed)) as f64 * 1e-3;
             let step = self.step.load(Ordering::Relaxed);
             let progress = self.progress_ms.load(Ordering::Relaxed);
             let mut why = None;
             if self.signalled() {
+                if signalled_at.is_none() {
+                    self.record_signal(step);
+                }
                 let (at, seen) = *signalled_at.get_or_insert((Instant::now(), progress));
                 if seen == progress && at.elapsed().as_secs_f64() > SIGNAL_GRACE_SECONDS + 2.0 {
                     why = Some(format!(
@@ -244,3 +301,21 @@ pub fn quiet_barrier<C: mpi::collective::CommunicatorCollectives>(c: &C) {
         pause = (pause * 2).min(Duration::from_millis(1));
     }
 }
+
+/// Under mpirun, the seconds it leaves the ranks between the SIGTERM it passes on (when
+/// it is signalled itself) and its SIGKILL: Open MPI's `odls_base_sigkill_timeout`
+/// (default 1), which mpirun hands the ranks as `OMPI_MCA_odls_base_sigkill_timeout`.
+/// None outside mpirun.
+pub fn mpirun_grace() -> Option<f64> {
+    std::env::var_os("OMPI_COMM_WORLD_SIZE")?;
+    Some(
+        std::env::var("OMPI_MCA_odls_base_sigkill_timeout")
+            .ok()
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or(1.0),
+    )
+}
+
+/// The grace (s) under which rank 0 says at start-up that a signal's checkpoint may not
+/// be written before mpirun's SIGKILL.
+pub const SHORT_GRACE_SECONDS: f64 = 5.0;

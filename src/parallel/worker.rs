@@ -427,7 +427,7 @@ fn drive<const D: usize, B: Backend<D>>(
                     )
                     .into());
                 }
-                if keep && this.first {
+                if keep && this.keep_good {
                     be.keep_good()?;
                 }
                 if this.keep_start {

@@ -328,6 +328,15 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             ),
         );
     }
+    if !(p.time.max_speed_rise.is_finite() && p.time.max_speed_rise > 1.0) {
+        return err(
+            "time.max_speed_rise",
+            format!(
+                "must be a finite number > 1 (a factor on the lowest max |u| so far), got {}",
+                num(p.time.max_speed_rise)
+            ),
+        );
+    }
     if let Some(s) = p.time.steady_tolerance {
         positive("time.steady_tolerance", s)?;
     }
@@ -465,6 +474,16 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
         return err(
             "output.checkpoint_interval_steps",
             "must be ≥ 1 (or left out for checkpoints on SIGTERM only)",
+        );
+    }
+    let every = p.output.checkpoint_interval_seconds;
+    if !(every.is_finite() && every >= 0.0) {
+        return err(
+            "output.checkpoint_interval_seconds",
+            format!(
+                "must be a finite number of seconds ≥ 0 (0: none), got {}",
+                num(every)
+            ),
         );
     }
     if let Some(n) = p.partitions {

@@ -235,6 +235,12 @@ pub struct Time {
     /// (Δt = dp/(C u_max)). Default 1.2.
     #[serde(default = "growth_default")]
     pub max_speed_growth: f64,
+    /// A flow without forcing (the Taylor–Green and Antuono flows, no body force) only
+    /// slows down: max |u| risen past this factor (dimensionless, > 1) over its lowest
+    /// value so far is a blow-up, however small the speed (an instability that grows from
+    /// below u_ref is caught too). Default 1.5.
+    #[serde(default = "rise_default")]
+    pub max_speed_rise: f64,
     /// The time integration: `euler` (the paper's projection step, eq. 8–10, first order
     /// in Δt), or `ssp_rk2` / `ssp_rk3` (strong-stability-preserving Runge–Kutta of
     /// second / third order, Shu–Osher form: each stage is one projection step of eq. 8–10,
@@ -323,6 +329,9 @@ fn twenty() -> f64 {
 }
 fn growth_default() -> f64 {
     1.2
+}
+fn rise_default() -> f64 {
+    1.5
 }
 fn viscous_default() -> f64 {
     0.125
@@ -988,6 +997,11 @@ pub struct Output {
     /// run stopped by a signal writes one too. Absent: only on a signal.
     #[serde(default)]
     pub checkpoint_interval_steps: Option<u64>,
+    /// Also write `checkpoint.bin` once this much wall time (s) has passed since the last
+    /// one, so that a job killed outright (SIGKILL, a lost node) loses at most about this
+    /// much work; 0: none of these. Default 600.
+    #[serde(default = "ten_minutes")]
+    pub checkpoint_interval_seconds: f64,
     /// Checkpoints kept, 1 ..= 1000: `checkpoint.bin` (the newest) and the
     /// `checkpoint-<step>.bin` before it; default 2.
     #[serde(default = "two_u32")]
@@ -1008,6 +1022,9 @@ fn yes() -> bool {
 fn two_u32() -> u32 {
     2
 }
+fn ten_minutes() -> f64 {
+    600.0
+}
 
 impl Default for Output {
     fn default() -> Self {
@@ -1016,6 +1033,7 @@ impl Default for Output {
             fields: false,
             vtk_interval_steps: None,
             checkpoint_interval_steps: None,
+            checkpoint_interval_seconds: ten_minutes(),
             checkpoints_kept: 2,
             progress: ProgressMode::Auto,
             keep_last_good: true,

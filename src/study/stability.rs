@@ -24,6 +24,9 @@ use std::path::Path;
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
     Stable,
+    /// Reached the horizon, but with a velocity error (against the exact solution) past
+    /// the map's bound: not a stable result.
+    Inaccurate,
     Unstable,
     SolverFailure,
     Error,
@@ -39,6 +42,8 @@ pub struct Cell {
     pub steps: Option<u64>,
     /// Mean GMRES iterations a step of a completed run.
     pub mean_iterations: Option<f64>,
+    /// The relative L2 velocity error at the horizon, for a case with an exact solution.
+    pub velocity_l2: Option<f64>,
     pub message: Option<String>,
 }
 
@@ -52,6 +57,9 @@ pub struct Map {
     /// Every run's end time (L_ref/u_ref) and the flow times it is.
     pub end_time: f64,
     pub flow_times: f64,
+    /// The velocity error (relative L2 at the horizon) past which a cell that reached it
+    /// is inaccurate.
+    pub error_bound: f64,
     pub cells: Vec<Cell>,
 }
 
@@ -78,7 +86,13 @@ pub struct Grid<'a> {
     pub reynolds: &'a [f64],
     pub operators: &'a [GradientCorrection],
     pub flow_times: f64,
+    /// A cell with an exact solution whose relative L2 velocity error at the horizon
+    /// passes this is inaccurate, not stable.
+    pub error_bound: f64,
 }
+
+/// The default [`Grid::error_bound`]: 10 %.
+pub const ERROR_BOUND: f64 = 0.1;
 
 /// Run the grid with `partitions` ranks a run (through mpirun for more than one).
 pub fn run(
@@ -94,7 +108,13 @@ pub fn run(
     for &ops in grid.operators {
         for &re in grid.reynolds {
             for &c in grid.dt_factors {
-                cells.push(run_cell(p, ops, re, c, end_time, partitions, backend, out)?);
+                let mut cell = run_cell(p, ops, re, c, end_time, partitions, backend, out)?;
+                if cell.outcome == Outcome::Stable
+                    && cell.velocity_l2.is_some_and(|e| e.is_nan() || e > grid.error_bound)
+                {
+                    cell.outcome = Outcome::Inaccurate;
+                }
+                cells.push(cell);
             }
         }
     }
@@ -105,6 +125,7 @@ pub fn run(
         h_over_dp: p.particles.h_over_dp,
         end_time,
         flow_times: grid.flow_times,
+        error_bound: grid.error_bound,
         cells,
     };
     write_json_atomic(&out.join("stability.json"), &map)?;
@@ -153,6 +174,10 @@ fn run_cell(
             None => m.failed_at_step(),
         }),
         mean_iterations: f.mean_iterations(),
+        velocity_l2: f
+            .completed()
+            .and_then(|m| m.errors.as_ref())
+            .map(|e| e.velocity_l2),
         message: error,
     })
 }
@@ -160,6 +185,7 @@ fn run_cell(
 fn word(o: Outcome) -> &'static str {
     match o {
         Outcome::Stable => "stable",
+        Outcome::Inaccurate => "inaccurate",
         Outcome::Unstable => "unstable",
         Outcome::SolverFailure => "solver failure",
         Outcome::Error => "error",
@@ -202,8 +228,15 @@ pub fn markdown(m: &Map, grid: &Grid) -> String {
                         .iter()
                         .find(|x| x.operators == ops && x.reynolds == re && x.dt_factor == c)
                         .map_or("–".to_string(), |x| {
+                            let l2 = x
+                                .velocity_l2
+                                .map_or(String::new(), |e| format!(", L2 {e:.1e}"));
                             match (x.outcome, x.mean_iterations) {
-                                (Outcome::Stable, Some(i)) => format!("stable ({i:.1} its)"),
+                                (Outcome::Stable, Some(i)) => format!("stable ({i:.1} its{l2})"),
+                                (Outcome::Inaccurate, _) => format!(
+                                    "inaccurate ({}{l2})",
+                                    x.steps.map_or(String::new(), |k| format!("{k} steps"))
+                                ),
                                 (o, _) => match x.steps {
                                     Some(k) if o != Outcome::Stable => {
                                         format!("{} (step {k})", word(o))
@@ -266,6 +299,7 @@ pub fn svg(m: &Map, grid: &Grid) -> String {
                 .draw();
             for (o, color) in [
                 (Outcome::Stable, GREEN),
+                (Outcome::Inaccurate, RGBColor(230, 140, 0)),
                 (Outcome::Unstable, RED),
                 (Outcome::SolverFailure, MAGENTA),
                 (Outcome::Error, BLACK),
@@ -326,6 +360,7 @@ mod tests {
             outcome,
             steps,
             mean_iterations: its,
+            velocity_l2: None,
             message: None,
         };
         let m = Map {
@@ -335,6 +370,7 @@ mod tests {
             h_over_dp: 1.5,
             end_time: 2.0,
             flow_times: 2.0,
+            error_bound: ERROR_BOUND,
             cells: vec![
                 cell(20.0, Outcome::Stable, Some(100), Some(6.04)),
                 cell(5.0, Outcome::Unstable, Some(23), None),
@@ -346,6 +382,7 @@ mod tests {
             reynolds: &[10.0],
             operators: &[GradientCorrection::None],
             flow_times: 2.0,
+            error_bound: ERROR_BOUND,
         };
         let t = markdown(&m, &grid);
         assert!(

@@ -1,0 +1,107 @@
+//! SIGTERM to mpirun, again and again: mpirun passes the signal on to the ranks and
+//! kills them after its grace (`odls_base_sigkill_timeout`); whatever the timing, every
+//! job must end with a checkpoint and metrics.json "terminated" — with a grace of a few
+//! seconds by the signal's own checkpoint, with mpirun's default 1 s at least by the
+//! newest periodic one, named in metrics.json.
+
+use super::*;
+
+/// One trial: a 2-rank job signalled `delay_ms` after its first checkpoint, under
+/// mpirun's default grace or the documented one. What it left, or why it is wrong.
+fn trial(tmp: &Path, k: usize, delay_ms: u64, documented_grace: bool) -> Result<String, String> {
+    let name = format!("term{k}");
+    let mut v = small(&name);
+    v["fluid"]["reynolds"] = 100.0.into();
+    v["time"]["end_time"] = 3.0.into();
+    v["time"]["dt_factor"] = 100.0.into();
+    let path = write_profile(tmp, &v);
+    let dir = tmp.join("runs").join(&name);
+    let mut c = eisph_cmd(
+        2,
+        &[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--quiet",
+        ],
+        tmp,
+    );
+    // A short grace (the documented 10 s holds the signal as long again before mpirun
+    // passes it on), or mpirun's default.
+    if documented_grace {
+        c.env("OMPI_MCA_odls_base_sigkill_timeout", "3");
+    } else {
+        c.env_remove("OMPI_MCA_odls_base_sigkill_timeout");
+    }
+    c.stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+    let mut child = c.spawn().unwrap();
+    let t0 = Instant::now();
+    while !dir.join("checkpoint.bin").exists() && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(delay_ms));
+    // SAFETY: signals mpirun, the child this test started.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let t1 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t1.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            return Err(format!("trial {k}: no end 60 s after the signal"));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let m = metrics(&dir);
+    let step = m["steps"].as_u64().or_else(|| {
+        // Killed before its final record: the record the signal left names the step.
+        let e = m["error"].as_str()?;
+        e.split("checkpoint.bin holds step ")
+            .nth(1)?
+            .split(';')
+            .next()?
+            .parse()
+            .ok()
+    });
+    let ckpt = std::fs::read(dir.join("checkpoint.bin"))
+        .ok()
+        .map(|b| b.len());
+    if m["status"] != "terminated" || ckpt.is_none() || step.is_none() {
+        return Err(format!(
+            "trial {k} (delay {delay_ms} ms, documented grace {documented_grace}): {status:?}, \
+             metrics {} {}, checkpoint {ckpt:?}",
+            m["status"], m["error"]
+        ));
+    }
+    Ok(format!("{} at step {}", m["status"], step.unwrap_or(0)))
+}
+
+#[test]
+fn sigterm_to_mpirun_always_ends_terminated_with_a_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    for k in 0..21 {
+        let delay = (k as u64 * 37) % 400;
+        match trial(tmp.path(), k, delay, k % 3 != 2) {
+            Ok(s) => println!("trial {k}: {s}"),
+            Err(e) => failures.push(e),
+        }
+    }
+    // A resumed one goes on from where it stopped.
+    let dir = tmp.path().join("runs/term0");
+    let e = exec(
+        eisph_cmd(
+            2,
+            &["run", "--resume", dir.to_str().unwrap(), "--quiet"],
+            tmp.path(),
+        ),
+        Duration::from_secs(120),
+    );
+    if e.code != Some(0) || metrics(&dir)["status"] != "completed" {
+        failures.push(format!("resume of trial 0: {:?} {}", e.code, e.text));
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
