@@ -279,8 +279,8 @@ pub struct RunArgs {
     /// memory this host has available.
     #[arg(long, value_name = "GIB")]
     pub memory_limit_gib: Option<f64>,
-    /// End the job when a solver rank has not answered for this long (s; at least 50
-    /// times the slowest step so far; default 120), naming the rank and the step.
+    /// End the job when a solver rank has not answered for this long (s), naming the rank
+    /// and the step; default 120 s or 50 times the slowest step so far, whichever is longer.
     #[arg(long, value_name = "SECONDS")]
     pub rank_timeout: Option<f64>,
     /// Debug: make worker thread K or solver rank K fail at step STEP

@@ -261,7 +261,10 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
             record.status = Status::Failed;
             record.error = Some(e.to_string());
             record.failed_at_step = e.step().or_else(crate::output::last_word::current_step);
-            if let Err(w) = dir.write_json("metrics.json", &record) {
+            let theirs = crate::output::recorded_failure(&dir.path.join("metrics.json"));
+            if theirs {
+                // A solver rank recorded the failure that ended the job: it stands.
+            } else if let Err(w) = dir.write_json("metrics.json", &record) {
                 say_error(&format!(
                     "the failure record could not be written either: {w}"
                 ));

@@ -183,6 +183,12 @@ fn out_of_memory(size: usize) -> ! {
 /// thread that watches a main thread stuck where it cannot be told to stop (a collective
 /// waiting for a rank that never comes).
 pub fn fail_now(message: &str, step: u64) -> ! {
+    // A failure another rank recorded first (a solver rank's, which then ended the job)
+    // stands: this process only says its own and ends.
+    let earlier = RECORD
+        .get()
+        .and_then(|r| r.path.to_str().ok())
+        .is_some_and(|p| super::recorded_failure(std::path::Path::new(p)));
     // The message as a JSON string's inside (quotes and backslashes escaped).
     let quoted = serde_json::to_string(message).unwrap_or_default();
     let inner = quoted
@@ -194,6 +200,13 @@ pub fn fail_now(message: &str, step: u64) -> ! {
             // SAFETY: sleeps this thread; another is ending the process.
             unsafe { libc::usleep(100_000) };
         }
+    }
+    if earlier {
+        write_all(2, b"eisph: error: ");
+        write_all(2, inner.as_bytes());
+        write_all(2, b"\n");
+        // SAFETY: ends the process at once.
+        unsafe { libc::_exit(1) }
     }
     last_word(inner.as_bytes(), Some(step))
 }

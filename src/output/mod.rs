@@ -19,6 +19,21 @@ pub fn record_failure(
     record_status(path, Status::Failed, error, step)
 }
 
+/// Whether the `metrics.json` at `path` records a solver rank's failure already (which
+/// [`record_failure`] writes as "rank K: …"): rank 0's own later record of the job's end
+/// must not hide its cause.
+pub fn recorded_failure(path: &std::path::Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| {
+            v["status"] == "failed"
+                && v["error"]
+                    .as_str()
+                    .is_some_and(|e| e.starts_with("rank ") && !e.starts_with("rank 0"))
+        })
+}
+
 /// Set the status, the error (what happened) and the step of the record in the
 /// `metrics.json` at `path`, keeping the rest of it.
 pub fn record_status(

@@ -219,7 +219,7 @@ fn removable(dir: &Path) -> Result<Vec<String>, RunError> {
     let ours = |e: &str| {
         e == MANIFEST
             || manifest.contains(e)
-            || crate::files::temporary_of(e).is_some_and(|f| manifest.contains(&f))
+            || crate::files::temporary_of(e).is_some_and(|f| f == MANIFEST || manifest.contains(&f))
     };
     let foreign: Vec<&String> = all
         .iter()

@@ -11,7 +11,7 @@
 //!   seconds after a signal) and ends the process, with the failure record written and
 //!   the ranks that had not finished the step (`SOLVED`) named; mpirun then ends the job.
 //!
-//! The rank timeout is `--rank-timeout` seconds (default [`DEFAULT_SECONDS`]) or
+//! The rank timeout is `--rank-timeout` seconds where given, else [`DEFAULT_SECONDS`] or
 //! [`STEP_FACTOR`] times the slowest step so far, whichever is longer.
 
 use super::protocol::control;
@@ -33,6 +33,8 @@ pub struct Watch {
     controls: Arc<Vec<SharedBuf<u32>>>,
     terminate: Option<Arc<AtomicBool>>,
     floor: f64,
+    /// `--rank-timeout` was given: it is the timeout.
+    given: bool,
     start: Instant,
     /// The step in progress.
     step: AtomicU64,
@@ -68,6 +70,7 @@ impl Watch {
             controls,
             terminate,
             floor: seconds.unwrap_or(DEFAULT_SECONDS),
+            given: seconds.is_some(),
             start: Instant::now(),
             step: AtomicU64::new(0),
             progress_ms: AtomicU64::new(0),
@@ -76,10 +79,15 @@ impl Watch {
         })
     }
 
-    /// The rank timeout now (s).
+    /// The rank timeout now (s): `--rank-timeout` as given, else the default floor or
+    /// [`STEP_FACTOR`] slowest steps, whichever is longer.
     pub fn limit(&self) -> f64 {
         let slowest = self.slowest_us.load(Ordering::Relaxed) as f64 * 1e-6;
-        self.floor.max(STEP_FACTOR * slowest)
+        if self.given {
+            self.floor
+        } else {
+            self.floor.max(STEP_FACTOR * slowest)
+        }
     }
 
     fn now_ms(&self) -> u64 {
@@ -114,7 +122,7 @@ impl Watch {
     pub fn await_taken(&self, step: u64) -> Result<(), RunError> {
         let mark = control::mark(step);
         let t0 = Instant::now();
-        let mut pause = Duration::from_micros(20);
+        let mut pause = Backoff::new(Duration::from_millis(20));
         let mut signalled_at: Option<Instant> = None;
         loop {
             let late = self
@@ -146,13 +154,12 @@ impl Watch {
                     waited,
                     what: format!(
                         "has not taken up the solve within the rank timeout of {limit:.0} s \
-                         (--rank-timeout, or {STEP_FACTOR} times the slowest step): it is \
-                         stopped, hung or gone"
+                         (--rank-timeout, or by default {STEP_FACTOR} times the slowest \
+                         step): it is stopped, hung or gone"
                     ),
                 });
             }
-            std::thread::sleep(pause);
-            pause = (pause * 2).min(Duration::from_millis(20));
+            pause.wait();
         }
     }
 
@@ -192,6 +199,10 @@ impl Watch {
         let Some(path) = &self.metrics else {
             return;
         };
+        // A failure another rank recorded first stands.
+        if crate::output::recorded_failure(path) {
+            return;
+        }
         let dir = path.parent().unwrap_or(std::path::Path::new("."));
         let (status, text, at) = match self.checkpoint_step.load(Ordering::Relaxed) {
             u64::MAX => (
@@ -238,7 +249,11 @@ impl Watch {
                     self.record_signal(step);
                 }
                 let (at, seen) = *signalled_at.get_or_insert((Instant::now(), progress));
-                if seen == progress && at.elapsed().as_secs_f64() > SIGNAL_GRACE_SECONDS + 2.0 {
+                // A step may still take its time after a signal (a long solve): the job
+                // ends only once the step has gone on well past the slowest so far.
+                let grace = (SIGNAL_GRACE_SECONDS + 2.0)
+                    .max(3.0 * self.slowest_us.load(Ordering::Relaxed) as f64 * 1e-6);
+                if seen == progress && at.elapsed().as_secs_f64() > grace {
                     why = Some(format!(
                         "a signal asked the job to stop while step {step} waited {idle:.1} s \
                          in the solve"
@@ -287,18 +302,48 @@ impl Drop for Watching {
     }
 }
 
-/// MPI_Barrier without its busy wait: an MPI_Ibarrier tested with growing sleeps between
-/// tests (up to 1 ms), so that a rank waiting for a stopped one leaves its core idle.
+/// The pauses between looks of a wait that is short as a rule and long only when
+/// something is wrong: yielding the core for the first [`Backoff::SPIN`] (a step's usual
+/// wait costs no sleep's latency), then sleeps that double up to a cap (a long wait
+/// leaves the core idle).
+struct Backoff {
+    start: Instant,
+    sleep: Duration,
+    cap: Duration,
+}
+
+impl Backoff {
+    const SPIN: Duration = Duration::from_micros(200);
+
+    fn new(cap: Duration) -> Self {
+        Backoff {
+            start: Instant::now(),
+            sleep: Duration::from_micros(10),
+            cap,
+        }
+    }
+
+    fn wait(&mut self) {
+        if self.start.elapsed() < Self::SPIN {
+            std::thread::yield_now();
+        } else {
+            std::thread::sleep(self.sleep);
+            self.sleep = (self.sleep * 2).min(self.cap);
+        }
+    }
+}
+
+/// MPI_Barrier without its busy wait: an MPI_Ibarrier tested with [`Backoff`]'s pauses
+/// (sleeps up to 1 ms), so that a rank waiting for a stopped one leaves its core idle.
 pub fn quiet_barrier<C: mpi::collective::CommunicatorCollectives>(c: &C) {
     let mut req = c.immediate_barrier();
-    let mut pause = Duration::from_micros(2);
+    let mut pause = Backoff::new(Duration::from_millis(1));
     loop {
         match req.test() {
             Ok(_) => return,
             Err(r) => req = r,
         }
-        std::thread::sleep(pause);
-        pause = (pause * 2).min(Duration::from_millis(1));
+        pause.wait();
     }
 }
 

@@ -110,7 +110,9 @@ pub fn run(
             for &c in grid.dt_factors {
                 let mut cell = run_cell(p, ops, re, c, end_time, partitions, backend, out)?;
                 if cell.outcome == Outcome::Stable
-                    && cell.velocity_l2.is_some_and(|e| e.is_nan() || e > grid.error_bound)
+                    && cell
+                        .velocity_l2
+                        .is_some_and(|e| e.is_nan() || e > grid.error_bound)
                 {
                     cell.outcome = Outcome::Inaccurate;
                 }

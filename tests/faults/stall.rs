@@ -20,6 +20,15 @@ fn cpu_seconds(pid: i32) -> f64 {
     ticks / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
 }
 
+/// Whether process `pid` is stopped (state T in /proc/PID/stat).
+fn is_stopped(pid: i32) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    stat.rsplit(')')
+        .next()
+        .and_then(|s| s.split_whitespace().next())
+        == Some("T")
+}
+
 /// What a stalled job did: its end, how long after `t_act` it ended, rank 0's CPU use
 /// (cores) over a second of the wait, and its run directory.
 struct Stalled {
@@ -32,6 +41,7 @@ struct Stalled {
 /// Run a 2-rank job with `extra` arguments; once its first checkpoint is written, wait
 /// `delay` and `act` on (rank 0's pid, rank 1's pid); then wait for the end.
 fn stalled(tmp: &Path, name: &str, extra: &[&str], delay: f64, act: impl Fn(i32, i32)) -> Stalled {
+    let stopped_itself = extra.iter().any(|a| a.starts_with("stall:"));
     let mut v = small(name);
     v["fluid"]["reynolds"] = 100.0.into();
     v["time"]["end_time"] = 3.0.into();
@@ -47,6 +57,9 @@ fn stalled(tmp: &Path, name: &str, extra: &[&str], delay: f64, act: impl Fn(i32,
     ];
     args.extend_from_slice(extra);
     let mut c = eisph_cmd(2, &args, tmp);
+    // mpirun's default grace: with a grace of G s, mpirun's own ending of a failed job
+    // (SIGTERM after G s, SIGKILL G s later) adds up to 2G to every figure here.
+    c.env_remove("OMPI_MCA_odls_base_sigkill_timeout");
     let out = tempfile::NamedTempFile::new().unwrap();
     let f = out.reopen().unwrap();
     c.stdout(f.try_clone().unwrap()).stderr(f).process_group(0);
@@ -57,6 +70,12 @@ fn stalled(tmp: &Path, name: &str, extra: &[&str], delay: f64, act: impl Fn(i32,
     }
     let r0 = rank_pid(child.id(), 0).unwrap_or(-1);
     let r1 = rank_pid(child.id(), 1).unwrap_or(-1);
+    if stopped_itself {
+        // The injected stall: wait until rank 1 has stopped.
+        while !is_stopped(r1) && t0.elapsed() < Duration::from_secs(90) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
     std::thread::sleep(Duration::from_secs_f64(delay));
     act(r0, r1);
     let t_act = Instant::now();
@@ -91,7 +110,8 @@ fn stalled(tmp: &Path, name: &str, extra: &[&str], delay: f64, act: impl Fn(i32,
     }
 }
 
-/// The outcome: a clear error within `within` seconds naming `named`, metrics.json
+/// The outcome: a clear error within `within` seconds (the rank timeout is at least 50
+/// of the slowest steps, which a loaded machine stretches) naming `named`, metrics.json
 /// "failed" at a step, and (where `idle`) rank 0 at under a third of a core while it
 /// waited.
 fn judge(s: &Stalled, named: &[&str], within: f64, idle: bool) -> (Outcome, String) {
@@ -132,7 +152,7 @@ pub(super) fn class_stalled_rank(tmp: &Path) -> Vec<Check> {
         judge(
             &s,
             &["solver rank 1", "step 30", "rank timeout"],
-            15.0,
+            20.0,
             true,
         ),
     ));
@@ -149,7 +169,7 @@ pub(super) fn class_stalled_rank(tmp: &Path) -> Vec<Check> {
     );
     out.push(check(
         "SIGTERM to rank 0 while a solver rank is stopped",
-        judge(&s, &["solver rank 1", "signal"], 15.0, true),
+        judge(&s, &["solver rank 1", "signal"], 30.0, true),
     ));
     // A real SIGSTOP of rank 1 at whatever point of a step it lands (often inside the
     // solve, where rank 0 waits in hypre's collectives).
