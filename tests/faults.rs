@@ -760,27 +760,30 @@ fn class_arithmetic(tmp: &Path) -> Vec<Check> {
     out
 }
 
-/// Start a long run of `n` ranks, wait for its first checkpoint, send `signals` to the
-/// process `target` picks (rank 0 or another), and return the run's end and directory.
-fn signalled(tmp: &Path, name: &str, n: usize, signals: &[i32], rank: usize) -> (Exec, PathBuf) {
+/// The command of a long run of `n` ranks (some thousand steps, with a checkpoint every
+/// 5: a signal or a stop lands mid-run) with `extra` arguments, and its directory.
+fn long_job(tmp: &Path, name: &str, n: usize, extra: &[&str]) -> (Command, PathBuf) {
     let mut v = small(name);
-    // Long enough (some thousand steps) for the signal to land mid-run.
     v["fluid"]["reynolds"] = 100.0.into();
     v["time"]["end_time"] = 3.0.into();
     v["time"]["dt_factor"] = 100.0.into();
     let path = write_profile(tmp, &v);
     let dir = tmp.join("runs").join(name);
-    let mut c = eisph_cmd(
-        n,
-        &[
-            "run",
-            path.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--quiet",
-        ],
-        tmp,
-    );
+    let mut args = vec![
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    (eisph_cmd(n, &args, tmp), dir)
+}
+
+/// Start a long run of `n` ranks, wait for its first checkpoint, send `signals` to the
+/// process `target` picks (rank 0 or another), and return the run's end and directory.
+fn signalled(tmp: &Path, name: &str, n: usize, signals: &[i32], rank: usize) -> (Exec, PathBuf) {
+    let (mut c, dir) = long_job(tmp, name, n, &[]);
     let out = tempfile::NamedTempFile::new().unwrap();
     let f = out.reopen().unwrap();
     c.stdout(f.try_clone().unwrap()).stderr(f).process_group(0);

@@ -121,12 +121,7 @@ impl<const D: usize> Coordinator<'_, D> {
             {
                 self.write_vtk(h.step, h.t, &mut series)?;
             }
-            if self
-                .opts
-                .terminate
-                .as_ref()
-                .is_some_and(|f| f.load(Ordering::Relaxed))
-            {
+            if self.signalled() {
                 self.save_periodic(h)?;
                 solve.watch.checkpointed(h.step);
                 terminated = true;
@@ -151,13 +146,7 @@ impl<const D: usize> Coordinator<'_, D> {
         }
         // A signal that came in the last step: the job stops as for any signal (mpirun ends
         // it with exit 1 whatever this rank does), with its checkpoint, not "completed".
-        if !terminated
-            && self
-                .opts
-                .terminate
-                .as_ref()
-                .is_some_and(|f| f.load(Ordering::Relaxed))
-        {
+        if !terminated && self.signalled() {
             self.save_periodic(h)?;
             solve.watch.checkpointed(h.step);
             terminated = true;
@@ -174,6 +163,14 @@ impl<const D: usize> Coordinator<'_, D> {
             terminated,
             main_loop_seconds: loop_start.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Whether a signal asked the run to stop.
+    fn signalled(&self) -> bool {
+        self.opts
+            .terminate
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
     }
 
     /// One time step from the history's end: Δt, then each stage of `time.scheme` (steps

@@ -7,6 +7,7 @@
 
 mod check;
 pub mod estimate;
+mod numbers;
 pub mod reference;
 pub mod resolve;
 
@@ -52,7 +53,7 @@ impl ProfileError {
     pub fn new(path: impl Into<String>, reason: impl Into<String>) -> Self {
         ProfileError {
             path: path.into(),
-            reason: check::tidy_numbers(&reason.into()),
+            reason: numbers::tidy_numbers(&reason.into()),
         }
     }
 }

@@ -10,23 +10,7 @@ use super::*;
 /// mpirun's default grace or the documented one. What it left, or why it is wrong.
 fn trial(tmp: &Path, k: usize, delay_ms: u64, documented_grace: bool) -> Result<String, String> {
     let name = format!("term{k}");
-    let mut v = small(&name);
-    v["fluid"]["reynolds"] = 100.0.into();
-    v["time"]["end_time"] = 3.0.into();
-    v["time"]["dt_factor"] = 100.0.into();
-    let path = write_profile(tmp, &v);
-    let dir = tmp.join("runs").join(&name);
-    let mut c = eisph_cmd(
-        2,
-        &[
-            "run",
-            path.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--quiet",
-        ],
-        tmp,
-    );
+    let (mut c, dir) = long_job(tmp, &name, 2, &[]);
     // A short grace (the documented 10 s holds the signal as long again before mpirun
     // passes it on), or mpirun's default.
     if documented_grace {

@@ -42,21 +42,7 @@ struct Stalled {
 /// `delay` and `act` on (rank 0's pid, rank 1's pid); then wait for the end.
 fn stalled(tmp: &Path, name: &str, extra: &[&str], delay: f64, act: impl Fn(i32, i32)) -> Stalled {
     let stopped_itself = extra.iter().any(|a| a.starts_with("stall:"));
-    let mut v = small(name);
-    v["fluid"]["reynolds"] = 100.0.into();
-    v["time"]["end_time"] = 3.0.into();
-    v["time"]["dt_factor"] = 100.0.into();
-    let path = write_profile(tmp, &v);
-    let dir = tmp.join("runs").join(name);
-    let mut args = vec![
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ];
-    args.extend_from_slice(extra);
-    let mut c = eisph_cmd(2, &args, tmp);
+    let (mut c, dir) = long_job(tmp, name, 2, extra);
     // mpirun's default grace: with a grace of G s, mpirun's own ending of a failed job
     // (SIGTERM after G s, SIGKILL G s later) adds up to 2G to every figure here.
     c.env_remove("OMPI_MCA_odls_base_sigkill_timeout");
