@@ -763,10 +763,21 @@ fn class_arithmetic(tmp: &Path) -> Vec<Check> {
 /// The command of a long run of `n` ranks (some thousand steps, with a checkpoint every
 /// 5: a signal or a stop lands mid-run) with `extra` arguments, and its directory.
 fn long_job(tmp: &Path, name: &str, n: usize, extra: &[&str]) -> (Command, PathBuf) {
+    long_job_of(tmp, name, n, extra, 100.0)
+}
+
+/// [`long_job`] with Δt = dp/(C u_max) at C = `dt_factor` (the larger, the longer).
+fn long_job_of(
+    tmp: &Path,
+    name: &str,
+    n: usize,
+    extra: &[&str],
+    dt_factor: f64,
+) -> (Command, PathBuf) {
     let mut v = small(name);
     v["fluid"]["reynolds"] = 100.0.into();
     v["time"]["end_time"] = 3.0.into();
-    v["time"]["dt_factor"] = 100.0.into();
+    v["time"]["dt_factor"] = dt_factor.into();
     let path = write_profile(tmp, &v);
     let dir = tmp.join("runs").join(name);
     let mut args = vec![

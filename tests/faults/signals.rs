@@ -10,7 +10,10 @@ use super::*;
 /// mpirun's default grace or the documented one. What it left, or why it is wrong.
 fn trial(tmp: &Path, k: usize, delay_ms: u64, documented_grace: bool) -> Result<String, String> {
     let name = format!("term{k}");
-    let (mut c, dir) = long_job(tmp, &name, 2, &[]);
+    // Some 9,000 steps (tens of seconds): longer than mpirun holds the signal, so that
+    // every trial is signalled mid-run. (A job that reaches its end time while mpirun
+    // holds the signal completes: its result stands, and mpirun exits 1.)
+    let (mut c, dir) = long_job_of(tmp, &name, 2, &[], 400.0);
     // A short grace (the documented 10 s holds the signal as long again before mpirun
     // passes it on), or mpirun's default.
     if documented_grace {
