@@ -18,4 +18,3 @@ export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 missing=$(ldd target/release/eisph | grep "not found" || true)
 if [ -n "$missing" ]; then echo "env: missing libraries: $missing" >&2; fi
-export OMPI_MCA_odls_base_sigkill_timeout=${OMPI_MCA_odls_base_sigkill_timeout:-10}

@@ -295,17 +295,6 @@ impl<const D: usize> Coordinator<'_, D> {
         // What this run uses, said once (and kept in metrics.json).
         let uses = Uses::now(p, self.plan.backend, self.opts.backend, gpu.as_deref(), n);
         eprintln!("eisph: {}", uses.line());
-        if let Some(g) = super::watch::mpirun_grace()
-            && g < super::watch::SHORT_GRACE_SECONDS
-        {
-            eprintln!(
-                "eisph: note: mpirun passes a SIGTERM on only after {g} s and kills the \
-                 ranks {g} s later, which may be too short for the signal's checkpoint (the \
-                 newest periodic one stands then): start mpirun with `--mca \
-                 odls_base_sigkill_timeout 10`, or stop the job with SIGUSR1 to mpirun, \
-                 which it passes on at once (docs/gpu.md, Signals)"
-            );
-        }
         // The AMG set-up comes after the workers free their exported rows (the paper's
         // Fig. 13 order), or before (`solver.free_exported = after_setup`). MT reads
         // partition 0's GPU (the whole device: every process on it) at its checkpoints.

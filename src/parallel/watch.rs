@@ -346,21 +346,3 @@ pub fn quiet_barrier<C: mpi::collective::CommunicatorCollectives>(c: &C) {
         pause.wait();
     }
 }
-
-/// Under mpirun, the seconds it leaves the ranks between the SIGTERM it passes on (when
-/// it is signalled itself) and its SIGKILL: Open MPI's `odls_base_sigkill_timeout`
-/// (default 1), which mpirun hands the ranks as `OMPI_MCA_odls_base_sigkill_timeout`.
-/// None outside mpirun.
-pub fn mpirun_grace() -> Option<f64> {
-    std::env::var_os("OMPI_COMM_WORLD_SIZE")?;
-    Some(
-        std::env::var("OMPI_MCA_odls_base_sigkill_timeout")
-            .ok()
-            .and_then(|v| v.trim().parse().ok())
-            .unwrap_or(1.0),
-    )
-}
-
-/// The grace (s) under which rank 0 says at start-up that a signal's checkpoint may not
-/// be written before mpirun's SIGKILL.
-pub const SHORT_GRACE_SECONDS: f64 = 5.0;

@@ -161,8 +161,6 @@ pub fn run(
     let dir = out.join(dir_name.unwrap_or(&q.name));
     let mut c = if l.partitions > 1 || l.always_mpirun {
         let mut c = Command::new("mpirun");
-        // Time for a signal's checkpoint before mpirun's SIGKILL (parallel::watch).
-        c.env("OMPI_MCA_odls_base_sigkill_timeout", "10");
         c.args(["--bind-to", "none", "-np", &l.partitions.to_string()]);
         if l.oversubscribe {
             c.arg("--oversubscribe");

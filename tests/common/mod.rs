@@ -37,8 +37,6 @@ pub fn command(n: usize, args: &[&str]) -> Command {
         Command::new(eisph())
     } else {
         let mut c = Command::new("mpirun");
-        // As the documented launch: time for a signal's checkpoint before mpirun's SIGKILL.
-        c.env("OMPI_MCA_odls_base_sigkill_timeout", "10");
         c.args([
             "--oversubscribe",
             "--allow-run-as-root",

@@ -14,8 +14,8 @@ fn trial(tmp: &Path, k: usize, delay_ms: u64, documented_grace: bool) -> Result<
     // every trial is signalled mid-run. (A job that reaches its end time while mpirun
     // holds the signal completes: its result stands, and mpirun exits 1.)
     let (mut c, dir) = long_job_of(tmp, &name, 2, &[], 400.0);
-    // A short grace (the documented 10 s holds the signal as long again before mpirun
-    // passes it on), or mpirun's default.
+    // A grace of 3 s (mpirun holds the signal that long before it passes it on), or
+    // mpirun's default 1 s.
     if documented_grace {
         c.env("OMPI_MCA_odls_base_sigkill_timeout", "3");
     } else {

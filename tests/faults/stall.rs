@@ -44,7 +44,7 @@ fn stalled(tmp: &Path, name: &str, extra: &[&str], delay: f64, act: impl Fn(i32,
     let stopped_itself = extra.iter().any(|a| a.starts_with("stall:"));
     let (mut c, dir) = long_job(tmp, name, 2, extra);
     // mpirun's default grace: with a grace of G s, mpirun's own ending of a failed job
-    // (SIGTERM after G s, SIGKILL G s later) adds up to 2G to every figure here.
+    // (SIGTERM after G s, SIGKILL G s later) would add up to 2G to every figure here.
     c.env_remove("OMPI_MCA_odls_base_sigkill_timeout");
     let out = tempfile::NamedTempFile::new().unwrap();
     let f = out.reopen().unwrap();
