@@ -48,9 +48,23 @@ fn stability_map_classifies_runs() {
             .clone()
     };
     for ops in ["none", "lattice"] {
-        let good = at(ops, 20.0, 10.0);
-        assert_eq!(good["outcome"], "stable", "{good}");
+        // Re 1000 at C = 20 reaches t = 2 (its slow instability shows only past t = 2.9,
+        // docs/performance.md): stable or, with its error past the bound, inaccurate.
+        let good = at(ops, 20.0, 1000.0);
+        let e = good["velocity_l2"].as_f64().unwrap_or(f64::NAN);
+        let want = if e <= 0.1 { "stable" } else { "inaccurate" };
+        assert_eq!(good["outcome"], want, "{good}");
         assert!(good["steps"].as_u64().is_some_and(|s| s > 0), "{good}");
+        // Re 10 at C = 20 with ν Δt / dp² = 1.25, ten times the explicit viscous bound:
+        // its speed rises from far below u_ref, which the map now calls unstable.
+        let viscous = at(ops, 20.0, 10.0);
+        assert_eq!(viscous["outcome"], "unstable", "{viscous}");
+        assert!(
+            viscous["message"]
+                .as_str()
+                .unwrap()
+                .contains("max_speed_rise")
+        );
     }
     let bad = at("none", 0.5, 1000.0);
     assert_eq!(bad["outcome"], "unstable", "{bad}");
