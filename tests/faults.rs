@@ -147,6 +147,11 @@ fn write_profile(dir: &Path, v: &serde_json::Value) -> PathBuf {
 
 /// Run `v` into `dir/runs/NAME` with `extra` arguments.
 fn run(dir: &Path, v: &serde_json::Value, extra: &[&str]) -> (Exec, PathBuf) {
+    run_n(dir, v, 1, extra)
+}
+
+/// [`run`] with `n` ranks.
+fn run_n(dir: &Path, v: &serde_json::Value, n: usize, extra: &[&str]) -> (Exec, PathBuf) {
     let path = write_profile(dir, v);
     let out = dir.join("runs").join(v["name"].as_str().unwrap());
     let mut args = vec![
@@ -158,7 +163,7 @@ fn run(dir: &Path, v: &serde_json::Value, extra: &[&str]) -> (Exec, PathBuf) {
     ];
     args.extend_from_slice(extra);
     (
-        exec(eisph_cmd(1, &args, dir), Duration::from_secs(120)),
+        exec(eisph_cmd(n, &args, dir), Duration::from_secs(120)),
         out,
     )
 }

@@ -19,24 +19,7 @@ pub(super) fn class_failure_records(tmp: &Path) -> Vec<Check> {
     for (what, n, inject, named, step) in cases {
         let mut v = small(&format!("record-{}", inject.split(':').next().unwrap()));
         v["particles"]["dp"] = 0.02.into();
-        let path = write_profile(tmp, &v);
-        let dir = tmp.join("runs").join(v["name"].as_str().unwrap());
-        let e = exec(
-            eisph_cmd(
-                n,
-                &[
-                    "run",
-                    path.to_str().unwrap(),
-                    "--out",
-                    dir.to_str().unwrap(),
-                    "--quiet",
-                    "--inject-failure",
-                    inject,
-                ],
-                tmp,
-            ),
-            Duration::from_secs(120),
-        );
+        let (e, dir) = run_n(tmp, &v, n, &["--inject-failure", inject]);
         let m = metrics(&dir);
         let mut r = expect_error(&e, 1, "eisph: error:");
         let at = m["failed_at_step"].as_u64();
