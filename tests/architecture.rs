@@ -37,10 +37,6 @@ const MAX_LINES: usize = 600;
 /// Files whose one job is longer: (path, why).
 const LONG: &[(&str, &str)] = &[
     (
-        "src/profile/mod.rs",
-        "the profile's types, each field documented with its unit and bounds",
-    ),
-    (
         "src/backend/cuda/device.rs",
         "the device layer over cudarc's driver API: context, streams, events, buffers",
     ),

@@ -1,0 +1,90 @@
+//! The pressure's pin and the SPH operators of a profile (`pressure`, `operators`).
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Pressure {
+    /// Position of one particle whose pressure is held at `pin_value` (L_ref, one
+    /// coordinate per dimension); the nearest fluid or wall particle is pinned. Needed
+    /// where every wall is Neumann (the cavity), else the PPE is singular.
+    #[serde(default)]
+    pub pin: Option<Vec<f64>>,
+    /// Pressure of the pinned particle (ρ_ref u_ref²).
+    #[serde(default)]
+    pub pin_value: f64,
+    /// Allow a cavity without a pin: the all-Neumann PPE is then singular (the pressure
+    /// is defined up to a constant) and GMRES may or may not converge on it — the paper's
+    /// §4.2 experiment. Default false (a cavity must pin).
+    #[serde(default)]
+    pub allow_singular: bool,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Operators {
+    /// Whether the kernel factor G_ij = W'(r)/r of each neighbour pair is stored (8 bytes
+    /// a pair, no kernel evaluation per step) or recomputed from positions every step.
+    #[serde(default)]
+    pub storage: CoefficientStorage,
+    /// The operator set: `lattice` (second-order consistent operators), `fourth_order`
+    /// (fourth-order weights) or `none` (the paper's operators, also spelt `paper`).
+    #[serde(default)]
+    pub gradient_correction: GradientCorrection,
+}
+
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum CoefficientStorage {
+    #[default]
+    Stored,
+    Recomputed,
+}
+
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Serialize,
+    Deserialize,
+    PartialEq,
+    Eq,
+    Default,
+    schemars::JsonSchema,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientCorrection {
+    /// The paper's operators, eq. 4–5, as written (also spelt `paper`): on a fixed lattice
+    /// with h/dp fixed their error levels off (the paper's Fig. 8 plateau).
+    #[serde(alias = "paper")]
+    #[value(alias = "paper")]
+    None,
+    /// Divide G by the lattice moment M = −Σ_j V_j G_ij x_ij,x² (one constant: every
+    /// particle that evaluates a sum has a full support on the same lattice), which makes
+    /// eq. 4 exact for linear fields and eq. 5 exact for quadratic ones: second order
+    /// without the plateau, at the same cost (`docs/validation/`).
+    #[default]
+    Lattice,
+    /// Fourth-order weights: G times a polynomial p = c₀ + c₁ s² + c₂ Σ_a s_a⁴ of the
+    /// pair's offset s = x_ij/dp, its three coefficients fixed by the lattice moments so
+    /// that eq. 4 is exact for fields of degree ≤ 4 and eq. 5 for degree ≤ 5: fourth order
+    /// on the lattice, interior and next to the dummy layers, at the cost of the
+    /// polynomial per pair (`crate::operators::PairWeight`).
+    #[value(name = "fourth_order")]
+    FourthOrder,
+}
+
+impl GradientCorrection {
+    /// The profile's name of this set (`none`, `lattice`, `fourth_order`), as it is
+    /// serialised.
+    pub fn name(self) -> &'static str {
+        match self {
+            GradientCorrection::None => "none",
+            GradientCorrection::Lattice => "lattice",
+            GradientCorrection::FourthOrder => "fourth_order",
+        }
+    }
+}

@@ -1,0 +1,113 @@
+//! The scene of a profile: the case, the domain, the particles and the fluid.
+
+#[cfg(doc)]
+use super::MAX_DUMMY_LAYERS;
+use serde::{Deserialize, Serialize};
+
+/// The flows eisph knows: the paper's validation cases (§4).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Case {
+    /// 2D Taylor–Green vortex, eq. 13–15: analytic Dirichlet velocity and pressure on the
+    /// walls, errors against the analytic solution.
+    TaylorGreen {
+        /// Wavenumber k (1/L_ref); 2π for the paper's unit square.
+        wavenumber: f64,
+        /// Velocity of the dummy particles (see the table in `bc`).
+        #[serde(default)]
+        dummy_velocity: DummyVelocityMode,
+    },
+    /// 3D Antuono (2020) Beltrami flow, eq. 16–19: analytic Dirichlet velocity and pressure.
+    Antuono {
+        /// Wavenumber k (1/L_ref); 2π in the paper.
+        wavenumber: f64,
+        /// Phase parameter R (dimensionless); 0 in the paper.
+        #[serde(default)]
+        phase_r: f64,
+        /// Velocity of the dummy particles (see the table in `bc`).
+        #[serde(default)]
+        dummy_velocity: DummyVelocityMode,
+    },
+    /// Lid-driven cavity: no-slip walls, the lid on the top face (y = L in 2D, z = L in 3D)
+    /// moving in +x, zero-Neumann pressure on every wall (pin one particle).
+    LidDrivenCavity {
+        /// Velocity profile of the lid.
+        lid: LidProfile,
+        /// Lid speed (u_ref); the Reynolds number uses it.
+        #[serde(default = "one_f64")]
+        lid_speed: f64,
+    },
+}
+
+fn one_f64() -> f64 {
+    1.0
+}
+
+/// How an analytic case sets the velocity of its dummy particles.
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum DummyVelocityMode {
+    /// u_D = 2u_W − u_I (eq. 11), as in the paper.
+    #[default]
+    Extrapolated,
+    /// u_D = u_exact(x_D, t): consistent where ∂p/∂n ≠ 0 on the walls (Antuono).
+    Exact,
+    /// u_D = u_exact(x_D, t) and p_D = p_exact(x_D, t): the dummies carry the analytic
+    /// state, so that no wall extrapolation (eq. 11 is second order) limits the interior
+    /// operators' order (the `fourth_order` set's verification, `docs/validation/`).
+    ExactState,
+}
+
+/// Lid velocity profile.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum LidProfile {
+    /// u = U on the lid (Ghia et al. 1982); the corners stay at rest.
+    Uniform,
+    /// u = U (1 − (2x − 1)¹⁴)² in 2D (eq. 20), and U (1 − (2x − 1)¹⁴)² (1 − (2y − 1)¹⁴)²
+    /// in 3D (x, y scaled by the domain length), following Lind & Stansby.
+    Regularised,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    /// Edge lengths of the box, one per dimension (L_ref); each a whole number of `dp`.
+    pub length: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Particles {
+    /// Particle spacing dp (L_ref), > 0.
+    pub dp: f64,
+    /// Smoothing length over spacing h/dp (dimensionless), ≥ 1; √2 (default) or √3 in the paper.
+    #[serde(default = "sqrt2")]
+    pub h_over_dp: f64,
+    /// Dummy layers outside each wall, at most [`MAX_DUMMY_LAYERS`]; default: the fewest
+    /// that cover the support 2h.
+    #[serde(default)]
+    pub dummy_layers: Option<usize>,
+}
+
+fn sqrt2() -> f64 {
+    std::f64::consts::SQRT_2
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    /// Density ρ (ρ_ref), in [1e-3, 1e3]: a non-dimensional density far from 1 is a unit
+    /// mistake.
+    #[serde(default = "one_f64")]
+    pub density: f64,
+    /// Reynolds number Re = u_ref L_ref / ν (dimensionless), in (0, 1e8]; u_ref is 1 for the
+    /// analytic cases and the lid speed for the cavity, L_ref the first domain length.
+    pub reynolds: f64,
+    /// Body force g per unit mass (u_ref²/L_ref), one component per dimension, each of size
+    /// at most 1e6; default none.
+    #[serde(default)]
+    pub body_force: Option<Vec<f64>>,
+}

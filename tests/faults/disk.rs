@@ -1,0 +1,212 @@
+//! Class 7: a full disk and signals: nothing already written is lost.
+
+use super::*;
+
+/// Start a long run of `n` ranks, wait for its first checkpoint, send `signals` to the
+/// process `target` picks (rank 0 or another), and return the run's end and directory.
+pub(super) fn signalled(
+    tmp: &Path,
+    name: &str,
+    n: usize,
+    signals: &[i32],
+    rank: usize,
+) -> (Exec, PathBuf) {
+    let (mut c, dir) = long_job(tmp, name, n, &[]);
+    let out = tempfile::NamedTempFile::new().unwrap();
+    let f = out.reopen().unwrap();
+    c.stdout(f.try_clone().unwrap()).stderr(f).process_group(0);
+    let mut child = c.spawn().unwrap();
+    let t0 = Instant::now();
+    while !dir.join("checkpoint.bin").exists() && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let pid = if n == 1 {
+        child.id() as i32
+    } else {
+        rank_pid(child.id(), rank).unwrap_or(child.id() as i32)
+    };
+    for &s in signals {
+        // SAFETY: signals a process of the job this test started.
+        unsafe { libc::kill(pid, s) };
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let mut timed_out = false;
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed() > Duration::from_secs(90) {
+            timed_out = true;
+            // SAFETY: the job's process group.
+            unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
+            break child.wait().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    (
+        Exec {
+            code: status.code(),
+            timed_out,
+            text: std::fs::read_to_string(out.path()).unwrap_or_default(),
+        },
+        dir,
+    )
+}
+
+/// The pid of MPI rank `rank` among the children of `root`, mpirun (its
+/// OMPI_COMM_WORLD_RANK).
+pub(super) fn rank_pid(root: u32, rank: usize) -> Option<i32> {
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(10) {
+        for e in std::fs::read_dir("/proc").ok()?.flatten() {
+            let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+                continue;
+            };
+            let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+            let want = format!("OMPI_COMM_WORLD_RANK={rank}");
+            let ours = env.split(|&b| b == 0).any(|kv| kv == want.as_bytes());
+            let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+            // The parent is the fourth field of /proc/PID/stat (the second after the name).
+            let parent = stat
+                .rsplit(')')
+                .next()
+                .and_then(|s| s.split_whitespace().nth(1))
+                .and_then(|s| s.parse::<u32>().ok());
+            if ours && parent == Some(root) {
+                return Some(pid);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+pub(super) fn class_disk_and_signals(tmp: &Path) -> Vec<Check> {
+    let mut out = Vec::new();
+    // A full disk, played by a file-size limit (writes past it fail with EFBIG).
+    let mut v = small("full");
+    v["particles"]["dp"] = 0.02.into();
+    v["output"]["fields"] = true.into();
+    let path = write_profile(tmp, &v);
+    let dir = tmp.join("runs/full");
+    let c = eisph_cmd(
+        1,
+        &[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--quiet",
+            "--inject-failure",
+            "disk:200000",
+        ],
+        tmp,
+    );
+    let e = exec(c, Duration::from_secs(60));
+    let mut r = expect_error(&e, 1, "fields.csv");
+    let leftovers: Vec<String> = walk(&dir)
+        .into_iter()
+        .filter(|p| p.ends_with(".tmp"))
+        .collect();
+    if r.0 == ClearError && (metrics(&dir)["status"] != "failed" || !leftovers.is_empty()) {
+        r = (
+            SilentWrong,
+            format!(
+                "status {}, left {leftovers:?}; {}",
+                metrics(&dir)["status"],
+                r.1
+            ),
+        );
+    }
+    out.push(check("a disk that fills while fields.csv is written", r));
+    // A temporary file a killed run left behind is swept.
+    let sdir = completed_run(tmp, "stale");
+    let stale = sdir.join(".checkpoint.bin.99999.tmp");
+    std::fs::write(&stale, vec![0u8; 1 << 20]).unwrap();
+    edit_json(&sdir.join("profile.json"), |p| {
+        p["time"]["end_time"] = 0.06.into()
+    });
+    let e = resume(tmp, &sdir);
+    out.push(check(
+        "a stale temporary file at resume",
+        (
+            if e.code == Some(0) && !stale.exists() {
+                Handled
+            } else {
+                SilentWrong
+            },
+            e.text,
+        ),
+    ));
+    // Signals: SIGINT and SIGHUP as SIGTERM, N = 1; SIGTERM to a solver rank, N = 2.
+    for (what, n, sigs, rank) in [
+        ("SIGINT", 1, vec![libc::SIGINT], 0),
+        ("SIGHUP", 1, vec![libc::SIGHUP], 0),
+        ("SIGTERM to solver rank 1", 2, vec![libc::SIGTERM], 1),
+    ] {
+        let name = format!("sig{}", what.split_whitespace().count() + sigs[0] as usize);
+        let (e, dir) = signalled(tmp, &name, n, &sigs, rank);
+        let m = metrics(&dir);
+        let ck = eisph::output::checkpoint::Checkpoint::load(&dir.join("checkpoint.bin"));
+        let stopped = e.code == Some(1)
+            && m["status"] == "terminated"
+            && ck
+                .as_ref()
+                .is_ok_and(|c| c.step == m["steps"].as_u64().unwrap_or(0));
+        let r = if e.timed_out {
+            Hang
+        } else if !stopped {
+            DataLost
+        } else {
+            let e2 = exec(
+                eisph_cmd(
+                    n,
+                    &["run", "--resume", dir.to_str().unwrap(), "--quiet"],
+                    tmp,
+                ),
+                Duration::from_secs(120),
+            );
+            let m = metrics(&dir);
+            if e2.code == Some(0) && m["status"] == "completed" && m["end_time"] == 3.0 {
+                Handled
+            } else {
+                SilentWrong
+            }
+        };
+        out.push(check(
+            format!("{what}: checkpoint, stop, resume to the end"),
+            (r, e.text),
+        ));
+    }
+    // A second signal ends the run at once.
+    let (e, _) = signalled(tmp, "sigtwice", 1, &[libc::SIGINT, libc::SIGINT], 0);
+    out.push(check(
+        "two SIGINTs: the second ends the run at once",
+        (
+            if e.timed_out {
+                Hang
+            } else if e.code == Some(1) {
+                Handled
+            } else {
+                UnclearError
+            },
+            e.text,
+        ),
+    ));
+    out
+}
+
+fn walk(dir: &Path) -> Vec<String> {
+    let mut v = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                v.extend(walk(&p));
+            } else {
+                v.push(p.display().to_string());
+            }
+        }
+    }
+    v
+}
