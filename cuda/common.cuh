@@ -12,6 +12,9 @@
 #define ROW_DUMMY_DIRICHLET 2
 #define ROW_DUMMY_NEUMANN 3
 #define ROW_PIN 4
+// Rows of the polynomial wall closure and the manufactured flow: the CUDA backend refuses
+// both, so no kernel reads this code.
+#define ROW_DUMMY_MOMENTUM 5
 
 // Up to 3 components; 2D kernels leave the third null.
 struct Vec3 {

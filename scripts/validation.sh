@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
 # tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
-# tolerance tolerance-bound (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# tolerance tolerance-bound manufactured (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
 # run the paper's operators (operators.gradient_correction = none) and the
 # lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
-# tolerance 25 min, tolerance-bound 40 min.
+# tolerance 25 min, tolerance-bound 40 min, manufactured 10 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,6 +17,14 @@ E=${EISPH:-target/release/eisph}
 R2=1.4142135623730951 R3=1.7320508075688772
 run_case() {
   case "$1" in
+  manufactured)  # no-slip walls: the three operator sets, the paper's and the incremental
+    # boundary data (profiles/validation/mms2d-*.json), dp 0.04 ... 0.01
+    for bd in paper incremental; do
+      $E sweep profiles/validation/mms2d-$bd.json --dp 0.04,0.02,0.01 \
+        --operators none,lattice,fourth_order --out runs/validation/mms2d-$bd
+      mkdir -p docs/validation/mms2d
+      cp runs/validation/mms2d-$bd/sweep.md docs/validation/mms2d/$bd.md
+    done ;;
   tgv)  # Fig. 7 and 8: 2D Taylor-Green, Re 1000, t = 1, dp 0.04 ... 0.005
     $E sweep profiles/validation/tgv2d-t1.json --dp 0.04,0.02,0.01,0.005 \
       --operators none,lattice --out runs/validation/tgv2d-t1
@@ -165,8 +173,8 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured)
 for c in "${cases[@]}"; do run_case "$c"; done

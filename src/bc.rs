@@ -9,6 +9,18 @@
 //! | AnalyticExactState | u_exact(x_W, t) | u_D = u_exact(x_D, t)   | p_W = p_exact(x_W, t)     | p_D = p_exact(x_D, t) (exact)                 |
 //! | NoSlip    | 0                    | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
 //! | Lid       | (lid(x_W), 0, 0)     | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
+//! | AnalyticPolynomial | u_exact(x_W, t) | u_D = Σ_j e_j u_j (degree 4) | p_W = p_exact(x_W, t) | p_D = Σ_j e_j p_j (degree 4, Dirichlet)     |
+//! | NoSlipPolynomial | 0             | u_D = Σ_j e_j u_j (degree 4) | PPE row (wall is solved) | p_D = p_I + 2 v·∇p_W, ∇p_W from momentum   |
+//! | LidPolynomial | (lid(x_W), 0, 0) | u_D = Σ_j e_j u_j (degree 4) | PPE row (wall is solved) | p_D = p_I + 2 v·∇p_W, ∇p_W from momentum   |
+//!
+//! The polynomial rows (`operators.wall_closure = "polynomial"`) read the dummy's line
+//! u_j = u(x_W − j v), v = x_D − x_W, j = 0 … 4 (j = 0 the wall, j = 1 I), and take the
+//! value at x_W + v of the degree-4 polynomial through them: e = (5, −10, 10, −5, 1).
+//! The Neumann rows keep the mirror's form, p_D = p_I + 2 v·∇p_W (m = (0, 1), see
+//! [`NEUMANN_WEIGHTS`] for why not a higher degree), with ∇p_W = ρ(g + ν∇²u_W), the
+//! momentum balance at a wall at rest (uniform tangential motion included: u·∇u = 0
+//! there), ν∇²u_W the SPH Laplacian at the wall; eq. 12 keeps only ρg. Corners take the
+//! same rows along their line through the corner particle.
 //!
 //! n is the outward unit normal (x_D − x_W)/Δξ and Δξ = |x_D − x_W|. The Neumann value is
 //! ∂p/∂n = ρ g·n, the wall-normal momentum balance at a wall at rest (zero without body
@@ -27,7 +39,7 @@
 
 use crate::flows::{Flow, FlowKind};
 use crate::lattice::{Kind, Lattice};
-use crate::profile::DummyVelocityMode;
+use crate::profile::{DummyVelocityMode, WallClosure};
 
 /// The kind of boundary a wall particle lies on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,7 +49,19 @@ pub enum Boundary {
     AnalyticExactState,
     NoSlip,
     Lid,
+    AnalyticPolynomial,
+    NoSlipPolynomial,
+    LidPolynomial,
 }
+
+/// The degree-4 extrapolation weights e_j of the polynomial rows (module doc).
+pub const POLYNOMIAL_WEIGHTS: [f64; 5] = [5.0, -10.0, 10.0, -5.0, 1.0];
+/// The polynomial closure's Neumann rows: weights m_j on p_0, p_1 and on the slope v·∇p_W,
+/// p_D = p_I + 2 v·∇p_W, the mirror's form with the momentum balance's slope. The
+/// degree-4 rows (m = (−10/3, 6, −2, 1/3), slope weight 4) and the degree-3 ones
+/// ((−3/2, 3, −1/2), 3) stall BoomerAMG-GMRES: on the manufactured flow at dp = 0.04 the
+/// first solve's residual stays at 6e-2 (8e-2) after 500 iterations.
+pub const NEUMANN_WEIGHTS: ([f64; 2], f64) = ([0.0, 1.0], 2.0);
 
 /// Velocity at a wall particle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,6 +78,8 @@ pub enum DummyVelocity {
     Exact,
     /// u_D = 2u_W − u_I (eq. 11).
     Extrapolated,
+    /// u_D = Σ_j e_j u_j along the dummy's line ([`POLYNOMIAL_WEIGHTS`]).
+    Polynomial,
 }
 
 /// Pressure at a wall particle and in its dummies' rows.
@@ -65,6 +91,21 @@ pub enum PressureBc {
     Neumann,
     /// p_W and p_D given.
     Exact,
+    /// p_W given, p_D = Σ_j e_j p_j along the dummy's line.
+    DirichletPolynomial,
+    /// The wall solves the PPE; p_D from the Neumann polynomial and the wall's momentum
+    /// balance ([`NEUMANN_WEIGHTS`]).
+    NeumannPolynomial,
+}
+
+impl PressureBc {
+    /// Whether the wall particle solves the PPE (a Neumann wall).
+    pub fn wall_solves(self) -> bool {
+        match self {
+            PressureBc::Neumann | PressureBc::NeumannPolynomial => true,
+            PressureBc::Dirichlet | PressureBc::Exact | PressureBc::DirichletPolynomial => false,
+        }
+    }
 }
 
 /// One row of the table.
@@ -103,29 +144,51 @@ pub fn rule(b: Boundary) -> Rule {
             dummy_velocity: DummyVelocity::Extrapolated,
             pressure: PressureBc::Neumann,
         },
+        Boundary::AnalyticPolynomial => Rule {
+            velocity: WallVelocity::Exact,
+            dummy_velocity: DummyVelocity::Polynomial,
+            pressure: PressureBc::DirichletPolynomial,
+        },
+        Boundary::NoSlipPolynomial => Rule {
+            velocity: WallVelocity::Zero,
+            dummy_velocity: DummyVelocity::Polynomial,
+            pressure: PressureBc::NeumannPolynomial,
+        },
+        Boundary::LidPolynomial => Rule {
+            velocity: WallVelocity::Lid,
+            dummy_velocity: DummyVelocity::Polynomial,
+            pressure: PressureBc::NeumannPolynomial,
+        },
     }
 }
 
 /// The boundary a wall particle lies on, for a flow.
 pub fn boundary_of<const D: usize>(flow: &Flow, lat: &Lattice<D>, wall: usize) -> Boundary {
     debug_assert_eq!(lat.kind[wall], Kind::Wall);
+    let poly = flow.closure == WallClosure::Polynomial;
     match flow.case {
-        FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => match flow.dummy_velocity {
-            DummyVelocityMode::Extrapolated => Boundary::Analytic,
-            DummyVelocityMode::Exact => Boundary::AnalyticExactDummies,
-            DummyVelocityMode::ExactState => Boundary::AnalyticExactState,
-        },
+        FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => {
+            match (flow.dummy_velocity, poly) {
+                (DummyVelocityMode::Extrapolated, false) => Boundary::Analytic,
+                (DummyVelocityMode::Extrapolated, true) => Boundary::AnalyticPolynomial,
+                (DummyVelocityMode::Exact, _) => Boundary::AnalyticExactDummies,
+                (DummyVelocityMode::ExactState, _) => Boundary::AnalyticExactState,
+            }
+        }
         FlowKind::Cavity { .. } => {
             let top = D - 1;
             let on_lid = lat.on_face(wall, top, true);
             let on_side = (0..D)
                 .any(|a| lat.on_face(wall, a, false) || (a != top && lat.on_face(wall, a, true)));
-            if on_lid && !on_side {
-                Boundary::Lid
-            } else {
-                Boundary::NoSlip
+            match (on_lid && !on_side, poly) {
+                (true, false) => Boundary::Lid,
+                (true, true) => Boundary::LidPolynomial,
+                (false, false) => Boundary::NoSlip,
+                (false, true) => Boundary::NoSlipPolynomial,
             }
         }
+        FlowKind::Manufactured { .. } if poly => Boundary::NoSlipPolynomial,
+        FlowKind::Manufactured { .. } => Boundary::NoSlip,
     }
 }
 
@@ -156,7 +219,7 @@ impl Boundaries {
     pub fn all_neumann(&self) -> bool {
         self.walls
             .iter()
-            .all(|(_, b)| rule(*b).pressure == PressureBc::Neumann)
+            .all(|(_, b)| rule(*b).pressure.wall_solves())
     }
 }
 
@@ -206,12 +269,42 @@ pub fn apply_velocity<const D: usize>(
             u[a][w] = v[a] + add[a];
         }
     }
-    for (d, b) in lat.dummies.iter().zip(&bnd.dummies) {
+    set_dummies(lat, bnd, flow, u, t, pressure);
+}
+
+/// Set every dummy by its rule from the walls' and the fluid's values (the second half of
+/// [`apply_velocity`]).
+pub fn set_dummies<const D: usize>(
+    lat: &Lattice<D>,
+    bnd: &Boundaries,
+    flow: &Flow,
+    u: &mut [Vec<f64>; D],
+    t: f64,
+    pressure: PressureTerm,
+) {
+    let term = |x: &[f64; D]| -> [f64; D] {
+        match pressure.and_then(|(dt, tp)| Some((dt, flow.exact_pressure_gradient::<D>(x, tp)?))) {
+            Some((dt, g)) => g.map(|v| dt * v),
+            None => [0.0; D],
+        }
+    };
+    for (k, (d, b)) in lat.dummies.iter().zip(&bnd.dummies).enumerate() {
         let (i, w, s) = (d.dummy as usize, d.wall as usize, d.interp as usize);
         match rule(*b).dummy_velocity {
             DummyVelocity::Extrapolated => {
                 for ua in u.iter_mut() {
                     ua[i] = 2.0 * ua[w] - ua[s];
+                }
+            }
+            DummyVelocity::Polynomial => {
+                let line = &lat.lines[k];
+                let e = POLYNOMIAL_WEIGHTS;
+                for ua in u.iter_mut() {
+                    let mut v = e[0] * ua[w];
+                    for (ej, &j) in e[1..].iter().zip(line) {
+                        v += ej * ua[j as usize];
+                    }
+                    ua[i] = v;
                 }
             }
             DummyVelocity::Exact => {
@@ -275,6 +368,60 @@ mod tests {
         apply_velocity(&lat, &bnd, &flow, &mut a, 0.0, None);
         apply_velocity(&lat, &bnd, &flow, &mut b, 0.0, Some((dt, tp)));
         assert_eq!(a, b);
+    }
+
+    /// The polynomial closure reproduces every polynomial of total degree 4 on each dummy
+    /// (face layers and corners alike: a corner's line through its corner particle is a
+    /// line too), to rounding; eq. 11 only linear ones.
+    #[test]
+    fn polynomial_closure_reproduces_degree_four() {
+        let mut lat = Lattice::<2>::new(0.05, [20, 20], 3);
+        lat.build_lines().unwrap();
+        let p = |x: &[f64; 2]| {
+            let (a, b) = (x[0] - 0.3, x[1] + 0.2);
+            1.0 + a - 2.0 * b + a * b + 3.0 * a * a * b * b - a.powi(4) + 0.5 * b.powi(3) * a
+        };
+        for (closure, exact_to) in [
+            (WallClosure::Polynomial, 1e-12),
+            (WallClosure::Mirror, -1.0),
+        ] {
+            let flow = Flow {
+                closure,
+                ..crate::test_support::cavity_flow()
+            };
+            let bnd = Boundaries::new(&flow, &lat);
+            let mut u = [vec![0.0; lat.len()], vec![0.0; lat.len()]];
+            for i in 0..lat.len() {
+                if lat.kind[i] != Kind::Dummy {
+                    u[0][i] = p(&lat.x(i));
+                }
+            }
+            set_dummies(&lat, &bnd, &flow, &mut u, 0.0, None);
+            let worst = lat
+                .dummies
+                .iter()
+                .map(|d| (u[0][d.dummy as usize] - p(&lat.x(d.dummy as usize))).abs())
+                .fold(0.0, f64::max);
+            if exact_to > 0.0 {
+                assert!(worst < exact_to, "polynomial closure misses by {worst}");
+                let corner = lat.index([-3, -2]);
+                let k = lat
+                    .dummies
+                    .iter()
+                    .position(|d| d.dummy as usize == corner)
+                    .unwrap();
+                assert_eq!(
+                    lat.lines[k][0] as usize,
+                    lat.index([3, 2]),
+                    "the corner's line"
+                );
+            } else {
+                assert!(worst > 1e-3, "eq. 11 is only linear: {worst}");
+            }
+        }
+        // Too coarse a lattice for the lines is an error, not a panic.
+        let mut coarse = Lattice::<2>::new(0.1, [10, 10], 3);
+        assert!(coarse.build_lines().unwrap_err().contains("at least 12"));
     }
 
     #[test]

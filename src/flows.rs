@@ -3,7 +3,7 @@
 //! Known typos in the paper's text, corrected here: eq. 16–18 decay as e^(−3νk²t) (the
 //! paper prints k³), and eq. 10's body force enters with the sign of eq. 7.
 
-use crate::profile::{Case, DummyVelocityMode, LidProfile, Profile};
+use crate::profile::{Case, DummyVelocityMode, LidProfile, Profile, WallClosure};
 
 /// Everything the boundary conditions and errors need to know about the case.
 #[derive(Debug, Clone, Copy)]
@@ -17,6 +17,10 @@ pub struct Flow {
     pub length: f64,
     /// Dummy velocity rule of analytic boundaries.
     pub dummy_velocity: DummyVelocityMode,
+    /// How the dummies close the walls (`operators.wall_closure`).
+    pub closure: WallClosure,
+    /// u* on the walls gets (Δt/ρ)∇pⁿ (`time.boundary_data = "incremental"`).
+    pub incremental: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -33,6 +37,10 @@ pub enum FlowKind {
     Cavity {
         lid: LidProfile,
         speed: f64,
+    },
+    /// The manufactured flow of [`Case::Manufactured`], amplitude period T.
+    Manufactured {
+        period: f64,
     },
 }
 
@@ -66,6 +74,10 @@ impl Flow {
                 },
                 DummyVelocityMode::Extrapolated,
             ),
+            Case::Manufactured { period } => (
+                FlowKind::Manufactured { period },
+                DummyVelocityMode::Extrapolated,
+            ),
         };
         Flow {
             case,
@@ -73,6 +85,8 @@ impl Flow {
             rho: p.fluid.density,
             length: p.domain.length[0],
             dummy_velocity,
+            closure: p.operators.wall_closure,
+            incremental: p.time.boundary_data == crate::profile::BoundaryData::Incremental,
         }
     }
 
@@ -101,7 +115,9 @@ impl Flow {
     /// Whether an analytic solution exists (errors are then reported).
     pub fn has_exact(&self) -> bool {
         match self.case {
-            FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => true,
+            FlowKind::TaylorGreen { .. }
+            | FlowKind::Antuono { .. }
+            | FlowKind::Manufactured { .. } => true,
             FlowKind::Cavity { .. } => false,
         }
     }
@@ -109,7 +125,50 @@ impl Flow {
     /// Whether the pressure is fixed absolutely (Dirichlet somewhere) rather than up to a
     /// constant; a pinned cavity is absolute only relative to the pin.
     pub fn pressure_is_absolute(&self) -> bool {
-        self.has_exact()
+        match self.case {
+            FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => true,
+            FlowKind::Cavity { .. } | FlowKind::Manufactured { .. } => false,
+        }
+    }
+
+    /// The amplitude a(t) = 1 + ½ sin(2πt/T) of the manufactured flow and its derivative.
+    fn amplitude(period: f64, t: f64) -> (f64, f64) {
+        let w = 2.0 * std::f64::consts::PI / period;
+        (1.0 + 0.5 * (w * t).sin(), 0.5 * w * (w * t).cos())
+    }
+
+    /// The body force f(x, t) that makes the manufactured field an exact solution:
+    /// f = ∂u/∂t + (u·∇)u + ∇p/ρ − ν∇²u, in closed form; None for the other flows.
+    pub fn body_force_at<const D: usize>(&self, x: &[f64; D], t: f64) -> Option<[f64; D]> {
+        let FlowKind::Manufactured { period } = self.case else {
+            return None;
+        };
+        let c = std::f64::consts::PI;
+        let (a, da) = Self::amplitude(period, t);
+        let (sx, cx, sy, cy) = (
+            (c * x[0]).sin(),
+            (c * x[0]).cos(),
+            (c * x[1]).sin(),
+            (c * x[1]).cos(),
+        );
+        let (s2x, c2x, s2y, c2y) = (
+            2.0 * sx * cx,
+            cx * cx - sx * sx,
+            2.0 * sy * cy,
+            cy * cy - sy * sy,
+        );
+        let (sqx, sqy) = (sx * sx, sy * sy);
+        let u = a * sqx * s2y;
+        let v = -a * s2x * sqy;
+        let (ux, uy) = (a * c * s2x * s2y, 2.0 * a * c * sqx * c2y);
+        let (vx, vy) = (-2.0 * a * c * c2x * sqy, -a * c * s2x * s2y);
+        let lap_u = 2.0 * a * c * c * c2x * s2y - 4.0 * a * c * c * sqx * s2y;
+        let lap_v = 4.0 * a * c * c * s2x * sqy - 2.0 * a * c * c * s2x * c2y;
+        let (px, py) = (-a * a * c * sx * sy, a * a * c * cx * cy);
+        let mut f = [0.0; D];
+        f[0] = da * sqx * s2y + u * ux + v * uy + px - self.nu * lap_u;
+        f[1] = -da * s2x * sqy + u * vx + v * vy + py - self.nu * lap_v;
+        Some(f)
     }
 
     /// The analytic velocity and pressure at x and t, where they exist (D = 2 or 3).
@@ -143,6 +202,20 @@ impl Flow {
                 let p = -self.rho / 2.0 * u.iter().map(|v| v * v).sum::<f64>();
                 Some((u, p))
             }
+            FlowKind::Manufactured { period } => {
+                let c = std::f64::consts::PI;
+                let (a, _) = Self::amplitude(period, t);
+                let (sx, cx, sy, cy) = (
+                    (c * x[0]).sin(),
+                    (c * x[0]).cos(),
+                    (c * x[1]).sin(),
+                    (c * x[1]).cos(),
+                );
+                let mut u = [0.0; D];
+                u[0] = a * sx * sx * 2.0 * sy * cy;
+                u[1] = -a * 2.0 * sx * cx * sy * sy;
+                Some((u, self.rho * a * a * cx * sy))
+            }
             FlowKind::Cavity { .. } => None,
         }
     }
@@ -158,7 +231,7 @@ impl Flow {
     ) -> Option<[f64; D]> {
         let k = match self.case {
             FlowKind::TaylorGreen { k } | FlowKind::Antuono { k, .. } => k,
-            FlowKind::Cavity { .. } => return None,
+            FlowKind::Cavity { .. } | FlowKind::Manufactured { .. } => return None,
         };
         let eps = 1e-3 / k;
         let p = |a: usize, s: f64| {
@@ -179,6 +252,9 @@ impl Flow {
         match self.case {
             FlowKind::TaylorGreen { k } => (-2.0 * self.nu * k * k * t).exp(),
             FlowKind::Antuono { k, .. } => (-3.0 * self.nu * k * k * t).exp(),
+            FlowKind::Manufactured { period } => {
+                Self::amplitude(period, t).0 / Self::amplitude(period, 0.0).0
+            }
             FlowKind::Cavity { .. } => 1.0,
         }
     }
@@ -189,6 +265,9 @@ impl Flow {
         match self.case {
             FlowKind::TaylorGreen { k } => Some((-4.0 * self.nu * k * k * t).exp()),
             FlowKind::Antuono { k, .. } => Some((-6.0 * self.nu * k * k * t).exp()),
+            FlowKind::Manufactured { period } => {
+                Some((Self::amplitude(period, t).0 / Self::amplitude(period, 0.0).0).powi(2))
+            }
             FlowKind::Cavity { .. } => None,
         }
     }
@@ -208,7 +287,9 @@ impl Flow {
                     v
                 }
             },
-            FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => 0.0,
+            FlowKind::TaylorGreen { .. }
+            | FlowKind::Antuono { .. }
+            | FlowKind::Manufactured { .. } => 0.0,
         }
     }
 }
@@ -289,6 +370,8 @@ mod tests {
             rho: 1.3,
             length: 1.0,
             dummy_velocity: DummyVelocityMode::Extrapolated,
+            closure: WallClosure::Mirror,
+            incremental: false,
         };
         let psi = (0.0f64).acos();
         let an = Flow {
@@ -302,9 +385,21 @@ mod tests {
             rho: 1.0,
             length: 1.0,
             dummy_velocity: DummyVelocityMode::Extrapolated,
+            closure: WallClosure::Mirror,
+            incremental: false,
         };
         residual::<2>(&tg);
         residual::<3>(&an);
+        let mms = Flow {
+            case: FlowKind::Manufactured { period: 0.7 },
+            ..tg
+        };
+        residual::<2>(&mms);
+        // No slip on every wall, and the pressure's slope at the wall is not zero there.
+        for x in [[0.0, 0.37], [1.0, 0.81], [0.42, 0.0], [0.66, 1.0]] {
+            let (u, _) = mms.exact::<2>(&x, 0.3).unwrap();
+            assert!(u.iter().all(|v| v.abs() < 1e-15), "{u:?} at {x:?}");
+        }
     }
 
     fn residual<const D: usize>(f: &Flow) {
@@ -333,7 +428,8 @@ mod tests {
                 lap += (up - 2.0 * u0[c] + um) / (e * e);
             }
             let dpdx = (u(shift(c, e), t).1 - u(shift(c, -e), t).1) / (2.0 * e);
-            let r = dudt + adv + dpdx / f.rho - f.nu * lap;
+            let force = f.body_force_at::<D>(&x0, t).map_or(0.0, |g| g[c]);
+            let r = dudt + adv + dpdx / f.rho - f.nu * lap - force;
             assert!(r.abs() < 1e-4, "momentum residual {r} in component {c}");
         }
     }

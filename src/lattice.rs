@@ -31,6 +31,10 @@ pub struct Dummy {
     pub interp: u32,
 }
 
+/// Points of a dummy's line into the fluid that the polynomial wall closure reads
+/// (`operators.wall_closure`): W − j(x_D − x_W) for j = 1 ..= LINE (j = 1 is I).
+pub const LINE: usize = crate::profile::WALL_LINE_POINTS;
+
 /// The lattice of a box domain in D dimensions, or one partition's part of it.
 ///
 /// A partition's lattice ([`Lattice::restrict`]) holds its core particles first, then its
@@ -52,6 +56,9 @@ pub struct Lattice<const D: usize> {
     pub kind: Vec<Kind>,
     /// Every (owned) dummy with its W and I, in index order.
     pub dummies: Vec<Dummy>,
+    /// Each dummy's line W − j(x_D − x_W), j = 1 ..= [`LINE`] (indices as `dummies`'),
+    /// in the order of `dummies`; empty unless [`Lattice::build_lines`] ran.
+    pub lines: Vec<[u32; LINE]>,
     /// Particles this lattice computes: all of them, or a partition's core.
     pub owned: usize,
     /// Global index of each local particle; empty on the global lattice (identity).
@@ -97,6 +104,7 @@ impl<const D: usize> Lattice<D> {
             pos: std::array::from_fn(|_| Vec::new()),
             kind: Vec::new(),
             dummies: Vec::new(),
+            lines: Vec::new(),
             owned: total,
             global: Vec::new(),
         };
@@ -183,6 +191,7 @@ impl<const D: usize> Lattice<D> {
         let pos = std::array::from_fn(|a| order.iter().map(|&g| self.pos[a][g as usize]).collect());
         let kind = order.iter().map(|&g| self.kind[g as usize]).collect();
         let mut dummies = Vec::new();
+        let mut lines = Vec::new();
         for (l, &g) in order[..owned].iter().enumerate() {
             if self.kind[g as usize] != Kind::Dummy {
                 continue;
@@ -202,6 +211,13 @@ impl<const D: usize> Lattice<D> {
                 wall: find(d.wall, "wall")?,
                 interp: find(d.interp, "interpolation")?,
             });
+            if let Some(line) = self.lines.get(k) {
+                let mut l = [0u32; LINE];
+                for (m, &g) in l.iter_mut().zip(line) {
+                    *m = find(g, "wall closure's line")?;
+                }
+                lines.push(l);
+            }
         }
         Ok(Lattice {
             dp: self.dp,
@@ -212,9 +228,37 @@ impl<const D: usize> Lattice<D> {
             pos,
             kind,
             dummies,
+            lines,
             owned,
             global: order.to_vec(),
         })
+    }
+
+    /// Fill [`Lattice::lines`] (the global lattice): fails where a line leaves the
+    /// fluid, on a lattice with fewer than LINE · m cells along an axis.
+    pub fn build_lines(&mut self) -> Result<(), String> {
+        debug_assert!(self.is_global());
+        let mut lines = Vec::with_capacity(self.dummies.len());
+        for d in &self.dummies {
+            let (cd, cw) = (self.coords(d.dummy as usize), self.coords(d.wall as usize));
+            let mut l = [0u32; LINE];
+            for (j, slot) in l.iter_mut().enumerate() {
+                let c: [i64; D] = std::array::from_fn(|a| cw[a] - (j as i64 + 1) * (cd[a] - cw[a]));
+                if (0..D).any(|a| c[a] < 0 || c[a] > self.cells[a] as i64) {
+                    let need = LINE * self.layers;
+                    return Err(format!(
+                        "the polynomial wall closure reads {LINE} points along each dummy's \
+                         line into the fluid, {need} cells deep with {} dummy layers: the \
+                         lattice has {:?} cells, it needs at least {need} along every axis",
+                        self.layers, self.cells
+                    ));
+                }
+                *slot = self.index(c) as u32;
+            }
+            lines.push(l);
+        }
+        self.lines = lines;
+        Ok(())
     }
 
     fn classify(&self, c: [i64; D]) -> Kind {

@@ -3,7 +3,7 @@
 use crate::flows::{Flow, FlowKind};
 use crate::lattice::Lattice;
 use crate::neighbours::Neighbours;
-use crate::profile::{DummyVelocityMode, LidProfile};
+use crate::profile::{DummyVelocityMode, LidProfile, WallClosure};
 
 /// A 2D unit-square lattice of spacing dp with ⌈2 h/dp⌉ dummy layers, and its neighbours.
 pub fn grid2(dp: f64, h_over_dp: f64) -> (Lattice<2>, Neighbours) {
@@ -25,6 +25,8 @@ pub fn cavity_flow() -> Flow {
         rho: 1.0,
         length: 1.0,
         dummy_velocity: DummyVelocityMode::Extrapolated,
+        closure: WallClosure::Mirror,
+        incremental: false,
     }
 }
 
@@ -38,6 +40,8 @@ pub fn tg_flow() -> Flow {
         rho: 1.0,
         length: 1.0,
         dummy_velocity: DummyVelocityMode::Extrapolated,
+        closure: WallClosure::Mirror,
+        incremental: false,
     }
 }
 

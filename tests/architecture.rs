@@ -35,12 +35,10 @@ const LAYERS: &[&str] = &[
 const MAX_LINES: usize = 600;
 
 /// Files whose one job is longer: (path, why).
-const LONG: &[(&str, &str)] = &[
-    (
-        "src/backend/cuda/device.rs",
-        "the device layer over cudarc's driver API: context, streams, events, buffers",
-    ),
-];
+const LONG: &[(&str, &str)] = &[(
+    "src/backend/cuda/device.rs",
+    "the device layer over cudarc's driver API: context, streams, events, buffers",
+)];
 
 fn files(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {

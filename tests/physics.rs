@@ -121,3 +121,35 @@ fn antuono_3d_converges() {
     assert!(ou >= 1.5, "velocity order {ou}: {errs:?}");
     assert!(op >= 1.5, "pressure order {op}: {errs:?}");
 }
+
+/// The manufactured flow with no-slip walls (profiles/mms2d.json, t = 0.25, the lattice
+/// set, eq. 11–12 walls): with `time.boundary_data = "incremental"` the velocity and the
+/// pressure converge at second order between dp = 0.04 and 0.02 (measured 2.0 and 2.1
+/// with the fourth-order set), and the error at dp = 0.02 is below that of the paper's
+/// boundary data, whose O(Δt) wall layer the incremental data removes.
+#[test]
+fn manufactured_flow_converges_with_its_walls() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut errs = std::collections::BTreeMap::new();
+    for bd in ["paper", "incremental"] {
+        for dp in [0.04, 0.02] {
+            let v = common::profile_with("mms2d", |v| {
+                v["name"] = format!("mms-{bd}-{dp}").into();
+                v["particles"]["dp"] = dp.into();
+                v["operators"]["gradient_correction"] = "lattice".into();
+                v["operators"]["wall_closure"] = "mirror".into();
+                v["time"]["boundary_data"] = bd.into();
+            });
+            let m = common::run_profile(tmp.path(), &v);
+            errs.insert(
+                (bd, (dp * 100.0) as u32),
+                (l2(&m, "velocity_l2"), l2(&m, "pressure_l2")),
+            );
+        }
+    }
+    eprintln!("manufactured flow errors: {errs:?}");
+    let (c, f) = (errs[&("incremental", 4)], errs[&("incremental", 2)]);
+    assert!(order(c.0, f.0) >= 1.8, "velocity order: {errs:?}");
+    assert!(order(c.1, f.1) >= 1.8, "pressure order: {errs:?}");
+    assert!(f.0 < errs[&("paper", 2)].0, "{errs:?}");
+}

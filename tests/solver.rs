@@ -32,6 +32,8 @@ fn dirichlet_ppe(dp: f64, corr: GradientCorrection) -> (Lattice<2>, Ppe) {
         rho: 1.0,
         length: 1.0,
         dummy_velocity: eisph::profile::DummyVelocityMode::Extrapolated,
+        closure: eisph::profile::WallClosure::Mirror,
+        incremental: false,
     };
     let bnd = Boundaries::new(&flow, &lat);
     let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);
@@ -53,7 +55,7 @@ fn manufactured(
             RowKind::Laplace => ppe.value[i] * exact(lat.x(i)).1,
             RowKind::ExactDirichlet => exact(lat.x(i)).0,
             RowKind::DummyDirichlet => 0.0,
-            RowKind::DummyNeumann | RowKind::Pin => ppe.value[i],
+            RowKind::DummyNeumann | RowKind::DummyMomentum | RowKind::Pin => ppe.value[i],
         })
         .collect();
     let mut solver = PpeSolver::new(Arc::clone(lib), comm, ppe.local_rows(), opts).unwrap();

@@ -27,6 +27,8 @@ pub struct CpuBackend<'a, const D: usize, S = Vec<f64>> {
     pub change: f64,
     /// The velocity at the start of a multi-stage step ([`Backend::keep_step_start`]).
     pub start: Option<[Vec<f64>; D]>,
+    /// Δt of the step under way (the incremental boundary data's factor).
+    pub last_dt: f64,
 }
 
 impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
@@ -61,6 +63,7 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
             good: None,
             change: 0.0,
             start: None,
+            last_dt: 0.0,
         }
     }
 
@@ -121,15 +124,35 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
             Velocity::Intermediate => &mut self.ustar,
         };
         bc::apply_velocity(self.sph.lat, self.bnd, &self.flow, field, t, pressure);
+        if which == Velocity::Intermediate && self.flow.incremental {
+            // u*_W = u_bc + (Δt/ρ)∇pⁿ_W, then the dummies again from the corrected walls.
+            let f = (self.last_dt / self.flow.rho, &mut self.ustar);
+            for &(w, _) in &self.bnd.walls {
+                let g = self.sph.gradient(w as usize, &self.p);
+                for a in 0..D {
+                    f.1[a][w as usize] += f.0 * g[a];
+                }
+            }
+            bc::set_dummies(
+                self.sph.lat,
+                self.bnd,
+                &self.flow,
+                &mut self.ustar,
+                t,
+                pressure,
+            );
+        }
         Ok(())
     }
 
-    fn intermediate_velocity(&mut self, dt: f64, rows: Range<usize>) -> BackendResult<()> {
+    fn intermediate_velocity(&mut self, dt: f64, t: f64, rows: Range<usize>) -> BackendResult<()> {
+        self.last_dt = dt;
         let nu = self.flow.nu;
         let lat = self.sph.lat;
         for i in rows {
             if lat.kind[i] == Kind::Fluid {
-                let v = intermediate_velocity::at(self.sph, &self.u, nu, dt, i);
+                let f = self.flow.body_force_at::<D>(&lat.x(i), t);
+                let v = intermediate_velocity::at(self.sph, &self.u, nu, dt, f, i);
                 for a in 0..D {
                     self.ustar[a][i] = v[a];
                 }
@@ -139,7 +162,7 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
     }
 
     fn set_rhs(&mut self, dt: f64, t_next: f64, rows: Range<usize>) -> BackendResult<()> {
-        for i in rows {
+        for i in rows.clone() {
             self.rhs[i] = set_rhs::at(
                 self.sph,
                 self.ppe.kind[i],
@@ -150,6 +173,12 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
                 t_next,
                 i,
             );
+        }
+        for m in &self.ppe.momentum {
+            let i = m.row as usize;
+            if rows.contains(&i) {
+                self.rhs[i] += set_rhs::momentum(self.sph, m, &self.flow, &self.u, t_next);
+            }
         }
         Ok(())
     }

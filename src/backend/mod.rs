@@ -167,8 +167,8 @@ pub trait Backend<const D: usize> {
         t: f64,
         pressure: crate::bc::PressureTerm,
     ) -> BackendResult<()>;
-    /// Eq. 8 on the fluid rows of `rows`.
-    fn intermediate_velocity(&mut self, dt: f64, rows: Range<usize>) -> BackendResult<()>;
+    /// Eq. 8 on the fluid rows of `rows`, from the state at t.
+    fn intermediate_velocity(&mut self, dt: f64, t: f64, rows: Range<usize>) -> BackendResult<()>;
     /// The PPE right-hand side of `rows` for t^{n+1} = t_next.
     fn set_rhs(&mut self, dt: f64, t_next: f64, rows: Range<usize>) -> BackendResult<()>;
     /// Eq. 10 on the fluid rows of `rows` (walls and dummies take u*).

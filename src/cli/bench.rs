@@ -107,7 +107,7 @@ pub fn bench_case<const D: usize>(
     let mut solve = (0.0, 0u32);
     for r in 0..repeats {
         let t = Instant::now();
-        be.intermediate_velocity(dt, 0..n)?;
+        be.intermediate_velocity(dt, 0.0, 0..n)?;
         iv.push(t.elapsed().as_secs_f64());
         be.velocity_bc(Velocity::Intermediate, dt, None)?;
         let t = Instant::now();
@@ -269,7 +269,7 @@ pub fn bench_case_cuda<const D: usize>(
     let mut host = vec![0.0; n];
     for _ in 0..repeats {
         let (r, ms) = gpu
-            .time_ms(|| be.intermediate_velocity(dt, 0..n))
+            .time_ms(|| be.intermediate_velocity(dt, 0.0, 0..n))
             .map_err(cuda)?;
         r?;
         iv.push(ms * 1e-3);

@@ -55,6 +55,7 @@ pub struct RunOptions {
     pub trace: Option<std::path::PathBuf>,
     /// Set by a signal: checkpoint at the end of the step and stop.
     pub terminate: Option<Arc<AtomicBool>>,
+
     /// The rank timeout's floor (s; `--rank-timeout`, default
     /// [`super::watch::DEFAULT_SECONDS`]).
     pub rank_timeout: Option<f64>,
@@ -81,6 +82,19 @@ pub fn run(
     }
 }
 
+/// Why a profile runs on the CPU backend only, if it does: what the CUDA kernels lack.
+fn cpu_only(p: &Profile) -> Option<&'static str> {
+    if matches!(p.case, crate::profile::Case::Manufactured { .. }) {
+        Some("the manufactured flow's body-force field runs on the CPU backend only")
+    } else if p.operators.wall_closure == crate::profile::WallClosure::Polynomial {
+        Some("operators.wall_closure = \"polynomial\" runs on the CPU backend only")
+    } else if p.time.boundary_data == crate::profile::BoundaryData::Incremental {
+        Some("time.boundary_data = \"incremental\" runs on the CPU backend only")
+    } else {
+        None
+    }
+}
+
 fn run_dim<const D: usize>(
     p: &Profile,
     dir: &RunDir,
@@ -89,7 +103,15 @@ fn run_dim<const D: usize>(
 ) -> Result<RunOutcome, RunError> {
     let t0 = Instant::now();
     let n = world.size() as usize;
-    let backend = opts.backend.resolve()?;
+    let backend = match (opts.backend, cpu_only(p)) {
+        (BackendChoice::Cuda, Some(why)) => {
+            return Err(RunError::Usage(format!(
+                "--backend cuda: {why}; use --backend cpu"
+            )));
+        }
+        (BackendChoice::Auto, Some(_)) => BackendKind::Cpu,
+        _ => opts.backend.resolve()?,
+    };
     let plan = RunPlan::<D>::new(p, backend);
     let lat = super::plan::lattice::<D>(p)?;
     memory::checkpoint(stage::CREATE_PARTICLES, None);

@@ -185,7 +185,7 @@ impl<const D: usize> Coordinator<'_, D> {
                 });
                 files
             }
-            Case::TaylorGreen { .. } | Case::Antuono { .. } => {
+            Case::TaylorGreen { .. } | Case::Antuono { .. } | Case::Manufactured { .. } => {
                 output::lines::analytic_lines(self.lat, &self.plan.flow, u, pr, t)
             }
         };

@@ -351,18 +351,18 @@ mod tests {
                 let part = &dec.parts[k];
                 let [b0, b1] = part.boundary_rows();
                 bes[k]
-                    .intermediate_velocity(1e-3, part.inner.clone())
+                    .intermediate_velocity(1e-3, 0.0, part.inner.clone())
                     .unwrap();
                 if !in_order {
-                    bes[k].intermediate_velocity(1e-3, b0.clone()).unwrap();
-                    bes[k].intermediate_velocity(1e-3, b1.clone()).unwrap();
+                    bes[k].intermediate_velocity(1e-3, 0.0, b0.clone()).unwrap();
+                    bes[k].intermediate_velocity(1e-3, 0.0, b1.clone()).unwrap();
                 }
                 links[k]
                     .receive(&mut bes[k], HaloField::Velocity, 0)
                     .unwrap();
                 if in_order {
-                    bes[k].intermediate_velocity(1e-3, b0).unwrap();
-                    bes[k].intermediate_velocity(1e-3, b1).unwrap();
+                    bes[k].intermediate_velocity(1e-3, 0.0, b0).unwrap();
+                    bes[k].intermediate_velocity(1e-3, 0.0, b1).unwrap();
                 }
             }
             let finite = (0..2).all(|k| {

@@ -158,6 +158,21 @@ impl Decomposition {
                 }
             }
         }
+        // The polynomial closure's lines too (a first or last partition narrower than
+        // the lines' depth would split them).
+        for (du, line) in lat.dummies.iter().zip(&lat.lines) {
+            let k = d.owner(du.dummy as usize);
+            if let Some(&g) = line.iter().find(|&&g| d.owner(g as usize) != k) {
+                return Err(PartitionError(format!(
+                    "{n} partitions: the polynomial wall closure of the dummy at x = {:?} reads \
+                     the particle at x = {:?} in partition {}, outside its own partition {k}; \
+                     use fewer partitions",
+                    lat.x(du.dummy as usize),
+                    lat.x(g as usize),
+                    d.owner(g as usize)
+                )));
+            }
+        }
         Ok(d)
     }
 

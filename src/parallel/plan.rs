@@ -59,8 +59,13 @@ impl<const D: usize> RunPlan<D> {
 pub fn lattice<const D: usize>(p: &Profile) -> Result<Lattice<D>, RunError> {
     let _s = info_span!(stage::CREATE_PARTICLES).entered();
     let cells: [usize; D] = std::array::from_fn(|a| p.cells()[a]);
-    Lattice::<D>::try_new(p.particles.dp, cells, p.dummy_layers())
-        .map_err(|e| RunError::Profile(ProfileError::new("particles.dp", e)))
+    let mut lat = Lattice::<D>::try_new(p.particles.dp, cells, p.dummy_layers())
+        .map_err(|e| RunError::Profile(ProfileError::new("particles.dp", e)))?;
+    if p.operators.wall_closure == crate::profile::WallClosure::Polynomial {
+        lat.build_lines()
+            .map_err(|e| RunError::Profile(ProfileError::new("operators.wall_closure", e)))?;
+    }
+    Ok(lat)
 }
 
 /// The fixed geometry of a run: lattice and neighbour lists.

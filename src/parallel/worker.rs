@@ -442,7 +442,7 @@ fn drive<const D: usize, B: Backend<D>>(
                         &mut be,
                         HaloField::Velocity,
                         step,
-                        |be, r| be.intermediate_velocity(dt, r),
+                        |be, r| be.intermediate_velocity(dt, t, r),
                         &inner,
                         [&b0, &b1],
                     )?;

@@ -35,6 +35,26 @@ pub enum RowKind {
     DummyNeumann,
     /// the pin value (kept in `value`)
     Pin,
+    /// a Neumann dummy's slope term c v·∇p_W, rebuilt each step from the wall's momentum
+    /// balance ([`MomentumRow`]); `value` keeps its constant part c ρ v·g
+    DummyMomentum,
+}
+
+/// A Neumann dummy row whose right-hand side changes with the flow: c v·∇p_W with
+/// ∇p_W = ρ(g + f(x_W, t) + ν∇²u_W), f a body-force field (the manufactured flow) and the
+/// viscous term only for the polynomial closure (eq. 12 keeps ρg).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MomentumRow {
+    /// Local row (the dummy).
+    pub row: u32,
+    /// Local index of its wall particle.
+    pub wall: u32,
+    /// v = x_D − x_W (L_ref), the first D entries.
+    pub v: [f64; 3],
+    /// c: 2 for eq. 12, [`bc::NEUMANN_WEIGHTS`]' slope weight for the polynomial.
+    pub weight: f64,
+    /// Whether ν∇²u_W enters (the polynomial closure).
+    pub viscous: bool,
 }
 
 /// The assembled, row-scaled PPE.
@@ -50,6 +70,8 @@ pub struct Ppe {
     pub pin: Option<usize>,
     /// Global index of row 0.
     pub first: usize,
+    /// The [`RowKind::DummyMomentum`] rows, in row order.
+    pub momentum: Vec<MomentumRow>,
 }
 
 impl Ppe {
@@ -81,7 +103,7 @@ impl Ppe {
         let mut value = Vec::with_capacity(n);
         let two_over_rho = 2.0 / flow.rho;
         let mut lrow: Vec<(u32, f64)> = Vec::with_capacity(256);
-        rows(sph, bnd, flow, body_force, pin, |i, r| {
+        let momentum = rows(sph, bnd, flow, body_force, pin, |i, r| {
             let (k, v) = match r {
                 Row::Laplace => {
                     // The formula of cuda/ppe.cu's Laplace rows, term by term.
@@ -124,6 +146,7 @@ impl Ppe {
             value,
             pin: pin.map(|(p, _)| p),
             first: lat.global_index(0),
+            momentum,
         }
     }
 
@@ -147,7 +170,7 @@ impl Ppe {
         let mut value = Vec::with_capacity(n);
         let mut fixed = FixedEntries::default();
         let mut at = 0usize;
-        rows(sph, bnd, flow, body_force, pin, |i, r| {
+        let momentum = rows(sph, bnd, flow, body_force, pin, |i, r| {
             let (k, v, len) = match r {
                 Row::Laplace => (RowKind::Laplace, 0.0, sph.nb.of(i).len() + 1),
                 Row::Fixed(k, v, entries) => {
@@ -172,6 +195,7 @@ impl Ppe {
             value,
             pin: pin.map(|(p, _)| p),
             first: lat.global_index(0),
+            momentum,
         };
         (ppe, fixed)
     }
@@ -230,7 +254,8 @@ enum Row<'r> {
 }
 
 /// Walk the owned rows in order, telling each one's form (one place for the BC table's
-/// pressure rows, shared by the host and the device assembly).
+/// pressure rows, shared by the host and the device assembly); returns the rows whose
+/// right-hand side the flow rebuilds each step.
 fn rows<const D: usize>(
     sph: &Sph<'_, D>,
     bnd: &Boundaries,
@@ -238,12 +263,14 @@ fn rows<const D: usize>(
     body_force: Option<&[f64]>,
     pin: Option<(usize, f64)>,
     mut each: impl FnMut(usize, Row<'_>),
-) {
+) -> Vec<MomentumRow> {
+    let mut momentum = Vec::new();
+    let force_field = flow.body_force_at::<D>(&[0.0; D], 0.0).is_some();
     let lat: &Lattice<D> = sph.lat;
     let gl = |i: usize| lat.global_index(i) as u32;
     let mut wall_cursor = 0usize;
     let mut dummy_cursor = 0usize;
-    let mut row: Vec<(u32, f64)> = Vec::with_capacity(4);
+    let mut row: Vec<(u32, f64)> = Vec::with_capacity(8);
     for i in 0..lat.owned {
         row.clear();
         let wall_bc = (lat.kind[i] == Kind::Wall).then(|| {
@@ -263,7 +290,11 @@ fn rows<const D: usize>(
             (RowKind::Pin, v)
         } else {
             match (lat.kind[i], wall_bc, dummy) {
-                (Kind::Fluid, _, _) | (Kind::Wall, Some(PressureBc::Neumann), _) => {
+                (Kind::Fluid, _, _) => {
+                    each(i, Row::Laplace);
+                    continue;
+                }
+                (Kind::Wall, Some(bc), _) if bc.wall_solves() => {
                     each(i, Row::Laplace);
                     continue;
                 }
@@ -286,7 +317,36 @@ fn rows<const D: usize>(
                             let (dxi, nrm) = lat.dummy_geometry(&d);
                             let gn: f64 =
                                 body_force.map_or(0.0, |g| (0..D).map(|a| g[a] * nrm[a]).sum());
-                            (RowKind::DummyNeumann, 2.0 * dxi * flow.rho * gn)
+                            let value = 2.0 * dxi * flow.rho * gn;
+                            if force_field {
+                                momentum.push(momentum_row(lat, &d, i, 2.0, false));
+                                (RowKind::DummyMomentum, value)
+                            } else {
+                                (RowKind::DummyNeumann, value)
+                            }
+                        }
+                        PressureBc::DirichletPolynomial => {
+                            let (e, line) = (bc::POLYNOMIAL_WEIGHTS, &lat.lines[dummy_cursor - 1]);
+                            row.push((gl(d.wall as usize), -e[0]));
+                            for (ej, &j) in e[1..].iter().zip(line) {
+                                row.push((gl(j as usize), -ej));
+                            }
+                            (RowKind::DummyDirichlet, 0.0)
+                        }
+                        PressureBc::NeumannPolynomial => {
+                            let ((m, c), line) =
+                                (bc::NEUMANN_WEIGHTS, &lat.lines[dummy_cursor - 1]);
+                            if m[0] != 0.0 {
+                                row.push((gl(d.wall as usize), -m[0]));
+                            }
+                            for (mj, &j) in m[1..].iter().zip(line) {
+                                row.push((gl(j as usize), -mj));
+                            }
+                            let (dxi, nrm) = lat.dummy_geometry(&d);
+                            let gn: f64 =
+                                body_force.map_or(0.0, |g| (0..D).map(|a| g[a] * nrm[a]).sum());
+                            momentum.push(momentum_row(lat, &d, i, c, true));
+                            (RowKind::DummyMomentum, c * dxi * flow.rho * gn)
                         }
                     }
                 }
@@ -294,6 +354,29 @@ fn rows<const D: usize>(
         };
         row.sort_unstable_by_key(|e| e.0);
         each(i, Row::Fixed(k, v, &row));
+    }
+    momentum
+}
+
+/// The [`MomentumRow`] of dummy `d` (local row `i`).
+fn momentum_row<const D: usize>(
+    lat: &Lattice<D>,
+    d: &crate::lattice::Dummy,
+    i: usize,
+    weight: f64,
+    viscous: bool,
+) -> MomentumRow {
+    let (w, x) = (d.wall as usize, d.dummy as usize);
+    let mut v = [0.0; 3];
+    for (a, va) in v.iter_mut().enumerate().take(D) {
+        *va = lat.pos[a][x] - lat.pos[a][w];
+    }
+    MomentumRow {
+        row: i as u32,
+        wall: d.wall,
+        v,
+        weight,
+        viscous,
     }
 }
 
@@ -364,6 +447,9 @@ mod tests {
                                 "{lhs} vs {}",
                                 ppe.value[i]
                             );
+                        }
+                        PressureBc::DirichletPolynomial | PressureBc::NeumannPolynomial => {
+                            unreachable!("these flows close their walls by the mirror")
                         }
                     }
                 }

@@ -24,6 +24,8 @@ pub fn auto_tolerance(p: &crate::profile::Profile) -> AutoTolerance {
     use crate::profile::{AUTO_TOLERANCE_BOUNDS, AUTO_TOLERANCE_FACTOR, Case};
     let wavenumber = match p.case {
         Case::TaylorGreen { wavenumber, .. } | Case::Antuono { wavenumber, .. } => wavenumber,
+        // sin(2πy) is its finest mode.
+        Case::Manufactured { .. } => 2.0 * std::f64::consts::PI,
         Case::LidDrivenCavity { .. } => {
             let edge = p
                 .domain

@@ -1,38 +1,12 @@
 //! Cross-field checks of a parsed profile. Each failure names the field it blames.
 
+use super::bounds::{err, positive, within};
 use super::numbers::num;
 use super::{
-    Case, DEFAULT_STEP_LIMIT, MAX_DUMMY_LAYERS, MAX_INTERP_ELEMENTS, MAX_ITERATIONS, MAX_LEVELS,
+    DEFAULT_STEP_LIMIT, MAX_DUMMY_LAYERS, MAX_INTERP_ELEMENTS, MAX_ITERATIONS, MAX_LEVELS,
     MAX_NAME_LEN, MAX_PARTICLES, MAX_PARTITIONS, MAX_RESTART, MAX_ROW_BLOCKS, MAX_SWEEPS, Profile,
     ProfileError, Tolerance,
 };
-
-fn err(path: &str, reason: impl Into<String>) -> Result<(), ProfileError> {
-    Err(ProfileError::new(path, reason))
-}
-
-fn positive(path: &str, v: f64) -> Result<(), ProfileError> {
-    if !(v.is_finite() && v > 0.0) {
-        return err(path, format!("must be a finite number > 0, got {}", num(v)));
-    }
-    Ok(())
-}
-
-/// A finite number in [lo, hi].
-fn within(path: &str, v: f64, lo: f64, hi: f64, why: &str) -> Result<(), ProfileError> {
-    if !(v.is_finite() && v >= lo && v <= hi) {
-        return err(
-            path,
-            format!(
-                "must lie in [{}, {}] ({why}), got {}",
-                num(lo),
-                num(hi),
-                num(v)
-            ),
-        );
-    }
-    Ok(())
-}
 
 /// An integer in lo ..= hi.
 fn count<T: Into<u64> + Copy>(path: &str, v: T, lo: u64, hi: u64) -> Result<(), ProfileError> {
@@ -91,48 +65,7 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
     if dim != 2 && dim != 3 {
         return err("dimensions", format!("must be 2 or 3, got {dim}"));
     }
-    match &p.case {
-        Case::TaylorGreen { wavenumber, .. } => {
-            if dim != 2 {
-                return err(
-                    "case.type",
-                    "taylor_green is a 2D case: set `dimensions` to 2",
-                );
-            }
-            positive("case.wavenumber", *wavenumber)?;
-            resolvable(*wavenumber, p.particles.dp)?;
-        }
-        Case::Antuono {
-            wavenumber,
-            phase_r,
-            ..
-        } => {
-            if dim != 3 {
-                return err("case.type", "antuono is a 3D case: set `dimensions` to 3");
-            }
-            positive("case.wavenumber", *wavenumber)?;
-            resolvable(*wavenumber, p.particles.dp)?;
-            within("case.phase_r", *phase_r, -1e6, 1e6, "a phase parameter")?;
-        }
-        Case::LidDrivenCavity { lid_speed, .. } => {
-            positive("case.lid_speed", *lid_speed)?;
-            within(
-                "case.lid_speed",
-                *lid_speed,
-                1e-6,
-                1e6,
-                "non-dimensional: u_ref is about 1",
-            )?;
-            if p.pressure.pin.is_none() && !p.pressure.allow_singular {
-                return err(
-                    "pressure.pin",
-                    "every wall of the cavity is Neumann, so the pressure is defined only up to a \
-                     constant and the PPE is singular: pin one particle (e.g. [0, 0.5] in 2D, \
-                     [0, 0.5, 0] in 3D), or set pressure.allow_singular to run it anyway",
-                );
-            }
-        }
-    }
+    super::check_case::case(p)?;
     vector_len("domain.length", &p.domain.length, dim)?;
     for (a, &l) in p.domain.length.iter().enumerate() {
         positive(&format!("domain.length[{a}]"), l)?;
@@ -238,6 +171,21 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             ),
         );
     }
+    if p.operators.wall_closure == super::WallClosure::Polynomial {
+        let need = super::WALL_LINE_POINTS * layers;
+        if let Some(a) = cells.iter().position(|&n| n < need) {
+            return err(
+                "operators.wall_closure",
+                format!(
+                    "\"polynomial\" reads {} points along each dummy's line, {need} spacings \
+                     deep with {layers} dummy layers: domain.length[{a}] holds {} spacings; \
+                     refine particles.dp or use \"mirror\"",
+                    super::WALL_LINE_POINTS,
+                    cells[a]
+                ),
+            );
+        }
+    }
     positive("fluid.density", p.fluid.density)?;
     within(
         "fluid.density",
@@ -297,7 +245,10 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
         return err("time.max_steps", "must be ≥ 1");
     }
     if p.time.boundary_data == super::BoundaryData::Consistent {
-        if matches!(p.case, super::Case::LidDrivenCavity { .. }) {
+        if matches!(
+            p.case,
+            super::Case::LidDrivenCavity { .. } | super::Case::Manufactured { .. }
+        ) {
             return err(
                 "time.boundary_data",
                 "\"consistent\" corrects analytic walls (taylor_green, antuono); a cavity's \
@@ -441,23 +392,6 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
     }
     if let Some(n) = p.partitions {
         count("partitions", n as u64, 1, MAX_PARTITIONS as u64)?;
-    }
-    Ok(())
-}
-
-/// A wave of wavenumber k needs two particles a wavelength: k dp ≤ π.
-fn resolvable(k: f64, dp: f64) -> Result<(), ProfileError> {
-    if k * dp > std::f64::consts::PI {
-        return err(
-            "case.wavenumber",
-            format!(
-                "k = {} is not resolved by dp = {}: k dp = {:.3} > π (fewer than two \
-                 particles a wavelength)",
-                num(k),
-                num(dp),
-                k * dp
-            ),
-        );
     }
     Ok(())
 }

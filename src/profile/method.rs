@@ -31,6 +31,41 @@ pub struct Operators {
     /// (fourth-order weights) or `none` (the paper's operators, also spelt `paper`).
     #[serde(default)]
     pub gradient_correction: GradientCorrection,
+    /// How the dummies close the walls: `mirror` (the paper's eq. 11–12: u_D = 2u_W − u_I,
+    /// p_D − p_I = 2Δξ ρ g·n) or `polynomial` (dummy velocities extrapolated along the
+    /// line through the wall particle by a degree-4 polynomial, Dirichlet pressures too;
+    /// the Neumann slope of the pressure from the wall's momentum balance
+    /// ∇p = ρ(g + ν∇²u)); CPU backend.
+    #[serde(default)]
+    pub wall_closure: WallClosure,
+}
+
+/// Points the polynomial wall closure reads along each dummy's line into the fluid,
+/// beyond the wall particle (its degree).
+pub const WALL_LINE_POINTS: usize = 4;
+
+/// `operators.wall_closure`.
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum WallClosure {
+    /// Eq. 11–12 of the paper: linear mirror extrapolation.
+    #[default]
+    Mirror,
+    /// Degree-4 extrapolation along each dummy's line, the Neumann slope from the wall's
+    /// momentum balance.
+    Polynomial,
+}
+
+impl WallClosure {
+    /// The profile's name of this closure.
+    pub fn name(self) -> &'static str {
+        match self {
+            WallClosure::Mirror => "mirror",
+            WallClosure::Polynomial => "polynomial",
+        }
+    }
 }
 
 #[derive(

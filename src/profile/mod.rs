@@ -5,7 +5,9 @@
 //! the cross-field checks. Quantities are non-dimensional (paper §4): lengths in units of
 //! L_ref, velocities of u_ref, times of L_ref/u_ref, density of ρ_ref.
 
+mod bounds;
 mod check;
+mod check_case;
 pub mod estimate;
 mod method;
 mod numbers;
@@ -111,7 +113,7 @@ impl Profile {
     pub fn u_ref(&self) -> f64 {
         match self.case {
             Case::LidDrivenCavity { lid_speed, .. } => lid_speed,
-            Case::TaylorGreen { .. } | Case::Antuono { .. } => 1.0,
+            Case::TaylorGreen { .. } | Case::Antuono { .. } | Case::Manufactured { .. } => 1.0,
         }
     }
 

@@ -37,6 +37,17 @@ pub enum Case {
         #[serde(default = "one_f64")]
         lid_speed: f64,
     },
+    /// 2D manufactured flow in the unit square (Roache; Salari & Knupp), for the order of
+    /// the whole method, walls and corners included: no-slip walls, u = a(t) sin²(πx)
+    /// sin(2πy), v = −a(t) sin(2πx) sin²(πy), p = ρ a(t)² cos(πx) sin(πy), with
+    /// a(t) = 1 + ½ sin(2πt/T), held by the body force that makes it an exact solution of
+    /// the Navier–Stokes equations; Neumann pressure walls (pin one particle), errors
+    /// against the exact field.
+    Manufactured {
+        /// Period T of the amplitude a(t) (L_ref/u_ref), > 0.
+        #[serde(default = "one_f64")]
+        period: f64,
+    },
 }
 
 fn one_f64() -> f64 {

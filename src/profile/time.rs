@@ -54,8 +54,10 @@ pub struct Time {
     /// (Δt/ρ)∇p_exact(t), what eq. 8 gives where the flow is exact, and the Dirichlet
     /// pressure p_exact(t), which the projection step recovers: no O(Δt) boundary layer,
     /// so that the space error shows; the pressure then belongs to the start of the step's
-    /// last stage). `consistent` needs an analytic case without a body force. Default
-    /// `paper`.
+    /// last stage). `consistent` needs an analytic case without a body force.
+    /// `incremental` is its form for any flow (Kim & Moin 1985): u* = u_bc(t + Δt) +
+    /// (Δt/ρ)∇pⁿ on every wall, ∇pⁿ the SPH gradient (eq. 4) of the last pressure at the
+    /// wall particle, the dummies extrapolated from it; CPU backend. Default `paper`.
     #[serde(default)]
     pub boundary_data: BoundaryData,
 }
@@ -69,6 +71,7 @@ pub enum BoundaryData {
     #[default]
     Paper,
     Consistent,
+    Incremental,
 }
 
 /// `time.scheme`.

@@ -1,6 +1,7 @@
 //! Step 1, eq. 8: u*_i = u_i + (ν∇²u_i − (u_i·∇)u_i) Δt, on fluid particles.
 //! One pass over the neighbours gives the Laplacian (eq. 5) and the gradient (eq. 4) of
-//! every component.
+//! every component. A body-force field f(x, t) (the manufactured flow) adds f Δt; a
+//! uniform body force enters in step 3 instead.
 
 use crate::operators::Sph;
 
@@ -11,6 +12,7 @@ pub fn at<const D: usize>(
     u: &[Vec<f64>; D],
     nu: f64,
     dt: f64,
+    force: Option<[f64; D]>,
     i: usize,
 ) -> [f64; D] {
     let ui: [f64; D] = std::array::from_fn(|a| u[a][i]);
@@ -28,6 +30,7 @@ pub fn at<const D: usize>(
     });
     std::array::from_fn(|c| {
         let adv: f64 = (0..D).map(|d| ui[d] * grad[c][d]).sum();
-        ui[c] + (nu * lap[c] - adv) * dt
+        let f = force.map_or(0.0, |f| f[c]);
+        ui[c] + (nu * lap[c] - adv + f) * dt
     })
 }

@@ -99,7 +99,9 @@ pub fn pareto(pts: &[(f64, f64)]) -> Vec<bool> {
 fn error_kind(p: &Profile) -> &'static str {
     use crate::profile::Case;
     match p.case {
-        Case::TaylorGreen { .. } | Case::Antuono { .. } => "relative L2 error",
+        Case::TaylorGreen { .. } | Case::Antuono { .. } | Case::Manufactured { .. } => {
+            "relative L2 error"
+        }
         Case::LidDrivenCavity { .. } => "max |u − Ghia| (u_ref)",
     }
 }

@@ -282,6 +282,11 @@ impl<'a, const D: usize> CudaBackend<'a, D> {
                     ei.push(d.interp);
                 }
                 DummyVelocity::Exact => exact.push(d.dummy),
+                DummyVelocity::Polynomial => {
+                    return Err(CudaError(
+                        "the polynomial wall closure runs on the CPU backend only".into(),
+                    ));
+                }
             }
         }
         let ext = [
@@ -436,7 +441,8 @@ impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
         Ok(self.try_velocity_bc(which, t, pressure)?)
     }
 
-    fn intermediate_velocity(&mut self, dt: f64, rows: Range<usize>) -> BackendResult<()> {
+    fn intermediate_velocity(&mut self, dt: f64, _t: f64, rows: Range<usize>) -> BackendResult<()> {
+        // The CUDA backend refuses the flows with a body-force field (their force needs t).
         Ok(self.try_intermediate(dt, rows)?)
     }
 
@@ -669,6 +675,7 @@ mod contracts {
             ("ROW_DUMMY_DIRICHLET", RowKind::DummyDirichlet as i64),
             ("ROW_DUMMY_NEUMANN", RowKind::DummyNeumann as i64),
             ("ROW_PIN", RowKind::Pin as i64),
+            ("ROW_DUMMY_MOMENTUM", RowKind::DummyMomentum as i64),
         ] {
             assert_eq!(define(&common, name), v, "{name}");
         }

@@ -254,6 +254,11 @@ impl<const D: usize> CudaBackend<'_, D> {
             FlowKind::TaylorGreen { k } => (FLOW_TAYLOR_GREEN, k, 0.0, 0.0, 0.0),
             FlowKind::Antuono { k, theta, phi, psi } => (FLOW_ANTUONO, k, theta, phi, psi),
             FlowKind::Cavity { .. } => return Ok([0.0; 7]),
+            FlowKind::Manufactured { .. } => {
+                return Err(CudaError(
+                    "the manufactured flow runs on the CPU backend only".into(),
+                ));
+            }
         };
         let (nu, rho) = (self.flow.nu, self.flow.rho);
         let f = ExactArg {
