@@ -240,6 +240,14 @@ pub fn wall_velocity<const D: usize>(b: Boundary, flow: &Flow, x: &[f64; D], t: 
 /// the table gives exact values (walls with an exact velocity, exact dummies).
 pub type PressureTerm = Option<(f64, f64)>;
 
+/// Δt ∇p_exact(x, t_p) of a [`PressureTerm`], zero without one or without an exact flow.
+fn pressure_term<const D: usize>(flow: &Flow, pressure: PressureTerm, x: &[f64; D]) -> [f64; D] {
+    match pressure.and_then(|(dt, tp)| Some((dt, flow.exact_pressure_gradient::<D>(x, tp)?))) {
+        Some((dt, g)) => g.map(|v| dt * v),
+        None => [0.0; D],
+    }
+}
+
 /// Set the velocity of every wall particle at time t, then every dummy by its rule; with
 /// a [`PressureTerm`], the exact values get it.
 pub fn apply_velocity<const D: usize>(
@@ -250,12 +258,7 @@ pub fn apply_velocity<const D: usize>(
     t: f64,
     pressure: PressureTerm,
 ) {
-    let term = |x: &[f64; D]| -> [f64; D] {
-        match pressure.and_then(|(dt, tp)| Some((dt, flow.exact_pressure_gradient::<D>(x, tp)?))) {
-            Some((dt, g)) => g.map(|v| dt * v),
-            None => [0.0; D],
-        }
-    };
+    let term = |x: &[f64; D]| pressure_term(flow, pressure, x);
     for &(w, b) in &bnd.walls {
         let w = w as usize;
         let x = lat.x(w);
@@ -282,12 +285,7 @@ pub fn set_dummies<const D: usize>(
     t: f64,
     pressure: PressureTerm,
 ) {
-    let term = |x: &[f64; D]| -> [f64; D] {
-        match pressure.and_then(|(dt, tp)| Some((dt, flow.exact_pressure_gradient::<D>(x, tp)?))) {
-            Some((dt, g)) => g.map(|v| dt * v),
-            None => [0.0; D],
-        }
-    };
+    let term = |x: &[f64; D]| pressure_term(flow, pressure, x);
     for (k, (d, b)) in lat.dummies.iter().zip(&bnd.dummies).enumerate() {
         let (i, w, s) = (d.dummy as usize, d.wall as usize, d.interp as usize);
         match rule(*b).dummy_velocity {
