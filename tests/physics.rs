@@ -1,5 +1,6 @@
 //! Physics of whole runs through the binary: convergence orders of the analytic cases,
-//! and the 2D cavity against Ghia, Ghia & Shin (1982).
+//! and the 2D cavity against Marchi et al. (2009), Botella & Peyret (1998) and Ghia, Ghia &
+//! Shin (1982).
 
 mod common;
 
@@ -82,23 +83,35 @@ fn taylor_green_2d_fourth_order() {
     );
 }
 
-/// 2D cavity, Re = 100, dp = 1/64, to steady state: centre lines within 0.02 of Ghia,
-/// Ghia & Shin (1982) at their tabulated points.
+/// 2D cavity, Re = 100, dp = 1/64, to steady state: the centre-line extrema within 0.003
+/// of Marchi et al. (2009) (measured: u_min +0.0018, v_max −0.0005, v_min −0.0001), the
+/// lines within 0.02 of Ghia, Ghia & Shin (1982) at their tabulated points.
 #[test]
-fn cavity_2d_matches_ghia_at_re_100() {
+fn cavity_2d_matches_marchi_and_ghia_at_re_100() {
     let tmp = tempfile::tempdir().unwrap();
     let v = common::profile_with("ldc2d", |_| {});
     let m = common::run_profile(tmp.path(), &v);
     assert_eq!(m["steady_state_reached"], true, "steady by t = 30");
-    let errs = &m["reference"]["max_abs_error"];
+    let marchi = &m["reference"];
+    assert!(marchi["source"].as_str().unwrap().contains("Marchi"));
+    eprintln!("cavity Re 100 vs Marchi: {}", marchi["extrema"]);
+    for q in ["u_min", "v_max", "v_min"] {
+        let e = marchi["extrema"][q]["error"].as_f64().unwrap();
+        assert!(e.abs() < 0.003, "{q}: computed − Marchi = {e}");
+    }
+    let ghia = &m["references_beside"][0];
+    assert!(ghia["source"].as_str().unwrap().contains("Ghia"));
+    let errs = &ghia["max_abs_error"];
     eprintln!("cavity Re 100 vs Ghia: {errs} after {} steps", m["steps"]);
     for line in ["u_x0.5", "v_y0.5"] {
         let e = errs[line].as_f64().unwrap();
         assert!(e < 0.02, "{line}: max |u - Ghia| = {e}");
     }
-    let csv =
-        std::fs::read_to_string(tmp.path().join("runs/ldc2d/lines/u_x0.5_ghia1982.csv")).unwrap();
+    let lines = tmp.path().join("runs/ldc2d/lines");
+    let csv = std::fs::read_to_string(lines.join("u_x0.5_ghia1982.csv")).unwrap();
     assert_eq!(csv.lines().count(), 18, "17 tabulated points and a header");
+    let csv = std::fs::read_to_string(lines.join("extrema_marchi2009.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "three extrema and a header");
 }
 
 /// 3D Antuono flow, Re = 50: errors fall at an observed order ≥ 1.5 between dp = 0.1

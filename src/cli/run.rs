@@ -246,10 +246,20 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
                     "eisph: relative L2 errors: velocity {:.4e}, pressure {:.4e} (means removed)",
                     e.velocity_l2, e.pressure_l2
                 );
+                if let (Some(u), Some(p)) = (e.velocity_linf, e.pressure_linf) {
+                    let near = match (e.velocity_linf_near_wall, e.pressure_linf_near_wall) {
+                        (Some(a), Some(b)) => format!("; within 2h of a wall {a:.4e}, {b:.4e}"),
+                        _ => String::new(),
+                    };
+                    eprintln!(
+                        "eisph: relative max errors: velocity {u:.4e}, pressure {p:.4e}{near}"
+                    );
+                }
             }
-            if let Some(r) = &m.reference {
-                for (k, v) in &r.max_abs_error {
-                    eprintln!("eisph: max |u - Ghia| on {k}: {v:.4}");
+            for r in m.reference.iter().chain(&m.references_beside) {
+                eprintln!("eisph: against {}:", r.source);
+                for line in r.summary() {
+                    eprintln!("eisph:   {line}");
                 }
             }
             Ok(ExitCode::SUCCESS)

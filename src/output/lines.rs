@@ -9,6 +9,18 @@ use std::fmt::Write;
 /// Ghia, Ghia & Shin (1982), 2D cavity centre lines (Re 100 and 1000), embedded.
 pub const GHIA_CSV: &str = include_str!("../../reference/ghia1982.csv");
 
+/// Botella & Peyret (1998), the 2D cavity's centre lines at Re 1000 from a Chebyshev
+/// collocation with the corner singularity subtracted (7 digits), embedded.
+pub const BOTELLA_PEYRET_CSV: &str = include_str!("../../reference/botella_peyret1998.csv");
+
+/// Botella & Peyret (1998), Table 6: the centre-line extrema at Re 1000, embedded.
+pub const BOTELLA_PEYRET_EXTREMA_CSV: &str =
+    include_str!("../../reference/botella_peyret1998_extrema.csv");
+
+/// Marchi, Suero & Araki (2009): the centre-line extrema at Re 100 (1024² grid, Richardson
+/// extrapolation), embedded.
+pub const MARCHI_CSV: &str = include_str!("../../reference/marchi2009_re100.csv");
+
 /// Albensoeder & Kuhlmann (2005), 3D cube centre lines at Re 1000, embedded (the file's
 /// header gives the source and the change of axes).
 pub const ALBENSOEDER_CSV: &str = include_str!("../../reference/albensoeder2005.csv");
@@ -16,10 +28,38 @@ pub const ALBENSOEDER_CSV: &str = include_str!("../../reference/albensoeder2005.
 /// Reference points: (line name, coordinate, value).
 pub type RefPoints = Vec<(String, f64, f64)>;
 
+/// A tabulated extremum of a centre line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefExtremum {
+    /// "u_min", "v_max" or "v_min": the sign says which extremum.
+    pub quantity: String,
+    /// The line it lies on (a line name of [`cavity_lines`]).
+    pub line: String,
+    pub value: f64,
+    /// Where on the line (scaled by the domain), where the source gives it.
+    pub coordinate: Option<f64>,
+}
+
+/// One reference of a cavity: its source name, its points on the centre lines and its
+/// extrema (either may be empty).
+#[derive(Debug, Clone)]
+pub struct Reference {
+    pub source: &'static str,
+    pub points: RefPoints,
+    pub extrema: Vec<RefExtremum>,
+}
+
 /// The citation of a reference table, by the name its comparison files carry.
 pub fn citation(source: &str) -> &'static str {
     match source {
         "ghia1982" => "Ghia, Ghia & Shin (1982), J. Comput. Phys. 48, 387-411",
+        "botella_peyret1998" => {
+            "Botella & Peyret (1998), Comput. Fluids 27, 421-433 (Chebyshev, 7 digits)"
+        }
+        "marchi2009" => {
+            "Marchi, Suero & Araki (2009), J. Braz. Soc. Mech. Sci. Eng. 31, 186-198 \
+             (1024², Richardson)"
+        }
         "albensoeder2005" => {
             "Albensoeder & Kuhlmann (2005), J. Comput. Phys. 206, 536-558 (uniform lid)"
         }
@@ -27,25 +67,47 @@ pub fn citation(source: &str) -> &'static str {
     }
 }
 
-/// The reference of a cavity: (source, points) for the lattice's dimension and Reynolds
-/// number, or None where none is tabulated.
-pub fn cavity_reference(dims: usize, reynolds: f64) -> Option<(&'static str, RefPoints)> {
+/// The references of a cavity for the lattice's dimension and Reynolds number, the most
+/// accurate first: at Re 1000 in 2D Botella & Peyret (lines and extrema) then Ghia, at
+/// Re 100 Marchi et al. (extrema) then Ghia, in 3D at Re 1000 Albensoeder & Kuhlmann;
+/// empty where none is tabulated.
+pub fn cavity_references(dims: usize, reynolds: f64) -> Vec<Reference> {
     let re = |r: f64| (reynolds - r).abs() < 1e-9;
+    let ghia = |col: usize| Reference {
+        source: "ghia1982",
+        points: ghia()
+            .into_iter()
+            .map(|(l, c, a, b)| (l, c, if col == 0 { a } else { b }))
+            .collect(),
+        extrema: Vec::new(),
+    };
     match dims {
-        2 if re(100.0) || re(1000.0) => Some((
-            "ghia1982",
-            ghia()
-                .into_iter()
-                .map(|(l, c, a, b)| (l, c, if re(100.0) { a } else { b }))
-                .collect(),
-        )),
-        3 if re(1000.0) => Some((
-            "albensoeder2005",
-            table_rows(ALBENSOEDER_CSV)
+        2 if re(1000.0) => vec![
+            Reference {
+                source: "botella_peyret1998",
+                points: table_rows(BOTELLA_PEYRET_CSV)
+                    .filter_map(|(name, v)| Some((name, *v.first()?, *v.get(1)?)))
+                    .collect(),
+                extrema: extrema_rows(BOTELLA_PEYRET_EXTREMA_CSV),
+            },
+            ghia(1),
+        ],
+        2 if re(100.0) => vec![
+            Reference {
+                source: "marchi2009",
+                points: Vec::new(),
+                extrema: extrema_rows(MARCHI_CSV),
+            },
+            ghia(0),
+        ],
+        3 if re(1000.0) => vec![Reference {
+            source: "albensoeder2005",
+            points: table_rows(ALBENSOEDER_CSV)
                 .filter_map(|(name, v)| Some((name, *v.first()?, *v.get(1)?)))
                 .collect(),
-        )),
-        _ => None,
+            extrema: Vec::new(),
+        }],
+        _ => Vec::new(),
     }
 }
 
@@ -67,9 +129,126 @@ fn table_rows(text: &'static str) -> impl Iterator<Item = (String, Vec<f64>)> {
         .filter_map(Result::ok)
 }
 
-/// A comparison with a reference table: its source name, the max |computed − reference|
-/// per line.
-pub type Compared = (&'static str, BTreeMap<String, f64>);
+/// The rows of an embedded table of extrema (`quantity,line,value[,coordinate]`).
+fn extrema_rows(text: &'static str) -> Vec<RefExtremum> {
+    csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .flexible(true)
+        .from_reader(text.as_bytes())
+        .into_deserialize::<(String, String, Vec<f64>)>()
+        .filter_map(Result::ok)
+        .filter_map(|(quantity, line, v)| {
+            Some(RefExtremum {
+                quantity,
+                line,
+                value: *v.first()?,
+                coordinate: v.get(1).copied(),
+            })
+        })
+        .collect()
+}
+
+/// A line's extremum found from its samples (coordinate, value) on a uniform spacing: the
+/// extreme sample, refined by the parabola through it and its two neighbours (error
+/// O(spacing³) for a smooth profile). Returns (coordinate, value).
+pub fn extremum(samples: &[(f64, f64)], max: bool) -> Option<(f64, f64)> {
+    let sign = if max { 1.0 } else { -1.0 };
+    let k = (0..samples.len())
+        .max_by(|&a, &b| (sign * samples[a].1).total_cmp(&(sign * samples[b].1)))?;
+    if k == 0 || k + 1 >= samples.len() {
+        return Some(samples[k]);
+    }
+    let (a, b, c) = (samples[k - 1].1, samples[k].1, samples[k + 1].1);
+    let curv = a - 2.0 * b + c;
+    if curv == 0.0 {
+        return Some(samples[k]);
+    }
+    let d = (0.5 * (a - c) / curv).clamp(-1.0, 1.0);
+    let h = samples[k + 1].0 - samples[k].0;
+    Some((samples[k].0 + d * h, b - 0.25 * (a - c) * d))
+}
+
+/// An extremum against its reference: (computed coordinate, computed value, reference).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExtremumFound {
+    pub coordinate: f64,
+    pub computed: f64,
+    pub reference: f64,
+}
+
+/// A comparison with one reference: its source name, the max |computed − reference| per
+/// line over the tabulated points, and the extrema found against the tabulated ones.
+#[derive(Debug, Clone)]
+pub struct Compared {
+    pub source: &'static str,
+    pub lines: BTreeMap<String, f64>,
+    pub extrema: BTreeMap<String, ExtremumFound>,
+}
+
+impl Compared {
+    /// The extrema's file `extrema_<source>.csv`, None without extrema.
+    fn extrema_file(&self) -> Option<LineFile> {
+        if self.extrema.is_empty() {
+            return None;
+        }
+        let mut csv = format!("quantity,coordinate,computed,{}\n", self.source);
+        for (q, e) in &self.extrema {
+            let _ = writeln!(
+                csv,
+                "{q},{:.6},{:.8},{:.7}",
+                e.coordinate, e.computed, e.reference
+            );
+        }
+        Some(LineFile {
+            name: format!("extrema_{}.csv", self.source),
+            csv,
+        })
+    }
+}
+
+/// Every reference of a cavity against the lines' samples (line name → samples): the
+/// comparison files and the comparisons, the most accurate reference first.
+fn compare_all(
+    samples: &BTreeMap<String, Vec<(f64, f64)>>,
+    references: &[Reference],
+) -> (Vec<LineFile>, Vec<Compared>) {
+    let mut files = Vec::new();
+    let mut all = Vec::new();
+    for r in references {
+        let mut lines = BTreeMap::new();
+        for (name, s) in samples {
+            if r.points.iter().any(|p| &p.0 == name) {
+                let (file, worst) = compare(s, name, r.source, &r.points);
+                files.push(file);
+                lines.insert(name.clone(), worst);
+            }
+        }
+        let mut extrema = BTreeMap::new();
+        for e in &r.extrema {
+            let Some(s) = samples.get(&e.line) else {
+                continue;
+            };
+            if let Some((coordinate, computed)) = extremum(s, e.quantity.ends_with("max")) {
+                extrema.insert(
+                    e.quantity.clone(),
+                    ExtremumFound {
+                        coordinate,
+                        computed,
+                        reference: e.value,
+                    },
+                );
+            }
+        }
+        let c = Compared {
+            source: r.source,
+            lines,
+            extrema,
+        };
+        files.extend(c.extrema_file());
+        all.push(c);
+    }
+    (files, all)
+}
 
 /// A CSV file of a line: name and content.
 pub struct LineFile {
@@ -128,17 +307,17 @@ pub fn analytic_lines<const D: usize>(
 }
 
 /// Cavity centre lines. 2D: u along x = 0.5 (y varying) and v along y = 0.5 (x varying),
-/// plus the comparison with Ghia at their points when Re is 100 or 1000. 3D: u along
-/// x = y = 0.5 (z varying) and w along y = z = 0.5 (x varying), plus the comparison with
-/// Albensoeder & Kuhlmann (2005) at Re 1000 (tabulated for a uniform lid: with the
-/// regularised one the profiles differ near the lid even when both are converged).
-/// Returns the files and, where a reference is tabulated, its source name and the max
-/// |computed − reference| per line.
+/// compared at Re 1000 with Botella & Peyret (1998) on the lines and at their extrema and
+/// with Ghia beside them, at Re 100 with the extrema of Marchi et al. (2009) and Ghia's
+/// lines. 3D: u along x = y = 0.5 (z varying) and w along y = z = 0.5 (x varying),
+/// compared at Re 1000 with Albensoeder & Kuhlmann (2005) (tabulated for a uniform lid:
+/// with the regularised one the profiles differ near the lid even when both are
+/// converged). Returns the files and the comparisons, the most accurate reference first.
 pub fn cavity_lines<const D: usize>(
     lat: &Lattice<D>,
     u: &[Vec<f64>; D],
     reynolds: f64,
-) -> (Vec<LineFile>, Option<Compared>) {
+) -> (Vec<LineFile>, Vec<Compared>) {
     let len: [f64; D] = std::array::from_fn(|a| lat.cells[a] as f64 * lat.dp);
     let mid: [f64; D] = std::array::from_fn(|a| 0.5 * len[a]);
     let top = D - 1;
@@ -149,8 +328,7 @@ pub fn cavity_lines<const D: usize>(
         [("u_x0.5_y0.5", top, 0), ("w_y0.5_z0.5", 0, top)]
     };
     let mut files = Vec::new();
-    let mut errs = BTreeMap::new();
-    let reference = cavity_reference(D, reynolds);
+    let mut lines = BTreeMap::new();
     for (name, along, comp) in specs {
         let samples: Vec<(f64, f64)> = line_points(lat, along, mid)
             .iter()
@@ -164,13 +342,11 @@ pub fn cavity_lines<const D: usize>(
             name: format!("{name}.csv"),
             csv,
         });
-        if let Some((source, table)) = &reference {
-            let (file, worst) = compare(&samples, name, source, table);
-            files.push(file);
-            errs.insert(name.to_string(), worst);
-        }
+        lines.insert(name.to_string(), samples);
     }
-    (files, reference.map(|(source, _)| (source, errs)))
+    let (more, compared) = compare_all(&lines, &cavity_references(D, reynolds));
+    files.extend(more);
+    (files, compared)
 }
 
 /// One line against a reference table: the line's value at each tabulated coordinate by
@@ -200,30 +376,37 @@ fn compare(samples: &[(f64, f64)], name: &str, source: &str, table: &RefPoints) 
     (file, worst)
 }
 
-/// The comparison of a finished cavity run's saved centre lines (`lines/<line>.csv`) with
-/// the reference tabulated for its dimension and Reynolds number, for runs whose metrics
-/// carry none (made before the reference or this comparison existed): the same
-/// interpolation as at the end of a run, from the saved samples (12 significant digits).
-/// Writes the `<line>_<source>.csv` files beside the lines; None where no reference is
-/// tabulated or a line file is missing.
+/// The comparisons of a finished cavity run's saved centre lines (`lines/<line>.csv`)
+/// with the references of its dimension and Reynolds number, for runs whose metrics carry
+/// none (made before the reference or this comparison existed): the same interpolation as
+/// at the end of a run, from the saved samples (12 significant digits). Writes the
+/// comparison files beside the lines; empty where no reference is tabulated or a line
+/// file is missing.
 pub fn compare_saved(
     lines: &std::path::Path,
     dims: usize,
     reynolds: f64,
-) -> Result<Option<Compared>, crate::error::RunError> {
+) -> Result<Vec<Compared>, crate::error::RunError> {
     use crate::error::RunError;
-    let Some((source, table)) = cavity_reference(dims, reynolds) else {
-        return Ok(None);
-    };
-    let mut names: Vec<&str> = table.iter().map(|r| r.0.as_str()).collect();
+    let references = cavity_references(dims, reynolds);
+    let mut names: Vec<&str> = references
+        .iter()
+        .flat_map(|r| {
+            r.points
+                .iter()
+                .map(|p| p.0.as_str())
+                .chain(r.extrema.iter().map(|e| e.line.as_str()))
+        })
+        .collect();
+    names.sort_unstable();
     names.dedup();
-    let mut errs = BTreeMap::new();
+    let mut samples = BTreeMap::new();
     for name in names {
         let path = lines.join(format!("{name}.csv"));
         let Ok(text) = std::fs::read_to_string(&path) else {
-            return Ok(None);
+            return Ok(Vec::new());
         };
-        let samples: Vec<(f64, f64)> = csv::Reader::from_reader(text.as_bytes())
+        let s: Vec<(f64, f64)> = csv::Reader::from_reader(text.as_bytes())
             .into_deserialize::<(f64, f64)>()
             .collect::<Result<_, _>>()
             .map_err(|e| {
@@ -232,18 +415,19 @@ pub fn compare_saved(
                     path.display()
                 ))
             })?;
-        if samples.len() < 2 {
+        if s.len() < 2 {
             return Err(RunError::Usage(format!(
                 "{}: fewer than two samples",
                 path.display()
             )));
         }
-        let (file, worst) = compare(&samples, name, source, &table);
-        let out = lines.join(&file.name);
-        crate::output::rundir::write_atomic(&out, file.csv.as_bytes())?;
-        errs.insert(name.to_string(), worst);
+        samples.insert(name.to_string(), s);
     }
-    Ok(Some((source, errs)))
+    let (files, compared) = compare_all(&samples, &references);
+    for file in files {
+        crate::output::rundir::write_atomic(&lines.join(&file.name), file.csv.as_bytes())?;
+    }
+    Ok(compared)
 }
 
 /// Every particle's position, kind, velocity and pressure (global numbering), as CSV with
@@ -281,7 +465,8 @@ mod tests {
     use super::*;
 
     /// Every row of the embedded tables is read: Ghia's 17 points on each of its two lines
-    /// with both Reynolds numbers, Albensoeder & Kuhlmann's 17 on each of theirs.
+    /// with both Reynolds numbers, Botella & Peyret's lines and three extrema, Marchi's
+    /// three extrema, Albensoeder & Kuhlmann's 17 points on each of theirs.
     #[test]
     fn the_reference_tables_are_read_whole() {
         let g = ghia();
@@ -289,11 +474,125 @@ mod tests {
             assert_eq!(g.iter().filter(|r| r.0 == line).count(), 17, "{line}");
         }
         assert_eq!(g[1], ("u_x0.5".to_string(), 0.9766, 0.84123, 0.65928));
-        let (_, a) = cavity_reference(3, 1000.0).unwrap();
+        let a = &cavity_references(3, 1000.0)[0];
+        assert_eq!(a.source, "albensoeder2005");
         for line in ["u_x0.5_y0.5", "w_y0.5_z0.5"] {
-            assert_eq!(a.iter().filter(|r| r.0 == line).count(), 17, "{line}");
+            assert_eq!(
+                a.points.iter().filter(|r| r.0 == line).count(),
+                17,
+                "{line}"
+            );
         }
-        assert_eq!(cavity_reference(2, 100.0).unwrap().1.len(), 34);
+        let r100 = cavity_references(2, 100.0);
+        assert_eq!(r100[0].source, "marchi2009");
+        assert_eq!(r100[0].extrema.len(), 3);
+        assert_eq!(r100[0].extrema[2].value, -0.2538030);
+        assert_eq!(r100[1].points.len(), 34);
+        let r1000 = cavity_references(2, 1000.0);
+        assert_eq!(r1000[0].source, "botella_peyret1998");
+        let text_rows = |t: &str| {
+            t.lines()
+                .filter(|l| !l.starts_with('#') && !l.starts_with("line") && !l.is_empty())
+                .count()
+        };
+        assert_eq!(r1000[0].points.len(), text_rows(BOTELLA_PEYRET_CSV));
+        assert!(r1000[0].points.len() > 40);
+        assert_eq!(
+            r1000[0].extrema[0],
+            RefExtremum {
+                quantity: "u_min".into(),
+                line: "u_x0.5".into(),
+                value: -0.3885698,
+                coordinate: Some(0.1716968)
+            }
+        );
+        assert_eq!(r1000[1].source, "ghia1982");
+        assert!(cavity_references(2, 400.0).is_empty());
+    }
+
+    /// The extremum of a parabola is found exactly from three samples about it, wherever
+    /// it falls between them; a monotone profile's extremum is its end sample.
+    #[test]
+    fn extremum_is_exact_for_a_parabola() {
+        for x0 in [0.3, 0.3125, 0.33, 0.36] {
+            let s: Vec<(f64, f64)> = (0..=16)
+                .map(|k| {
+                    let x = k as f64 / 16.0;
+                    (x, -0.4 + 3.0 * (x - x0).powi(2))
+                })
+                .collect();
+            let (x, v) = extremum(&s, false).unwrap();
+            assert!(
+                (x - x0).abs() < 1e-12 && (v + 0.4).abs() < 1e-12,
+                "{x0}: {x}, {v}"
+            );
+        }
+        let s: Vec<(f64, f64)> = (0..5).map(|k| (k as f64, k as f64)).collect();
+        assert_eq!(extremum(&s, true), Some((4.0, 4.0)));
+    }
+
+    /// The 2D cavity at Re 1000: a field equal to Botella & Peyret's profiles is within
+    /// the line interpolation of them on the lines and at the extrema, and Ghia's lines
+    /// are compared beside them.
+    #[test]
+    fn the_2d_cavity_at_re_1000_is_compared_with_botella_and_peyret() {
+        let n = 128;
+        let lat = Lattice::<2>::new(1.0 / n as f64, [n, n], 1);
+        // u = the BP u-profile as a function of y, v = the BP v-profile of x: the fields'
+        // centre lines are the profiles interpolated linearly between BP's points.
+        let bp = &cavity_references(2, 1000.0)[0];
+        let profile = |line: &str, c: f64| {
+            let mut pts: Vec<(f64, f64)> = bp
+                .points
+                .iter()
+                .filter(|p| p.0 == line)
+                .map(|p| (p.1, p.2))
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let k = pts.partition_point(|p| p.0 <= c).clamp(1, pts.len() - 1);
+            let ((x0, v0), (x1, v1)) = (pts[k - 1], pts[k]);
+            v0 + (v1 - v0) * (c - x0) / (x1 - x0)
+        };
+        let u = [
+            (0..lat.len())
+                .map(|i| profile("u_x0.5", lat.pos[1][i]))
+                .collect(),
+            (0..lat.len())
+                .map(|i| profile("v_y0.5", lat.pos[0][i]))
+                .collect(),
+        ];
+        let (files, compared) = cavity_lines(&lat, &u, 1000.0);
+        assert_eq!(compared.len(), 2);
+        let (bpc, gh) = (&compared[0], &compared[1]);
+        assert_eq!(bpc.source, "botella_peyret1998");
+        for (line, e) in &bpc.lines {
+            assert!(*e < 5e-3, "{line}: {e}");
+        }
+        assert_eq!(bpc.extrema.len(), 3);
+        for (q, e) in &bpc.extrema {
+            assert!((e.computed - e.reference).abs() < 0.01, "{q}: {e:?}");
+        }
+        // Ghia's u_min differs from Botella & Peyret's by about 0.006.
+        assert!(gh.lines["u_x0.5"] > 0.003, "{:?}", gh.lines);
+        for f in [
+            "u_x0.5_botella_peyret1998.csv",
+            "v_y0.5_ghia1982.csv",
+            "extrema_botella_peyret1998.csv",
+        ] {
+            assert!(files.iter().any(|x| x.name == f), "{f}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        for f in files
+            .iter()
+            .filter(|f| f.name == "u_x0.5.csv" || f.name == "v_y0.5.csv")
+        {
+            std::fs::write(dir.path().join(&f.name), &f.csv).unwrap();
+        }
+        let saved = compare_saved(dir.path(), 2, 1000.0).unwrap();
+        assert_eq!(saved.len(), 2);
+        for (q, e) in &saved[0].extrema {
+            assert!((e.computed - bpc.extrema[q].computed).abs() < 1e-9, "{q}");
+        }
     }
 
     /// A 3D cavity at Re 1000 is compared with Albensoeder & Kuhlmann whatever its lid: a
@@ -304,7 +603,8 @@ mod tests {
         let lat = Lattice::<3>::new(1.0 / 8.0, [8, 8, 8], 1);
         let u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; lat.len()]);
         let (files, compared) = cavity_lines(&lat, &u, 1000.0);
-        let (source, errs) = compared.expect("a reference at Re 1000");
+        assert_eq!(compared.len(), 1);
+        let (source, errs) = (compared[0].source, &compared[0].lines);
         assert_eq!(source, "albensoeder2005");
         assert!(citation(source).contains("Albensoeder"));
         assert_eq!(files.len(), 4, "two lines and their comparisons");
@@ -328,10 +628,11 @@ mod tests {
         for f in files.iter().filter(|f| !f.name.contains("albensoeder")) {
             std::fs::write(dir.path().join(&f.name), &f.csv).unwrap();
         }
-        let (_, errs) = compared.unwrap();
-        let (source, saved) = compare_saved(dir.path(), 3, 1000.0).unwrap().unwrap();
-        assert_eq!(source, "albensoeder2005");
-        for (line, e) in &errs {
+        let errs = &compared[0].lines;
+        let saved = compare_saved(dir.path(), 3, 1000.0).unwrap();
+        assert_eq!(saved[0].source, "albensoeder2005");
+        let saved = &saved[0].lines;
+        for (line, e) in errs {
             assert!(
                 (saved[line] - e).abs() < 1e-10,
                 "{line}: {} vs {e}",
@@ -346,9 +647,9 @@ mod tests {
             std::fs::read_to_string(written).unwrap(),
             again.unwrap().csv
         );
-        assert!(compare_saved(dir.path(), 3, 400.0).unwrap().is_none());
+        assert!(compare_saved(dir.path(), 3, 400.0).unwrap().is_empty());
         // No 3D table at other Reynolds numbers: the lines alone.
         let (files, compared) = cavity_lines(&lat, &u, 400.0);
-        assert!(compared.is_none() && files.len() == 2);
+        assert!(compared.is_empty() && files.len() == 2);
     }
 }

@@ -3,6 +3,7 @@
 pub mod checkpoint;
 pub mod last_word;
 pub mod lines;
+pub mod norms;
 pub mod rundir;
 pub mod vtk;
 
@@ -76,14 +77,108 @@ pub struct Errors {
     /// ‖p − p_exact‖ / ‖p_exact‖ with the means kept, where the boundary conditions fix
     /// the pressure absolutely (the analytic flows' Dirichlet walls); None elsewhere.
     pub pressure_l2_absolute: Option<f64>,
+    /// max |u − u_exact| / max |u_exact| over the fluid ([`norms::max_norms`]; older
+    /// runs: absent).
+    #[serde(default)]
+    pub velocity_linf: Option<f64>,
+    /// max |(p − p̄) − (p_exact − p̄_exact)| / max |p_exact − p̄_exact| over the fluid.
+    #[serde(default)]
+    pub pressure_linf: Option<f64>,
+    /// The velocity's maximum over the fluid within the kernel support 2h of a wall, over
+    /// the same max |u_exact| as `velocity_linf` (None without walls).
+    #[serde(default)]
+    pub velocity_linf_near_wall: Option<f64>,
+    /// The pressure's maximum within 2h of a wall, over `pressure_linf`'s denominator.
+    #[serde(default)]
+    pub pressure_linf_near_wall: Option<f64>,
 }
 
-/// Comparison with tabulated reference data (Ghia et al. 1982 for the 2D cavity).
+impl Errors {
+    /// With the maximum norms of the gathered fields.
+    pub fn with_max_norms(mut self, m: Option<norms::MaxNorms>) -> Self {
+        if let Some(m) = m {
+            self.velocity_linf = Some(m.velocity);
+            self.pressure_linf = Some(m.pressure);
+            self.velocity_linf_near_wall = m.velocity_near_wall;
+            self.pressure_linf_near_wall = m.pressure_near_wall;
+        }
+        self
+    }
+}
+
+/// Comparison with one tabulated reference (the cavity's: [`lines::cavity_references`]).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct ReferenceComparison {
+    /// The reference's citation.
     pub source: String,
-    /// Line name → max |computed − reference| over the tabulated points.
+    /// Line name → max |computed − reference| over the tabulated points (empty for a
+    /// reference of extrema alone).
     pub max_abs_error: std::collections::BTreeMap<String, f64>,
+    /// The centre-line extrema ("u_min", "v_max", "v_min") against the tabulated ones
+    /// (older runs and references without extrema: empty).
+    #[serde(default)]
+    pub extrema: std::collections::BTreeMap<String, ExtremumComparison>,
+}
+
+/// A centre-line extremum against the reference's (velocities in u_ref, coordinates in
+/// L_ref).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct ExtremumComparison {
+    /// Where on the line the computed extremum lies (the parabola through the extreme
+    /// sample and its neighbours).
+    pub coordinate: f64,
+    pub computed: f64,
+    pub reference: f64,
+    /// computed − reference.
+    pub error: f64,
+}
+
+impl ReferenceComparison {
+    /// From a comparison made at the end of a run or from saved lines.
+    pub fn from_compared(c: &lines::Compared) -> Self {
+        Self {
+            source: lines::citation(c.source).into(),
+            max_abs_error: c.lines.clone(),
+            extrema: c
+                .extrema
+                .iter()
+                .map(|(q, e)| {
+                    let v = ExtremumComparison {
+                        coordinate: e.coordinate,
+                        computed: e.computed,
+                        reference: e.reference,
+                        error: e.computed - e.reference,
+                    };
+                    (q.clone(), v)
+                })
+                .collect(),
+        }
+    }
+
+    /// The largest |computed − reference| over the lines and the extrema.
+    pub fn worst(&self) -> f64 {
+        self.max_abs_error
+            .values()
+            .copied()
+            .chain(self.extrema.values().map(|e| e.error.abs()))
+            .fold(0.0, f64::max)
+    }
+
+    /// One line a line and an extremum, for the run's summary and the report.
+    pub fn summary(&self) -> Vec<String> {
+        let mut v: Vec<String> = self
+            .max_abs_error
+            .iter()
+            .map(|(k, e)| format!("{k}: max |computed - reference| {e:.4}"))
+            .collect();
+        for (q, e) in &self.extrema {
+            v.push(format!(
+                "{q}: {:.5} at {:.4} (reference {:.5}, error {:+.5})",
+                e.computed, e.coordinate, e.reference, e.error
+            ));
+        }
+        v
+    }
 }
 
 /// A run's state, as `metrics.json` says it. Only `completed` is a result.
@@ -174,7 +269,12 @@ pub struct Metrics {
     #[serde(default)]
     pub solver_tolerance: Option<f64>,
     pub errors: Option<Errors>,
+    /// The comparison with the most accurate reference tabulated for the case.
     pub reference: Option<ReferenceComparison>,
+    /// The comparisons with the other references kept beside it (the cavity at Re 100
+    /// and 1000: Ghia et al. 1982); older runs: empty.
+    #[serde(default)]
+    pub references_beside: Vec<ReferenceComparison>,
     /// Peak resident memory of this process (bytes), from /proc/self/status VmHWM.
     pub peak_rss_bytes: Option<u64>,
 }
@@ -274,6 +374,10 @@ pub fn errors_from_sums(s: &crate::backend::ErrorSums, pressure_is_absolute: boo
         velocity_l2: (s[0] / s[1]).sqrt(),
         pressure_l2: (ep.max(0.0) / np).sqrt(),
         pressure_l2_absolute: pressure_is_absolute.then(|| (s[2] / s[3]).sqrt()),
+        velocity_linf: None,
+        pressure_linf: None,
+        velocity_linf_near_wall: None,
+        pressure_linf_near_wall: None,
     }
 }
 

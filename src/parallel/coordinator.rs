@@ -618,6 +618,10 @@ mod tests {
             velocity_l2: (eu / nu).sqrt(),
             pressure_l2: (ep / np).sqrt(),
             pressure_l2_absolute: flow.pressure_is_absolute().then(|| (ea / na).sqrt()),
+            velocity_linf: None,
+            pressure_linf: None,
+            velocity_linf_near_wall: None,
+            pressure_linf_near_wall: None,
         })
     }
 

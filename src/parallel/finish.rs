@@ -59,10 +59,9 @@ impl<const D: usize> Coordinator<'_, D> {
                     *a += v;
                 }
             }
-            Some(output::errors_from_sums(
-                &total,
-                flow.pressure_is_absolute(),
-            ))
+            let support = 2.0 * p.particles.h_over_dp * lat.dp;
+            let max = output::norms::max_norms(lat, &flow, &u, &pr, h.t, support);
+            Some(output::errors_from_sums(&total, flow.pressure_is_absolute()).with_max_norms(max))
         } else {
             None
         };
@@ -102,7 +101,9 @@ impl<const D: usize> Coordinator<'_, D> {
         let table = trace::table(&per_rank);
         dir.write_json("timing.json", &table)?;
         dir.write("timing.md", trace::markdown(&table).as_bytes())?;
-        let reference = self.write_lines(&u, &pr, h.t)?;
+        let mut compared = self.write_lines(&u, &pr, h.t)?.into_iter();
+        let reference = compared.next();
+        let references_beside = compared.collect();
         if p.output.fields {
             dir.write(
                 "fields.csv",
@@ -157,32 +158,33 @@ impl<const D: usize> Coordinator<'_, D> {
             solver_tolerance: p.solver.enforced_tolerance(),
             errors,
             reference,
+            references_beside,
             peak_rss_bytes: output::peak_rss_bytes(),
         };
         dir.write_json("metrics.json", &metrics)?;
         Ok(RunOutcome { metrics })
     }
 
-    /// The line profiles (`lines/*.csv`) and, for a cavity, their comparison with the
-    /// reference.
+    /// The line profiles (`lines/*.csv`) and, for a cavity, their comparisons with the
+    /// references, the most accurate first.
     fn write_lines(
         &self,
         u: &[Vec<f64>; D],
         pr: &[f64],
         t: f64,
-    ) -> Result<Option<ReferenceComparison>, RunError> {
+    ) -> Result<Vec<ReferenceComparison>, RunError> {
         let p = self.p;
         if !p.output.lines {
-            return Ok(None);
+            return Ok(Vec::new());
         }
-        let mut reference = None;
+        let mut references = Vec::new();
         let files = match p.case {
             Case::LidDrivenCavity { .. } => {
                 let (files, compared) = output::lines::cavity_lines(self.lat, u, p.fluid.reynolds);
-                reference = compared.map(|(source, errs)| ReferenceComparison {
-                    source: output::lines::citation(source).into(),
-                    max_abs_error: errs,
-                });
+                references = compared
+                    .iter()
+                    .map(ReferenceComparison::from_compared)
+                    .collect();
                 files
             }
             Case::TaylorGreen { .. } | Case::Antuono { .. } | Case::Manufactured { .. } => {
@@ -193,6 +195,6 @@ impl<const D: usize> Coordinator<'_, D> {
             self.dir
                 .write(&format!("lines/{}", f.name), f.csv.as_bytes())?;
         }
-        Ok(reference)
+        Ok(references)
     }
 }

@@ -25,7 +25,7 @@ struct Run {
     metrics: MetricsFile,
     /// A cavity run without a reference comparison in its metrics: the comparison made
     /// here from its saved lines (`output::lines::compare_saved`).
-    from_lines: Option<crate::output::lines::Compared>,
+    from_lines: Vec<crate::output::lines::Compared>,
 }
 
 fn read_json(p: &Path) -> Result<serde_json::Value, RunError> {
@@ -52,7 +52,7 @@ fn load(dir: &Path) -> Result<Run, RunError> {
         (Some("lid_driven_cavity"), Some(d), Some(re)) if no_reference => {
             crate::output::lines::compare_saved(&dir.join("lines"), d as usize, re)?
         }
-        _ => None,
+        _ => Vec::new(),
     };
     Ok(Run {
         from_lines,
@@ -159,21 +159,36 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
     )?;
     for (k, r) in runs.iter().enumerate() {
         let _ = writeln!(s, "\n## {} (`{}`)\n", r.name, r.dir.display());
-        if let Some(refc) = r.metrics.finished().and_then(|m| m.reference.as_ref()) {
-            s.push_str("Against the reference data (max |computed − reference|):\n\n");
-            for (line, v) in &refc.max_abs_error {
-                let _ = writeln!(s, "- {line}: {v:.4}");
-            }
-            s.push('\n');
-        } else if let Some((source, errs)) = &r.from_lines {
+        let (recorded, from_lines) = match r.metrics.finished() {
+            Some(m) if m.reference.is_some() => (
+                m.reference
+                    .iter()
+                    .chain(&m.references_beside)
+                    .cloned()
+                    .collect(),
+                false,
+            ),
+            _ => (
+                r.from_lines
+                    .iter()
+                    .map(crate::output::ReferenceComparison::from_compared)
+                    .collect::<Vec<_>>(),
+                true,
+            ),
+        };
+        for refc in &recorded {
             let _ = writeln!(
                 s,
-                "Against the reference data ({}; from the saved lines, max |computed − \
-                 reference|):\n",
-                crate::output::lines::citation(source)
+                "Against {}{}:\n",
+                refc.source,
+                if from_lines {
+                    " (from the saved lines)"
+                } else {
+                    ""
+                }
             );
-            for (line, v) in errs {
-                let _ = writeln!(s, "- {line}: {v:.4}");
+            for line in refc.summary() {
+                let _ = writeln!(s, "- {line}");
             }
             s.push('\n');
         }

@@ -5,8 +5,9 @@
 //! `sweep.json`, `sweep.md` and the chart `sweep.svg` / `sweep.png`.
 //!
 //! The error is the relative L2 error against the analytic solution where the case has
-//! one (Taylor–Green, Antuono), else the largest |u − Ghia| over the reference lines
-//! (cavity). Peak memory is the job's host peak (the sum over ranks of each process's
+//! one (Taylor–Green, Antuono, manufactured), else the largest |u − reference| over the
+//! lines and extrema of the most accurate reference (cavity: Botella & Peyret at Re 1000,
+//! Marchi et al. at Re 100). Peak memory is the job's host peak (the sum over ranks of each process's
 //! high-water mark) for CPU points and the device's peak in use for CUDA points.
 
 use super::launch::{self, Launch};
@@ -162,10 +163,10 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         bar.inc(1);
         let done = f.completed();
         let velocity_error = done.and_then(|m| {
-            m.errors.as_ref().map(|e| e.velocity_l2).or_else(|| {
-                let r = m.reference.as_ref()?;
-                Some(r.max_abs_error.values().copied().fold(0.0, f64::max))
-            })
+            m.errors
+                .as_ref()
+                .map(|e| e.velocity_l2)
+                .or_else(|| Some(m.reference.as_ref()?.worst()))
         });
         let peak_device_bytes = f.peak_device_bytes();
         let peak_host_bytes = f.peak_host_bytes();
