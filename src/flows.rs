@@ -112,6 +112,13 @@ impl Flow {
         (u, pr)
     }
 
+    /// Whether the flow starts impulsively from rest (the cavity's lid): the first
+    /// pressure solve is then the impulse that makes the start solenoidal, O(1/Δt), not
+    /// a pressure of the flow, and the incremental boundary data leave it out.
+    pub fn starts_impulsively(&self) -> bool {
+        matches!(self.case, FlowKind::Cavity { .. })
+    }
+
     /// Whether an analytic solution exists (errors are then reported).
     pub fn has_exact(&self) -> bool {
         match self.case {

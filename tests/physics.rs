@@ -114,6 +114,26 @@ fn cavity_2d_matches_marchi_and_ghia_at_re_100() {
     assert_eq!(csv.lines().count(), 4, "three extrema and a header");
 }
 
+/// The cavity starts impulsively: its first pressure is the start's impulse, O(1/Δt) at
+/// the lid corners, and the incremental boundary data leave it out. With it the second
+/// step's walls would get an O(1) velocity and the fluid by the lid corners 1.2 times the
+/// lid speed in one step (the blow-up check's default trips); without it the start is
+/// as calm as with the paper's data.
+#[test]
+fn the_cavity_starts_calmly_with_incremental_boundary_data() {
+    let tmp = tempfile::tempdir().unwrap();
+    let v = common::profile_with("ldc2d", |v| {
+        v["name"] = "ldc2d-incremental-start".into();
+        v["particles"]["dp"] = 0.03125.into();
+        v["fluid"]["reynolds"] = 1000.0.into();
+        v["time"]["boundary_data"] = "incremental".into();
+        v["time"]["end_time"] = 0.1.into();
+    });
+    let m = common::run_profile(tmp.path(), &v);
+    assert_eq!(m["status"], "completed");
+    assert!(m["steps"].as_u64().unwrap() > 20);
+}
+
 /// 3D Antuono flow, Re = 50: errors fall at an observed order ≥ 1.5 between dp = 0.1
 /// and 0.05.
 #[test]

@@ -29,6 +29,12 @@ pub struct CpuBackend<'a, const D: usize, S = Vec<f64>> {
     pub start: Option<[Vec<f64>; D]>,
     /// Δt of the step under way (the incremental boundary data's factor).
     pub last_dt: f64,
+    /// Intermediate-velocity boundary conditions applied so far, and whether the run
+    /// started impulsively from rest (`Flow::starts_impulsively` with a zero pressure):
+    /// the incremental data then skip the stage after the first solve, whose pressure is
+    /// the start's impulse.
+    intermediate_bcs: u64,
+    impulsive: bool,
 }
 
 impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
@@ -50,6 +56,7 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
             sph.lat.owned,
             "one right-hand side per owned row"
         );
+        let impulsive = flow.starts_impulsively() && p.iter().all(|&v| v == 0.0);
         CpuBackend {
             sph,
             bnd,
@@ -64,6 +71,8 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
             change: 0.0,
             start: None,
             last_dt: 0.0,
+            intermediate_bcs: 0,
+            impulsive,
         }
     }
 
@@ -124,7 +133,11 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
             Velocity::Intermediate => &mut self.ustar,
         };
         bc::apply_velocity(self.sph.lat, self.bnd, &self.flow, field, t, pressure);
-        if which == Velocity::Intermediate && self.flow.incremental {
+        let impulse = self.impulsive && self.intermediate_bcs == 1;
+        if which == Velocity::Intermediate {
+            self.intermediate_bcs += 1;
+        }
+        if which == Velocity::Intermediate && self.flow.incremental && !impulse {
             // u*_W = u_bc + (Δt/ρ)∇pⁿ_W, then the dummies again from the corrected walls.
             let f = (self.last_dt / self.flow.rho, &mut self.ustar);
             for &(w, _) in &self.bnd.walls {

@@ -57,7 +57,9 @@ pub struct Time {
     /// last stage). `consistent` needs an analytic case without a body force.
     /// `incremental` is its form for any flow (Kim & Moin 1985): u* = u_bc(t + Δt) +
     /// (Δt/ρ)∇pⁿ on every wall, ∇pⁿ the SPH gradient (eq. 4) of the last pressure at the
-    /// wall particle, the dummies extrapolated from it; CPU backend. Default `paper`.
+    /// wall particle, the dummies extrapolated from it; a flow started impulsively from
+    /// rest (the cavity) skips the step after its first solve, whose pressure is the
+    /// start's impulse; CPU backend. Default `paper`.
     #[serde(default)]
     pub boundary_data: BoundaryData,
 }

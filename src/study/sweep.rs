@@ -103,7 +103,9 @@ fn error_kind(p: &Profile) -> &'static str {
         Case::TaylorGreen { .. } | Case::Antuono { .. } | Case::Manufactured { .. } => {
             "relative L2 error"
         }
-        Case::LidDrivenCavity { .. } => "max |u − Ghia| (u_ref)",
+        Case::LidDrivenCavity { .. } => {
+            "max |u − reference| over the lines and extrema of the most accurate reference (u_ref)"
+        }
     }
 }
 
