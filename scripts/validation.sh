@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
 # tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
-# tolerance tolerance-bound manufactured (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# tolerance tolerance-bound manufactured manufactured-norms cavity-references
+# stability-closure (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
 # run the paper's operators (operators.gradient_correction = none) and the
 # lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
-# tolerance 25 min, tolerance-bound 40 min, manufactured 10 min.
+# tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 10 min,
+# cavity-references 75 min, stability-closure 15 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,6 +26,64 @@ run_case() {
         --operators none,lattice,fourth_order --out runs/validation/mms2d-$bd
       mkdir -p docs/validation/mms2d
       cp runs/validation/mms2d-$bd/sweep.md docs/validation/mms2d/$bd.md
+    done ;;
+  manufactured-norms)  # the manufactured table's L2, L-infinity and near-wall norms, both
+    # closures (run after manufactured: its sweeps are read back)
+    for bd in paper incremental; do
+      python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] += "-polynomial"
+v["operators"]["wall_closure"] = "polynomial"; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+        profiles/validation/mms2d-$bd.json runs/validation/mms2d-$bd-polynomial.json
+      $E sweep runs/validation/mms2d-$bd-polynomial.json --dp 0.04,0.02,0.01 \
+        --operators lattice,fourth_order --out runs/validation/mms2d-$bd-polynomial || true
+    done
+    python3 scripts/run-tables.py norms runs/validation/mms2d-{paper,incremental}{,-polynomial}/*/ \
+      > docs/validation/mms2d/norms.md ;;
+  cavity-references)  # the 2D cavity against Botella & Peyret (Re 1000, dp 1/64: every
+    # closure, operator set and boundary data) and Marchi et al. (Re 100, dp 1/32 ... 1/128)
+    mkdir -p docs/validation/cavity-references
+    for v in none-mirror-paper none-mirror-incremental lattice-mirror-paper \
+        fourth_order-mirror-paper fourth_order-mirror-incremental none-polynomial-paper \
+        fourth_order-polynomial-paper fourth_order-polynomial-incremental; do
+      python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); o, c, b = sys.argv[3].split("-")
+v["name"] = "ldc2d-re1000-" + sys.argv[3]; v["operators"] = {"gradient_correction": o, "wall_closure": c}
+v["time"]["boundary_data"] = b; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+        profiles/validation/ldc2d-re1000.json runs/validation/ldc2d-re1000-$v.json $v
+      $E run runs/validation/ldc2d-re1000-$v.json --out runs/validation/cavity-references/re1000/$v \
+        --force --quiet || true
+    done
+    python3 scripts/run-tables.py cavity runs/validation/cavity-references/re1000/*/ \
+      > docs/validation/cavity-references/re1000.md
+    $E sweep profiles/validation/ldc2d-re100.json --dp 0.03125,0.015625,0.0078125 \
+      --operators none,lattice,fourth_order --out runs/validation/cavity-references/re100-paper
+    $E sweep profiles/validation/ldc2d-re100-incremental.json --dp 0.03125,0.015625,0.0078125 \
+      --operators lattice,fourth_order --out runs/validation/cavity-references/re100-incremental
+    python3 scripts/run-tables.py cavity runs/validation/cavity-references/re100-*/*/ \
+      > docs/validation/cavity-references/re100.md
+    $E redraw runs/validation/cavity-references/re100-paper \
+      --merge runs/validation/cavity-references/re100-incremental
+    cp runs/validation/cavity-references/re100-paper/sweep.{md,svg,png} \
+      docs/validation/cavity-references/ ;;
+  stability-closure)  # the stability maps of the polynomial wall closure beside the mirror's:
+    # the cavity (dp 1/32, as in stability) and the manufactured flow (dp 0.04)
+    python3 -c 'import json; v = json.load(open("profiles/ldc2d.json")); v["name"] = "ldc2d-polynomial"
+v["particles"]["dp"] = 0.03125; v["time"]["viscous_dt_factor"] = 10.0; v["time"].pop("steady_tolerance")
+v["operators"] = {"wall_closure": "polynomial"}
+json.dump(v, open("runs/validation/stab-ldc2d-polynomial.json", "w"), indent=2)
+for c in ["mirror", "polynomial"]:
+    v = json.load(open("profiles/validation/mms2d-incremental.json")); v["name"] = "mms2d-" + c
+    v["particles"]["dp"] = 0.04; v["operators"]["wall_closure"] = c
+    json.dump(v, open(f"runs/validation/stab-mms2d-{c}.json", "w"), indent=2)'
+    $E stability runs/validation/stab-ldc2d-polynomial.json --dt-factors 20,10,5,2,1 \
+      --reynolds 10,100,1000,10000 --flow-times 5 --operators none,lattice,fourth_order \
+      --out runs/validation/stability-ldc2d-polynomial
+    for c in mirror polynomial; do
+      $E stability runs/validation/stab-mms2d-$c.json --dt-factors 40,20,10,5,2 \
+        --reynolds 10,100,1000 --flow-times 1 --operators lattice,fourth_order \
+        --out runs/validation/stability-mms2d-$c
+    done
+    for m in ldc2d-polynomial mms2d-mirror mms2d-polynomial; do
+      cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
+      cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
   tgv)  # Fig. 7 and 8: 2D Taylor-Green, Re 1000, t = 1, dp 0.04 ... 0.005
     $E sweep profiles/validation/tgv2d-t1.json --dp 0.04,0.02,0.01,0.005 \
@@ -173,8 +233,8 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references stability-closure all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references stability-closure)
 for c in "${cases[@]}"; do run_case "$c"; done

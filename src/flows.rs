@@ -144,38 +144,45 @@ impl Flow {
         (1.0 + 0.5 * (w * t).sin(), 0.5 * w * (w * t).cos())
     }
 
+    /// S(z) = sin²(πz) + sin³(πz) of the manufactured stream function and its first three
+    /// derivatives: S = S' = 0 at z = 0 and 1, S'''(0) = 6π³ ≠ 0.
+    fn shape(z: f64) -> [f64; 4] {
+        let pi = std::f64::consts::PI;
+        let (s, c) = (pi * z).sin_cos();
+        [
+            s * s * (1.0 + s),
+            pi * c * s * (2.0 + 3.0 * s),
+            pi * pi * (2.0 + 6.0 * s - 4.0 * s * s - 9.0 * s * s * s),
+            pi * pi * pi * c * (6.0 - 8.0 * s - 27.0 * s * s),
+        ]
+    }
+
+    /// The manufactured stream function's scale 1/(4π): max |u| ≈ 1.06 a(t).
+    const MMS_SCALE: f64 = 0.25 * std::f64::consts::FRAC_1_PI;
+
     /// The body force f(x, t) that makes the manufactured field an exact solution:
-    /// f = ∂u/∂t + (u·∇)u + ∇p/ρ − ν∇²u, in closed form; None for the other flows.
+    /// f = ∂u/∂t + (u·∇)u + ∇p/ρ − ν∇²u, in closed form from ψ = a S(x) S(y)/(4π); None
+    /// for the other flows.
     pub fn body_force_at<const D: usize>(&self, x: &[f64; D], t: f64) -> Option<[f64; D]> {
         let FlowKind::Manufactured { period } = self.case else {
             return None;
         };
-        let c = std::f64::consts::PI;
+        let pi = std::f64::consts::PI;
         let (a, da) = Self::amplitude(period, t);
-        let (sx, cx, sy, cy) = (
-            (c * x[0]).sin(),
-            (c * x[0]).cos(),
-            (c * x[1]).sin(),
-            (c * x[1]).cos(),
-        );
-        let (s2x, c2x, s2y, c2y) = (
-            2.0 * sx * cx,
-            cx * cx - sx * sx,
-            2.0 * sy * cy,
-            cy * cy - sy * sy,
-        );
-        let (sqx, sqy) = (sx * sx, sy * sy);
-        let u = a * sqx * s2y;
-        let v = -a * s2x * sqy;
-        let (ux, uy) = (a * c * s2x * s2y, 2.0 * a * c * sqx * c2y);
-        let (vx, vy) = (-2.0 * a * c * c2x * sqy, -a * c * s2x * s2y);
-        let lap_u = 2.0 * a * c * c * c2x * s2y - 4.0 * a * c * c * sqx * s2y;
-        let lap_v = 4.0 * a * c * c * s2x * sqy - 2.0 * a * c * c * s2x * c2y;
-        let (px, py) = (-a * a * c * sx * sy, a * a * c * cx * cy);
-        let mut f = [0.0; D];
-        f[0] = da * sqx * s2y + u * ux + v * uy + px - self.nu * lap_u;
-        f[1] = -da * s2x * sqy + u * vx + v * vy + py - self.nu * lap_v;
-        Some(f)
+        let (k, dk) = (a * Self::MMS_SCALE, da * Self::MMS_SCALE);
+        let ([f, f1, f2, f3], [g, g1, g2, g3]) = (Self::shape(x[0]), Self::shape(x[1]));
+        let (u, v) = (k * f * g1, -k * f1 * g);
+        let (ux, uy) = (k * f1 * g1, k * f * g2);
+        let (vx, vy) = (-k * f2 * g, -k * f1 * g1);
+        let lap_u = k * (f2 * g1 + f * g3);
+        let lap_v = -k * (f3 * g + f1 * g2);
+        let (sx, cx) = (pi * x[0]).sin_cos();
+        let (sy, cy) = (pi * x[1]).sin_cos();
+        let (px, py) = (-a * a * pi * sx * sy, a * a * pi * cx * cy);
+        let mut out = [0.0; D];
+        out[0] = dk * f * g1 + u * ux + v * uy + px - self.nu * lap_u;
+        out[1] = -dk * f1 * g + u * vx + v * vy + py - self.nu * lap_v;
+        Some(out)
     }
 
     /// The analytic velocity and pressure at x and t, where they exist (D = 2 or 3).
@@ -210,18 +217,15 @@ impl Flow {
                 Some((u, p))
             }
             FlowKind::Manufactured { period } => {
-                let c = std::f64::consts::PI;
+                let pi = std::f64::consts::PI;
                 let (a, _) = Self::amplitude(period, t);
-                let (sx, cx, sy, cy) = (
-                    (c * x[0]).sin(),
-                    (c * x[0]).cos(),
-                    (c * x[1]).sin(),
-                    (c * x[1]).cos(),
-                );
+                let k = a * Self::MMS_SCALE;
+                let ([f, f1, ..], [g, g1, ..]) = (Self::shape(x[0]), Self::shape(x[1]));
                 let mut u = [0.0; D];
-                u[0] = a * sx * sx * 2.0 * sy * cy;
-                u[1] = -a * 2.0 * sx * cx * sy * sy;
-                Some((u, self.rho * a * a * cx * sy))
+                u[0] = k * f * g1;
+                u[1] = -k * f1 * g;
+                let p = self.rho * a * a * (pi * x[0]).cos() * (pi * x[1]).sin();
+                Some((u, p))
             }
             FlowKind::Cavity { .. } => None,
         }
@@ -402,10 +406,29 @@ mod tests {
             ..tg
         };
         residual::<2>(&mms);
-        // No slip on every wall, and the pressure's slope at the wall is not zero there.
-        for x in [[0.0, 0.37], [1.0, 0.81], [0.42, 0.0], [0.66, 1.0]] {
+        // No slip on every wall, and the field is not odd about the walls: the tangential
+        // velocity's second normal derivative there is not zero (eq. 11's mirror is not
+        // exact for it).
+        let e = 1e-3;
+        for (x, n) in [
+            ([0.0, 0.37], [1.0, 0.0]),
+            ([1.0, 0.81], [-1.0, 0.0]),
+            ([0.42, 0.0], [0.0, 1.0]),
+            ([0.66, 1.0], [0.0, -1.0]),
+        ] {
             let (u, _) = mms.exact::<2>(&x, 0.3).unwrap();
             assert!(u.iter().all(|v| v.abs() < 1e-15), "{u:?} at {x:?}");
+            let at = |s: f64| {
+                mms.exact::<2>(&[x[0] + s * n[0], x[1] + s * n[1]], 0.3)
+                    .unwrap()
+                    .0
+            };
+            let tangential = if n[0] == 0.0 { 0 } else { 1 };
+            let (inside, outside) = (at(e)[tangential], at(-e)[tangential]);
+            assert!(
+                (inside + outside).abs() > 1e-6,
+                "odd about the wall at {x:?}: {inside} {outside}"
+            );
         }
     }
 

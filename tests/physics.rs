@@ -157,9 +157,9 @@ fn antuono_3d_converges() {
 
 /// The manufactured flow with no-slip walls (profiles/mms2d.json, t = 0.25, the lattice
 /// set, eq. 11–12 walls): with `time.boundary_data = "incremental"` the velocity and the
-/// pressure converge at second order between dp = 0.04 and 0.02 (measured 2.0 and 2.1
-/// with the fourth-order set), and the error at dp = 0.02 is below that of the paper's
-/// boundary data, whose O(Δt) wall layer the incremental data removes.
+/// pressure converge at second order between dp = 0.04 and 0.02 (measured 2.06 and 2.21),
+/// and the error at dp = 0.02 is below that of the paper's boundary data, whose O(Δt)
+/// wall layer the incremental data removes (4.3e-3 against 2.5e-3).
 #[test]
 fn manufactured_flow_converges_with_its_walls() {
     let tmp = tempfile::tempdir().unwrap();

@@ -38,8 +38,11 @@ pub enum Case {
         lid_speed: f64,
     },
     /// 2D manufactured flow in the unit square (Roache; Salari & Knupp), for the order of
-    /// the whole method, walls and corners included: no-slip walls, u = a(t) sin²(πx)
-    /// sin(2πy), v = −a(t) sin(2πx) sin²(πy), p = ρ a(t)² cos(πx) sin(πy), with
+    /// the whole method, walls and corners included: the stream function
+    /// ψ = a(t) S(x) S(y) / (4π) with S(z) = sin²(πz) + sin³(πz), so u = ψ_y, v = −ψ_x
+    /// vanish on the walls while the wall-normal second derivative of the tangential
+    /// velocity does not (S'''(0) = 6π³: a field odd about the walls would be reproduced
+    /// by eq. 11's mirror exactly and hide its error); p = ρ a(t)² cos(πx) sin(πy), with
     /// a(t) = 1 + ½ sin(2πt/T), held by the body force that makes it an exact solution of
     /// the Navier–Stokes equations; Neumann pressure walls (pin one particle), errors
     /// against the exact field.
