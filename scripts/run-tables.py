@@ -4,8 +4,8 @@
     python3 scripts/run-tables.py cavity RUN_DIR...
     python3 scripts/run-tables.py norms RUN_DIR...
 
-cavity: one row a cavity run: its operators, wall closure, boundary data, dp, status,
-steps, wall time, GMRES iterations a step; then the most accurate reference's max
+cavity: one row a cavity run: its operators, wall closure, boundary data, time scheme, dp,
+status, steps, wall time, GMRES iterations a step; then the most accurate reference's max
 |computed - reference| on each line and its extrema's errors (computed - reference), then
 Ghia's lines beside them.
 
@@ -30,7 +30,7 @@ def load(d):
     p = json.load(open(os.path.join(d, "profile.json")))
     ops = p.get("operators", {})
     key = (ops.get("gradient_correction", "none"), ops.get("wall_closure", "mirror"),
-           p["time"].get("boundary_data", "paper"))
+           p["time"].get("boundary_data", "paper"), p["time"].get("scheme", "euler"))
     return key, p["particles"]["dp"], m
 
 
@@ -43,14 +43,14 @@ def cavity_row(m):
     its = m["solver_iterations"]
     r = m["reference"]
     lines = ", ".join(f"{k} {v:.4f}" for k, v in r["max_abs_error"].items())
-    ext = ", ".join(f"{k} {v['error']:+.4f}" for k, v in r["extrema"].items())
+    ext = ", ".join(f"{k} {v['error']:+.4f}" for k, v in r.get("extrema", {}).items())
     beside = "; ".join(
         b["source"].split(",")[0] + ": "
         + ", ".join(f"{k} {v:.4f}" for k, v in b["max_abs_error"].items())
         for b in m.get("references_beside", []))
     cells = (f"{m['steps']} | {m['wall_seconds']:.0f} | {sum(its) / len(its):.1f} "
              f"| {r['source'].split(',')[0]} | {lines} | {ext} | {beside}")
-    figures = {**r["max_abs_error"], **{k: abs(v["error"]) for k, v in r["extrema"].items()}}
+    figures = {**r["max_abs_error"], **{k: abs(v["error"]) for k, v in r.get("extrema", {}).items()}}
     return cells, figures
 
 
@@ -71,11 +71,11 @@ KINDS = {
 
 kind = sys.argv[1]
 tail, row = KINDS[kind]
-head = "| operators | closure | boundary data | dp " + tail
+head = "| operators | closure | boundary data | scheme | dp " + tail
 out = [head, "|" + "---|" * (head.count("|") - 1)]
 figures = {}
 for key, dp, m in sorted((load(d) for d in sys.argv[2:]), key=lambda r: (r[0], -r[1])):
-    lead = f"| {key[0]} | {key[1]} | {key[2]} | {spacing(dp)} "
+    lead = f"| {' | '.join(key)} | {spacing(dp)} "
     if m.get("status") != "completed":
         err = (m.get("error") or "").split(";")[0]
         out.append(lead + f"| {m.get('status')} at step {m.get('failed_at_step')}: {err} "

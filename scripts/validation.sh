@@ -8,7 +8,7 @@
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
-# tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 10 min,
+# tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 20 min,
 # cavity-references 75 min, stability-closure 15 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
@@ -36,8 +36,14 @@ v["operators"]["wall_closure"] = "polynomial"; json.dump(v, open(sys.argv[2], "w
       $E sweep runs/validation/mms2d-$bd-polynomial.json --dp 0.04,0.02,0.01 \
         --operators lattice,fourth_order --out runs/validation/mms2d-$bd-polynomial || true
     done
-    python3 scripts/run-tables.py norms runs/validation/mms2d-{paper,incremental}{,-polynomial}/*/ \
-      > docs/validation/mms2d/norms.md ;;
+    python3 -c 'import json; v = json.load(open("profiles/validation/mms2d-incremental.json"))
+v["name"] = "mms2d-incremental-rk3"; v["time"]["scheme"] = "ssp_rk3"
+json.dump(v, open("runs/validation/mms2d-incremental-rk3.json", "w"), indent=2)'
+    $E sweep runs/validation/mms2d-incremental-rk3.json --dp 0.04,0.02,0.01 \
+      --operators lattice,fourth_order --out runs/validation/mms2d-incremental-rk3
+    python3 scripts/run-tables.py norms \
+      runs/validation/mms2d-{paper,incremental}{,-polynomial}/*/ \
+      runs/validation/mms2d-incremental-rk3/*/ > docs/validation/mms2d/norms.md ;;
   cavity-references)  # the 2D cavity against Botella & Peyret (Re 1000, dp 1/64: every
     # closure, operator set and boundary data) and Marchi et al. (Re 100, dp 1/32 ... 1/128)
     mkdir -p docs/validation/cavity-references
@@ -59,10 +65,12 @@ v["time"]["boundary_data"] = b; json.dump(v, open(sys.argv[2], "w"), indent=2)' 
       --operators lattice,fourth_order --out runs/validation/cavity-references/re100-incremental
     python3 scripts/run-tables.py cavity runs/validation/cavity-references/re100-*/*/ \
       > docs/validation/cavity-references/re100.md
-    $E redraw runs/validation/cavity-references/re100-paper \
-      --merge runs/validation/cavity-references/re100-incremental
-    cp runs/validation/cavity-references/re100-paper/sweep.{md,svg,png} \
-      docs/validation/cavity-references/ ;;
+    for bd in paper incremental; do
+      for f in md svg png; do
+        cp runs/validation/cavity-references/re100-$bd/sweep.$f \
+          docs/validation/cavity-references/re100-$bd-sweep.$f
+      done
+    done ;;
   stability-closure)  # the stability maps of the polynomial wall closure beside the mirror's:
     # the cavity (dp 1/32, as in stability) and the manufactured flow (dp 0.04)
     python3 -c 'import json; v = json.load(open("profiles/ldc2d.json")); v["name"] = "ldc2d-polynomial"

@@ -192,6 +192,30 @@ pub fn boundary_of<const D: usize>(flow: &Flow, lat: &Lattice<D>, wall: usize) -
     }
 }
 
+/// Whether wall particle `wall` lies within one spacing of a jump in the wall velocity
+/// (the uniform lid's edges, where the lid meets the walls at rest): there the pressure
+/// is singular (p ~ 1/r, Botella & Peyret 1998) and its SPH gradient is not the
+/// pressure's, so the incremental boundary data leave such particles at u_bc. The
+/// regularised lid and the other flows have no jump.
+pub fn near_velocity_jump<const D: usize>(flow: &Flow, lat: &Lattice<D>, wall: usize) -> bool {
+    match flow.case {
+        FlowKind::Cavity {
+            lid: crate::profile::LidProfile::Uniform,
+            ..
+        } => {
+            let c = lat.coords(wall);
+            let top = D - 1;
+            let near_lid = lat.cells[top] as i64 - c[top] <= 1;
+            let near_side = (0..top).any(|a| c[a].min(lat.cells[a] as i64 - c[a]) <= 1);
+            near_lid && near_side
+        }
+        FlowKind::Cavity { .. }
+        | FlowKind::TaylorGreen { .. }
+        | FlowKind::Antuono { .. }
+        | FlowKind::Manufactured { .. } => false,
+    }
+}
+
 /// The boundary of every wall particle and of every dummy's wall, built once.
 #[derive(Debug, Clone)]
 pub struct Boundaries {
@@ -321,6 +345,39 @@ pub fn set_dummies<const D: usize>(
 mod tests {
     use super::*;
     use crate::test_support::{cavity_flow, tg_flow};
+
+    /// The uniform lid's velocity jumps where it meets the walls at rest: the walls within
+    /// one spacing of each jump are the corner, its lid neighbour and its side neighbour
+    /// (six in 2D, both lid corners); 3D: the lid's particles within one spacing of its
+    /// edges and the side walls' ring just below the lid. The regularised lid, a flow
+    /// without a lid: none.
+    #[test]
+    fn velocity_jumps_are_at_the_uniform_lids_edges() {
+        let lat = Lattice::<2>::new(0.1, [10, 10], 3);
+        let walls = |f: &Flow| {
+            (0..lat.len())
+                .filter(|&i| lat.kind[i] == Kind::Wall && near_velocity_jump(f, &lat, i))
+                .map(|i| lat.coords(i))
+                .collect::<Vec<_>>()
+        };
+        let mut got = walls(&cavity_flow());
+        got.sort_unstable();
+        assert_eq!(got, [[0, 9], [0, 10], [1, 10], [9, 10], [10, 9], [10, 10]]);
+        let regularised = Flow {
+            case: FlowKind::Cavity {
+                lid: crate::profile::LidProfile::Regularised,
+                speed: 1.0,
+            },
+            ..cavity_flow()
+        };
+        assert!(walls(&regularised).is_empty() && walls(&tg_flow()).is_empty());
+        let lat = Lattice::<3>::new(0.25, [4, 4, 4], 1);
+        let n = (0..lat.len())
+            .filter(|&i| lat.kind[i] == Kind::Wall && near_velocity_jump(&cavity_flow(), &lat, i))
+            .count();
+        // On a 4 × 4 lid every particle but the centre one (24), and the ring of 16 below.
+        assert_eq!(n, 24 + 16);
+    }
 
     /// The consistent boundary data's pressure term: exact walls and exact dummies get
     /// u_exact(t) + Δt∇p_exact(t_p)/ρ; an extrapolated dummy follows its corrected wall;

@@ -115,23 +115,29 @@ fn cavity_2d_matches_marchi_and_ghia_at_re_100() {
 }
 
 /// The cavity starts impulsively: its first pressure is the start's impulse, O(1/Δt) at
-/// the lid corners, and the incremental boundary data leave it out. With it the second
-/// step's walls would get an O(1) velocity and the fluid by the lid corners 1.2 times the
-/// lid speed in one step (the blow-up check's default trips); without it the start is
-/// as calm as with the paper's data.
+/// the lid corners, and the incremental boundary data leave it out; and the pressure is
+/// singular where the uniform lid meets the walls, so the walls within one spacing of
+/// the lid's corners keep u_bc. Without the first, the second step's walls would get an
+/// O(1) velocity and the fluid by the lid corners 1.2 times the lid speed in one step
+/// (the blow-up check's default trips); without the second, the same at the third step
+/// with the fourth-order set (1.21 times). With both the start is as calm as with the
+/// paper's data, for each operator set.
 #[test]
 fn the_cavity_starts_calmly_with_incremental_boundary_data() {
     let tmp = tempfile::tempdir().unwrap();
-    let v = common::profile_with("ldc2d", |v| {
-        v["name"] = "ldc2d-incremental-start".into();
-        v["particles"]["dp"] = 0.03125.into();
-        v["fluid"]["reynolds"] = 1000.0.into();
-        v["time"]["boundary_data"] = "incremental".into();
-        v["time"]["end_time"] = 0.1.into();
-    });
-    let m = common::run_profile(tmp.path(), &v);
-    assert_eq!(m["status"], "completed");
-    assert!(m["steps"].as_u64().unwrap() > 20);
+    for ops in ["none", "fourth_order"] {
+        let v = common::profile_with("ldc2d", |v| {
+            v["name"] = format!("ldc2d-incremental-start-{ops}").into();
+            v["particles"]["dp"] = 0.015625.into();
+            v["fluid"]["reynolds"] = 1000.0.into();
+            v["operators"] = serde_json::json!({ "gradient_correction": ops });
+            v["time"]["boundary_data"] = "incremental".into();
+            v["time"]["end_time"] = 0.05.into();
+        });
+        let m = common::run_profile(tmp.path(), &v);
+        assert_eq!(m["status"], "completed", "{ops}");
+        assert!(m["steps"].as_u64().unwrap() > 20, "{ops}");
+    }
 }
 
 /// 3D Antuono flow, Re = 50: errors fall at an observed order ≥ 1.5 between dp = 0.1

@@ -140,7 +140,11 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
         if which == Velocity::Intermediate && self.flow.incremental && !impulse {
             // u*_W = u_bc + (Δt/ρ)∇pⁿ_W, then the dummies again from the corrected walls.
             let f = (self.last_dt / self.flow.rho, &mut self.ustar);
+            let lat = self.sph.lat;
             for &(w, _) in &self.bnd.walls {
+                if bc::near_velocity_jump(&self.flow, lat, w as usize) {
+                    continue;
+                }
                 let g = self.sph.gradient(w as usize, &self.p);
                 for a in 0..D {
                     f.1[a][w as usize] += f.0 * g[a];

@@ -59,7 +59,9 @@ pub struct Time {
     /// (Δt/ρ)∇pⁿ on every wall, ∇pⁿ the SPH gradient (eq. 4) of the last pressure at the
     /// wall particle, the dummies extrapolated from it; a flow started impulsively from
     /// rest (the cavity) skips the step after its first solve, whose pressure is the
-    /// start's impulse; CPU backend. Default `paper`.
+    /// start's impulse, and the walls within one spacing of a jump in the wall velocity
+    /// (the uniform lid's edges, where p is singular) keep u_bc; CPU backend. Default
+    /// `paper`.
     #[serde(default)]
     pub boundary_data: BoundaryData,
 }
