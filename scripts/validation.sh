@@ -9,7 +9,7 @@
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
 # tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 20 min,
-# cavity-references 75 min, stability-closure 15 min.
+# cavity-references 100 min, stability-closure 15 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -59,6 +59,16 @@ v["time"]["boundary_data"] = b; json.dump(v, open(sys.argv[2], "w"), indent=2)' 
     done
     python3 scripts/run-tables.py cavity runs/validation/cavity-references/re1000/*/ \
       > docs/validation/cavity-references/re1000.md
+    v=fourth_order-mirror-paper-dp128
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-" + sys.argv[3]
+v["operators"] = {"gradient_correction": "fourth_order"}; v["particles"]["dp"] = 0.0078125
+json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+      profiles/validation/ldc2d-re1000.json runs/validation/ldc2d-re1000-$v.json $v
+    $E run runs/validation/ldc2d-re1000-$v.json --out runs/validation/cavity-references/re1000-fine/$v \
+      --force --quiet
+    python3 scripts/run-tables.py cavity runs/validation/cavity-references/re1000-fine/*/ \
+      runs/validation/cavity-references/re1000/fourth_order-mirror-paper/ \
+      > docs/validation/cavity-references/re1000-fine.md
     $E sweep profiles/validation/ldc2d-re100.json --dp 0.03125,0.015625,0.0078125 \
       --operators none,lattice,fourth_order --out runs/validation/cavity-references/re100-paper
     $E sweep profiles/validation/ldc2d-re100-incremental.json --dp 0.03125,0.015625,0.0078125 \
