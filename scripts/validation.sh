@@ -8,7 +8,7 @@
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
-# tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 20 min,
+# tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 35 min,
 # cavity-references 100 min, stability-closure 15 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
@@ -41,9 +41,18 @@ v["name"] = "mms2d-incremental-rk3"; v["time"]["scheme"] = "ssp_rk3"
 json.dump(v, open("runs/validation/mms2d-incremental-rk3.json", "w"), indent=2)'
     $E sweep runs/validation/mms2d-incremental-rk3.json --dp 0.04,0.02,0.01 \
       --operators lattice,fourth_order --out runs/validation/mms2d-incremental-rk3
+    for s in euler ssp_rk3; do
+      python3 -c 'import json, sys; v = json.load(open("profiles/validation/mms2d-incremental.json"))
+v["name"] = sys.argv[2]; v["operators"]["wall_closure"] = "quadratic"; v["time"]["scheme"] = sys.argv[1]
+json.dump(v, open("runs/validation/" + sys.argv[2] + ".json", "w"), indent=2)' \
+        $s mms2d-incremental-quadratic-$s
+      $E sweep runs/validation/mms2d-incremental-quadratic-$s.json --dp 0.04,0.02,0.01 \
+        --operators fourth_order,lattice --out runs/validation/mms2d-incremental-quadratic-$s
+    done
     python3 scripts/run-tables.py norms \
       runs/validation/mms2d-{paper,incremental}{,-polynomial}/*/ \
-      runs/validation/mms2d-incremental-rk3/*/ > docs/validation/mms2d/norms.md ;;
+      runs/validation/mms2d-incremental-rk3/*/ \
+      runs/validation/mms2d-incremental-quadratic-*/*/ > docs/validation/mms2d/norms.md ;;
   cavity-references)  # the 2D cavity against Botella & Peyret (Re 1000, dp 1/64: every
     # closure, operator set and boundary data) and Marchi et al. (Re 100, dp 1/32 ... 1/128)
     mkdir -p docs/validation/cavity-references

@@ -56,6 +56,18 @@ pub enum Boundary {
 
 /// The degree-4 extrapolation weights e_j of the polynomial rows (module doc).
 pub const POLYNOMIAL_WEIGHTS: [f64; 5] = [5.0, -10.0, 10.0, -5.0, 1.0];
+
+/// The extrapolation weights e_j (on the wall particle, then the line's points) of a
+/// closure that uses lines: Lagrange extrapolation to one step beyond the wall from the
+/// wall and the first `degree` points; the mirror's (2, −1) on the wall and the first.
+pub fn closure_weights(closure: WallClosure) -> [f64; 5] {
+    match closure {
+        WallClosure::Mirror => [2.0, -1.0, 0.0, 0.0, 0.0],
+        WallClosure::Quadratic => [3.0, -3.0, 1.0, 0.0, 0.0],
+        WallClosure::Cubic => [4.0, -6.0, 4.0, -1.0, 0.0],
+        WallClosure::Polynomial => POLYNOMIAL_WEIGHTS,
+    }
+}
 /// The polynomial closure's Neumann rows: weights m_j on p_0, p_1 and on the slope v·∇p_W,
 /// p_D = p_I + 2 v·∇p_W, the mirror's form with the momentum balance's slope. The
 /// degree-4 rows (m = (−10/3, 6, −2, 1/3), slope weight 4) and the degree-3 ones
@@ -165,7 +177,7 @@ pub fn rule(b: Boundary) -> Rule {
 /// The boundary a wall particle lies on, for a flow.
 pub fn boundary_of<const D: usize>(flow: &Flow, lat: &Lattice<D>, wall: usize) -> Boundary {
     debug_assert_eq!(lat.kind[wall], Kind::Wall);
-    let poly = flow.closure == WallClosure::Polynomial;
+    let poly = flow.closure.uses_lines();
     match flow.case {
         FlowKind::TaylorGreen { .. } | FlowKind::Antuono { .. } => {
             match (flow.dummy_velocity, poly) {
@@ -320,7 +332,7 @@ pub fn set_dummies<const D: usize>(
             }
             DummyVelocity::Polynomial => {
                 let line = &lat.lines[k];
-                let e = POLYNOMIAL_WEIGHTS;
+                let e = closure_weights(flow.closure);
                 for ua in u.iter_mut() {
                     let mut v = e[0] * ua[w];
                     for (ej, &j) in e[1..].iter().zip(line) {
@@ -425,55 +437,66 @@ mod tests {
         assert_eq!(a, b);
     }
 
-    /// The polynomial closure reproduces every polynomial of total degree 4 on each dummy
+    /// Each polynomial closure reproduces every polynomial of its degree on each dummy
     /// (face layers and corners alike: a corner's line through its corner particle is a
-    /// line too), to rounding; eq. 11 only linear ones.
+    /// line too), to rounding, and not one of the next degree; eq. 11 only linear ones.
     #[test]
-    fn polynomial_closure_reproduces_degree_four() {
+    fn polynomial_closures_reproduce_their_degree() {
         let mut lat = Lattice::<2>::new(0.05, [20, 20], 3);
         lat.build_lines().unwrap();
-        let p = |x: &[f64; 2]| {
-            let (a, b) = (x[0] - 0.3, x[1] + 0.2);
-            1.0 + a - 2.0 * b + a * b + 3.0 * a * a * b * b - a.powi(4) + 0.5 * b.powi(3) * a
-        };
-        for (closure, exact_to) in [
-            (WallClosure::Polynomial, 1e-12),
-            (WallClosure::Mirror, -1.0),
-        ] {
-            let flow = Flow {
-                closure,
-                ..crate::test_support::cavity_flow()
-            };
-            let bnd = Boundaries::new(&flow, &lat);
-            let mut u = [vec![0.0; lat.len()], vec![0.0; lat.len()]];
-            for i in 0..lat.len() {
-                if lat.kind[i] != Kind::Dummy {
-                    u[0][i] = p(&lat.x(i));
-                }
+        // A polynomial of total degree d in x and y (every term up to it).
+        let poly = |d: i32| {
+            move |x: &[f64; 2]| {
+                let (a, b) = (x[0] - 0.3, x[1] + 0.2);
+                (0..=d)
+                    .flat_map(|i| (0..=d - i).map(move |j| (i, j)))
+                    .map(|(i, j)| (1.0 + 0.3 * i as f64 - 0.2 * j as f64) * a.powi(i) * b.powi(j))
+                    .sum::<f64>()
             }
-            set_dummies(&lat, &bnd, &flow, &mut u, 0.0, None);
-            let worst = lat
-                .dummies
-                .iter()
-                .map(|d| (u[0][d.dummy as usize] - p(&lat.x(d.dummy as usize))).abs())
-                .fold(0.0, f64::max);
-            if exact_to > 0.0 {
-                assert!(worst < exact_to, "polynomial closure misses by {worst}");
-                let corner = lat.index([-3, -2]);
-                let k = lat
+        };
+        for (closure, degree) in [
+            (WallClosure::Polynomial, 4),
+            (WallClosure::Cubic, 3),
+            (WallClosure::Quadratic, 2),
+            (WallClosure::Mirror, 1),
+        ] {
+            for (d, exact_to) in [(degree, 1e-11), (degree + 1, -1.0)] {
+                let p = poly(d);
+                let flow = Flow {
+                    closure,
+                    ..crate::test_support::cavity_flow()
+                };
+                let bnd = Boundaries::new(&flow, &lat);
+                let mut u = [vec![0.0; lat.len()], vec![0.0; lat.len()]];
+                for i in 0..lat.len() {
+                    if lat.kind[i] != Kind::Dummy {
+                        u[0][i] = p(&lat.x(i));
+                    }
+                }
+                set_dummies(&lat, &bnd, &flow, &mut u, 0.0, None);
+                let worst = lat
                     .dummies
                     .iter()
-                    .position(|d| d.dummy as usize == corner)
-                    .unwrap();
-                assert_eq!(
-                    lat.lines[k][0] as usize,
-                    lat.index([3, 2]),
-                    "the corner's line"
-                );
-            } else {
-                assert!(worst > 1e-3, "eq. 11 is only linear: {worst}");
+                    .map(|d| (u[0][d.dummy as usize] - p(&lat.x(d.dummy as usize))).abs())
+                    .fold(0.0, f64::max);
+                if exact_to > 0.0 {
+                    assert!(worst < exact_to, "{closure:?} misses degree {d} by {worst}");
+                } else {
+                    assert!(worst > 1e-4, "{closure:?} is exact for degree {d}: {worst}");
+                }
             }
         }
+        let corner = lat.index([-3, -2]);
+        let k = lat
+            .dummies
+            .iter()
+            .position(|d| d.dummy as usize == corner)
+            .unwrap();
+        assert_eq!(
+            lat.lines[k][0] as usize,
+            lat.index([3, 2]),
+            "the corner's line"
+        );
         // Too coarse a lattice for the lines is an error, not a panic.
         let mut coarse = Lattice::<2>::new(0.1, [10, 10], 3);
         assert!(coarse.build_lines().unwrap_err().contains("at least 12"));

@@ -140,6 +140,34 @@ fn the_cavity_starts_calmly_with_incremental_boundary_data() {
     }
 }
 
+/// The quadratic wall closure (`operators.wall_closure = "quadratic"`) with the
+/// fourth-order set, the incremental boundary data and SSP-RK3 on the manufactured flow:
+/// past second order between dp = 0.04 and 0.02 (measured: velocity 2.87, pressure 3.42;
+/// the mirror's 2.35 and 2.39), and at dp = 0.02 below 1e-4 (measured 4.5e-5 and 4.4e-5,
+/// the mirror's 4.3e-4 and 6.0e-4).
+#[test]
+fn the_quadratic_closure_lifts_the_walls_past_second_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut errs = Vec::new();
+    for dp in [0.04, 0.02] {
+        let v = common::profile_with("mms2d", |v| {
+            v["name"] = format!("mms-quadratic-{dp}").into();
+            v["particles"]["dp"] = dp.into();
+            v["operators"]["gradient_correction"] = "fourth_order".into();
+            v["operators"]["wall_closure"] = "quadratic".into();
+            v["time"]["boundary_data"] = "incremental".into();
+            v["time"]["scheme"] = "ssp_rk3".into();
+        });
+        let m = common::run_profile(tmp.path(), &v);
+        errs.push((l2(&m, "velocity_l2"), l2(&m, "pressure_l2")));
+    }
+    eprintln!("quadratic closure errors: {errs:?}");
+    let (c, f) = (errs[0], errs[1]);
+    assert!(order(c.0, f.0) >= 2.5, "velocity order: {errs:?}");
+    assert!(order(c.1, f.1) >= 2.5, "pressure order: {errs:?}");
+    assert!(f.0 < 1e-4 && f.1 < 1e-4, "{errs:?}");
+}
+
 /// 3D Antuono flow, Re = 50: errors fall at an observed order ≥ 1.5 between dp = 0.1
 /// and 0.05.
 #[test]

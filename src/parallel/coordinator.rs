@@ -86,8 +86,8 @@ pub fn run(
 fn cpu_only(p: &Profile) -> Option<&'static str> {
     if matches!(p.case, crate::profile::Case::Manufactured { .. }) {
         Some("the manufactured flow's body-force field runs on the CPU backend only")
-    } else if p.operators.wall_closure == crate::profile::WallClosure::Polynomial {
-        Some("operators.wall_closure = \"polynomial\" runs on the CPU backend only")
+    } else if p.operators.wall_closure.uses_lines() {
+        Some("operators.wall_closure other than \"mirror\" runs on the CPU backend only")
     } else if p.time.boundary_data == crate::profile::BoundaryData::Incremental {
         Some("time.boundary_data = \"incremental\" runs on the CPU backend only")
     } else {

@@ -61,7 +61,7 @@ pub fn lattice<const D: usize>(p: &Profile) -> Result<Lattice<D>, RunError> {
     let cells: [usize; D] = std::array::from_fn(|a| p.cells()[a]);
     let mut lat = Lattice::<D>::try_new(p.particles.dp, cells, p.dummy_layers())
         .map_err(|e| RunError::Profile(ProfileError::new("particles.dp", e)))?;
-    if p.operators.wall_closure == crate::profile::WallClosure::Polynomial {
+    if p.operators.wall_closure.uses_lines() {
         lat.build_lines()
             .map_err(|e| RunError::Profile(ProfileError::new("operators.wall_closure", e)))?;
     }

@@ -326,7 +326,8 @@ fn rows<const D: usize>(
                             }
                         }
                         PressureBc::DirichletPolynomial => {
-                            let (e, line) = (bc::POLYNOMIAL_WEIGHTS, &lat.lines[dummy_cursor - 1]);
+                            let e = bc::closure_weights(flow.closure);
+                            let line = &lat.lines[dummy_cursor - 1];
                             row.push((gl(d.wall as usize), -e[0]));
                             for (ej, &j) in e[1..].iter().zip(line) {
                                 row.push((gl(j as usize), -ej));

@@ -171,15 +171,16 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             ),
         );
     }
-    if p.operators.wall_closure == super::WallClosure::Polynomial {
+    if p.operators.wall_closure.uses_lines() {
         let need = super::WALL_LINE_POINTS * layers;
         if let Some(a) = cells.iter().position(|&n| n < need) {
             return err(
                 "operators.wall_closure",
                 format!(
-                    "\"polynomial\" reads {} points along each dummy's line, {need} spacings \
+                    "\"{}\" keeps {} points along each dummy's line, {need} spacings \
                      deep with {layers} dummy layers: domain.length[{a}] holds {} spacings; \
                      refine particles.dp or use \"mirror\"",
+                    p.operators.wall_closure.name(),
                     super::WALL_LINE_POINTS,
                     cells[a]
                 ),

@@ -32,16 +32,17 @@ pub struct Operators {
     #[serde(default)]
     pub gradient_correction: GradientCorrection,
     /// How the dummies close the walls: `mirror` (the paper's eq. 11–12: u_D = 2u_W − u_I,
-    /// p_D − p_I = 2Δξ ρ g·n) or `polynomial` (dummy velocities extrapolated along the
-    /// line through the wall particle by a degree-4 polynomial, Dirichlet pressures too;
-    /// the Neumann slope of the pressure from the wall's momentum balance
-    /// ∇p = ρ(g + ν∇²u)); CPU backend.
+    /// p_D − p_I = 2Δξ ρ g·n), or `quadratic`, `cubic` or `polynomial` (degree 4): dummy
+    /// velocities extrapolated along the line through the wall particle by a polynomial
+    /// of that degree, Dirichlet pressures too, the Neumann slope of the pressure from
+    /// the wall's momentum balance ∇p = ρ(g + ν∇²u); CPU backend. `quadratic` is the one
+    /// that is stable with the incremental boundary data (docs/validation/mms2d).
     #[serde(default)]
     pub wall_closure: WallClosure,
 }
 
-/// Points the polynomial wall closure reads along each dummy's line into the fluid,
-/// beyond the wall particle (its degree).
+/// Points the polynomial wall closures keep along each dummy's line into the fluid,
+/// beyond the wall particle (the highest degree's; a lower degree reads the first ones).
 pub const WALL_LINE_POINTS: usize = 4;
 
 /// `operators.wall_closure`.
@@ -53,8 +54,13 @@ pub enum WallClosure {
     /// Eq. 11–12 of the paper: linear mirror extrapolation.
     #[default]
     Mirror,
-    /// Degree-4 extrapolation along each dummy's line, the Neumann slope from the wall's
-    /// momentum balance.
+    /// Degree-2 extrapolation along each dummy's line (u_D = 3u_W − 3u_1 + u_2), the
+    /// Neumann slope from the wall's momentum balance.
+    Quadratic,
+    /// Degree 3 (u_D = 4u_W − 6u_1 + 4u_2 − u_3), the Neumann slope as `quadratic`'s.
+    Cubic,
+    /// Degree 4 (u_D = 5u_W − 10u_1 + 10u_2 − 5u_3 + u_4), the Neumann slope as
+    /// `quadratic`'s.
     Polynomial,
 }
 
@@ -63,7 +69,17 @@ impl WallClosure {
     pub fn name(self) -> &'static str {
         match self {
             WallClosure::Mirror => "mirror",
+            WallClosure::Quadratic => "quadratic",
+            WallClosure::Cubic => "cubic",
             WallClosure::Polynomial => "polynomial",
+        }
+    }
+
+    /// Whether the dummies extrapolate along their lines (every closure but the mirror).
+    pub fn uses_lines(self) -> bool {
+        match self {
+            WallClosure::Mirror => false,
+            WallClosure::Quadratic | WallClosure::Cubic | WallClosure::Polynomial => true,
         }
     }
 }
