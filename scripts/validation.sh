@@ -58,7 +58,8 @@ json.dump(v, open("runs/validation/" + sys.argv[2] + ".json", "w"), indent=2)' \
     mkdir -p docs/validation/cavity-references
     for v in none-mirror-paper none-mirror-incremental lattice-mirror-paper \
         fourth_order-mirror-paper fourth_order-mirror-incremental none-polynomial-paper \
-        fourth_order-polynomial-paper fourth_order-polynomial-incremental; do
+        fourth_order-polynomial-paper fourth_order-polynomial-incremental \
+        fourth_order-quadratic-paper fourth_order-quadratic-incremental; do
       python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); o, c, b = sys.argv[3].split("-")
 v["name"] = "ldc2d-re1000-" + sys.argv[3]; v["operators"] = {"gradient_correction": o, "wall_closure": c}
 v["time"]["boundary_data"] = b; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
@@ -82,6 +83,16 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' \
       --operators none,lattice,fourth_order --out runs/validation/cavity-references/re100-paper
     $E sweep profiles/validation/ldc2d-re100-incremental.json --dp 0.03125,0.015625,0.0078125 \
       --operators lattice,fourth_order --out runs/validation/cavity-references/re100-incremental
+    python3 -c 'import json; v = json.load(open("profiles/validation/ldc2d-re100.json"))
+v["name"] = "ldc2d-re100-quadratic"; v["operators"] = {"gradient_correction": "fourth_order", "wall_closure": "quadratic"}
+json.dump(v, open("runs/validation/ldc2d-re100-quadratic.json", "w"), indent=2)'
+    $E sweep runs/validation/ldc2d-re100-quadratic.json --dp 0.03125,0.015625,0.0078125 \
+      --out runs/validation/cavity-references/re100-quadratic
+    python3 -c 'import json; v = json.load(open("runs/validation/ldc2d-re100-quadratic.json"))
+v["name"] += "-incremental"; v["time"]["boundary_data"] = "incremental"
+json.dump(v, open("runs/validation/ldc2d-re100-quadratic-incremental.json", "w"), indent=2)'
+    $E sweep runs/validation/ldc2d-re100-quadratic-incremental.json --dp 0.03125,0.015625 \
+      --out runs/validation/cavity-references/re100-quadratic-incremental
     python3 scripts/run-tables.py cavity runs/validation/cavity-references/re100-*/*/ \
       > docs/validation/cavity-references/re100.md
     for bd in paper incremental; do
