@@ -101,25 +101,29 @@ json.dump(v, open("runs/validation/ldc2d-re100-quadratic-incremental.json", "w")
           docs/validation/cavity-references/re100-$bd-sweep.$f
       done
     done ;;
-  stability-closure)  # the stability maps of the polynomial wall closure beside the mirror's:
+  stability-closure)  # the stability maps of the polynomial wall closures beside the mirror's:
     # the cavity (dp 1/32, as in stability) and the manufactured flow (dp 0.04)
-    python3 -c 'import json; v = json.load(open("profiles/ldc2d.json")); v["name"] = "ldc2d-polynomial"
-v["particles"]["dp"] = 0.03125; v["time"]["viscous_dt_factor"] = 10.0; v["time"].pop("steady_tolerance")
-v["operators"] = {"wall_closure": "polynomial"}
-json.dump(v, open("runs/validation/stab-ldc2d-polynomial.json", "w"), indent=2)
-for c in ["mirror", "polynomial"]:
+    python3 -c 'import json
+for c in ["polynomial", "quadratic"]:
+    v = json.load(open("profiles/ldc2d.json")); v["name"] = "ldc2d-" + c
+    v["particles"]["dp"] = 0.03125; v["time"]["viscous_dt_factor"] = 10.0; v["time"].pop("steady_tolerance")
+    v["operators"] = {"wall_closure": c}
+    json.dump(v, open(f"runs/validation/stab-ldc2d-{c}.json", "w"), indent=2)
+for c in ["mirror", "polynomial", "quadratic"]:
     v = json.load(open("profiles/validation/mms2d-incremental.json")); v["name"] = "mms2d-" + c
     v["particles"]["dp"] = 0.04; v["operators"]["wall_closure"] = c
     json.dump(v, open(f"runs/validation/stab-mms2d-{c}.json", "w"), indent=2)'
-    $E stability runs/validation/stab-ldc2d-polynomial.json --dt-factors 20,10,5,2,1 \
-      --reynolds 10,100,1000,10000 --flow-times 5 --operators none,lattice,fourth_order \
-      --out runs/validation/stability-ldc2d-polynomial
-    for c in mirror polynomial; do
+    for c in polynomial quadratic; do
+      $E stability runs/validation/stab-ldc2d-$c.json --dt-factors 20,10,5,2,1 \
+        --reynolds 10,100,1000,10000 --flow-times 5 --operators none,lattice,fourth_order \
+        --out runs/validation/stability-ldc2d-$c
+    done
+    for c in mirror polynomial quadratic; do
       $E stability runs/validation/stab-mms2d-$c.json --dt-factors 40,20,10,5,2 \
         --reynolds 10,100,1000 --flow-times 1 --operators lattice,fourth_order \
         --out runs/validation/stability-mms2d-$c
     done
-    for m in ldc2d-polynomial mms2d-mirror mms2d-polynomial; do
+    for m in ldc2d-polynomial ldc2d-quadratic mms2d-mirror mms2d-polynomial mms2d-quadratic; do
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
