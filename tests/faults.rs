@@ -33,7 +33,7 @@ mod stall;
 use disk::{rank_pid, signalled};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,23 +66,39 @@ struct Exec {
 
 /// Run `c` in its own process group; after `limit` the whole group is killed.
 fn exec(mut c: Command, limit: Duration) -> Exec {
+    c.env("RUST_LOG", "warn");
+    let (child, out) = start(c);
+    finish(child, &out, Instant::now(), limit)
+}
+
+/// Start `c` in its own process group, its stdout and stderr into a temporary file.
+fn start(mut c: Command) -> (Child, tempfile::NamedTempFile) {
     let out = tempfile::NamedTempFile::new().unwrap();
     let f = out.reopen().unwrap();
-    c.stdout(f.try_clone().unwrap())
-        .stderr(f)
-        .env("RUST_LOG", "warn")
-        .process_group(0);
-    let mut child = c.spawn().expect("starts");
-    let t0 = Instant::now();
+    c.stdout(f.try_clone().unwrap()).stderr(f).process_group(0);
+    (c.spawn().expect("starts"), out)
+}
+
+/// Wait for `child` ([`start`]) until `limit` after `since`; past it its whole process
+/// group is continued (a stopped rank too must die) and killed. Its end and its output.
+fn finish(
+    mut child: Child,
+    out: &tempfile::NamedTempFile,
+    since: Instant,
+    limit: Duration,
+) -> Exec {
     let mut timed_out = false;
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        if t0.elapsed() > limit {
+        if since.elapsed() > limit {
             timed_out = true;
             // SAFETY: signals the process group this test created.
-            unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
+            unsafe {
+                libc::kill(-(child.id() as i32), libc::SIGCONT);
+                libc::kill(-(child.id() as i32), libc::SIGKILL);
+            }
             break child.wait().unwrap();
         }
         std::thread::sleep(Duration::from_millis(10));
@@ -92,6 +108,36 @@ fn exec(mut c: Command, limit: Duration) -> Exec {
         timed_out,
         text: std::fs::read_to_string(out.path()).unwrap_or_default(),
     }
+}
+
+/// Wait, 60 s at most, for the run in `dir` to write its first checkpoint.
+fn await_checkpoint(dir: &Path) {
+    let t0 = Instant::now();
+    while !dir.join("checkpoint.bin").exists() && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// `check` and then `run` of the profile at `path` (with `extra` arguments), each to stop
+/// with exit 2 and an error naming `named`: the checks "check {what}" and "run {what}".
+fn refused_by_check_and_run(
+    tmp: &Path,
+    path: &Path,
+    extra: &[&str],
+    what: &str,
+    named: &str,
+) -> Vec<Check> {
+    ["check", "run"]
+        .into_iter()
+        .map(|cmd| {
+            let args: Vec<&str> = [cmd, path.to_str().unwrap()]
+                .into_iter()
+                .chain(extra.iter().copied())
+                .collect();
+            let e = exec(eisph_cmd(1, &args, tmp), Duration::from_secs(60));
+            check(format!("{cmd} {what}"), expect_error(&e, 2, named))
+        })
+        .collect()
 }
 
 fn eisph_cmd(n: usize, args: &[&str], cwd: &Path) -> Command {
@@ -481,32 +527,22 @@ fn class_arithmetic(tmp: &Path) -> Vec<Check> {
         let mut v = small(&format!("arith{k}"));
         edit(&mut v);
         let path = write_profile(tmp, &v);
-        for cmd in ["check", "run"] {
-            let e = exec(
-                eisph_cmd(1, &[cmd, path.to_str().unwrap()], tmp),
-                Duration::from_secs(60),
-            );
-            out.push(check(
-                format!("{cmd} with {what}"),
-                expect_error(&e, 2, field),
-            ));
-        }
-    }
-    let path = write_profile(tmp, &small("limit"));
-    for cmd in ["check", "run"] {
-        let e = exec(
-            eisph_cmd(
-                1,
-                &[cmd, path.to_str().unwrap(), "--memory-limit-gib", "0.0001"],
-                tmp,
-            ),
-            Duration::from_secs(60),
-        );
-        out.push(check(
-            format!("{cmd} over --memory-limit-gib"),
-            expect_error(&e, 2, "particles.dp"),
+        out.extend(refused_by_check_and_run(
+            tmp,
+            &path,
+            &[],
+            &format!("with {what}"),
+            field,
         ));
     }
+    let path = write_profile(tmp, &small("limit"));
+    out.extend(refused_by_check_and_run(
+        tmp,
+        &path,
+        &["--memory-limit-gib", "0.0001"],
+        "over --memory-limit-gib",
+        "particles.dp",
+    ));
     // Under an address-space limit below the host's memory (ulimit -v 4000000), a lattice
     // of 1.23e7 particles (about 16.7 GiB) is refused before anything is allocated, also
     // when --memory-limit-gib asks for more.

@@ -85,9 +85,7 @@ pub fn cavity_references(dims: usize, reynolds: f64) -> Vec<Reference> {
         2 if re(1000.0) => vec![
             Reference {
                 source: "botella_peyret1998",
-                points: table_rows(BOTELLA_PEYRET_CSV)
-                    .filter_map(|(name, v)| Some((name, *v.first()?, *v.get(1)?)))
-                    .collect(),
+                points: points_of(BOTELLA_PEYRET_CSV),
                 extrema: extrema_rows(BOTELLA_PEYRET_EXTREMA_CSV),
             },
             ghia(1),
@@ -102,9 +100,7 @@ pub fn cavity_references(dims: usize, reynolds: f64) -> Vec<Reference> {
         ],
         3 if re(1000.0) => vec![Reference {
             source: "albensoeder2005",
-            points: table_rows(ALBENSOEDER_CSV)
-                .filter_map(|(name, v)| Some((name, *v.first()?, *v.get(1)?)))
-                .collect(),
+            points: points_of(ALBENSOEDER_CSV),
             extrema: Vec::new(),
         }],
         _ => Vec::new(),
@@ -127,6 +123,13 @@ fn table_rows(text: &'static str) -> impl Iterator<Item = (String, Vec<f64>)> {
         .from_reader(text.as_bytes())
         .into_deserialize::<(String, Vec<f64>)>()
         .filter_map(Result::ok)
+}
+
+/// The points of an embedded table of one value a point: (line, coordinate, value).
+fn points_of(text: &'static str) -> RefPoints {
+    table_rows(text)
+        .filter_map(|(name, v)| Some((name, *v.first()?, *v.get(1)?)))
+        .collect()
 }
 
 /// The rows of an embedded table of extrema (`quantity,line,value[,coordinate]`).

@@ -11,16 +11,13 @@ pub(super) fn class_accepted(tmp: &Path) -> Vec<Check> {
         format!("{}\n{{\"time\": {{\"end_time\": 9}}}}", small("override")),
     )
     .unwrap();
-    for cmd in ["check", "run"] {
-        let e = exec(
-            eisph_cmd(1, &[cmd, path.to_str().unwrap()], tmp),
-            Duration::from_secs(60),
-        );
-        out.push(check(
-            format!("{cmd} with a second JSON object after the profile"),
-            expect_error(&e, 2, "text after the profile"),
-        ));
-    }
+    out.extend(refused_by_check_and_run(
+        tmp,
+        &path,
+        &[],
+        "with a second JSON object after the profile",
+        "text after the profile",
+    ));
     let cases: [(&str, &str, Edit); 8] = [
         ("end_time = 1e30", "time.", |v| {
             v["time"]["end_time"] = 1e30.into()
@@ -56,16 +53,13 @@ pub(super) fn class_accepted(tmp: &Path) -> Vec<Check> {
         edit(&mut v);
         let path = tmp.join(format!("accepted{k}.json"));
         std::fs::write(&path, v.to_string()).unwrap();
-        for cmd in ["check", "run"] {
-            let e = exec(
-                eisph_cmd(1, &[cmd, path.to_str().unwrap()], tmp),
-                Duration::from_secs(60),
-            );
-            out.push(check(
-                format!("{cmd} with {what}"),
-                expect_error(&e, 2, field),
-            ));
-        }
+        out.extend(refused_by_check_and_run(
+            tmp,
+            &path,
+            &[],
+            &format!("with {what}"),
+            field,
+        ));
     }
     let path = write_profile(tmp, &small("flags"));
     let p = path.to_str().unwrap();

@@ -11,15 +11,10 @@ pub(super) fn signalled(
     signals: &[i32],
     rank: usize,
 ) -> (Exec, PathBuf) {
-    let (mut c, dir) = long_job(tmp, name, n, &[]);
-    let out = tempfile::NamedTempFile::new().unwrap();
-    let f = out.reopen().unwrap();
-    c.stdout(f.try_clone().unwrap()).stderr(f).process_group(0);
-    let mut child = c.spawn().unwrap();
+    let (c, dir) = long_job(tmp, name, n, &[]);
+    let (child, out) = start(c);
     let t0 = Instant::now();
-    while !dir.join("checkpoint.bin").exists() && t0.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    await_checkpoint(&dir);
     let pid = if n == 1 {
         child.id() as i32
     } else {
@@ -30,27 +25,7 @@ pub(super) fn signalled(
         unsafe { libc::kill(pid, s) };
         std::thread::sleep(Duration::from_millis(2));
     }
-    let mut timed_out = false;
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if t0.elapsed() > Duration::from_secs(90) {
-            timed_out = true;
-            // SAFETY: the job's process group.
-            unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
-            break child.wait().unwrap();
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    };
-    (
-        Exec {
-            code: status.code(),
-            timed_out,
-            text: std::fs::read_to_string(out.path()).unwrap_or_default(),
-        },
-        dir,
-    )
+    (finish(child, &out, t0, Duration::from_secs(90)), dir)
 }
 
 /// The pid of MPI rank `rank` among the children of `root`, mpirun (its

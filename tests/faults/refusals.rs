@@ -77,16 +77,13 @@ pub(super) fn class_refusals(tmp: &Path) -> Vec<Check> {
         let mut v = small("step0");
         edit(&mut v);
         let path = write_profile(tmp, &v);
-        for cmd in ["check", "run"] {
-            let e = exec(
-                eisph_cmd(1, &[cmd, path.to_str().unwrap()], tmp),
-                Duration::from_secs(60),
-            );
-            out.push(check(
-                format!("{cmd} with {what}"),
-                expect_error(&e, 2, field),
-            ));
-        }
+        out.extend(refused_by_check_and_run(
+            tmp,
+            &path,
+            &[],
+            &format!("with {what}"),
+            field,
+        ));
     }
     // check refuses what run refuses on this machine, in run's words.
     let mut v = small("devhere");

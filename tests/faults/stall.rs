@@ -46,14 +46,9 @@ fn stalled(tmp: &Path, name: &str, extra: &[&str], delay: f64, act: impl Fn(i32,
     // mpirun's default grace: with a grace of G s, mpirun's own ending of a failed job
     // (SIGTERM after G s, SIGKILL G s later) would add up to 2G to every figure here.
     c.env_remove("OMPI_MCA_odls_base_sigkill_timeout");
-    let out = tempfile::NamedTempFile::new().unwrap();
-    let f = out.reopen().unwrap();
-    c.stdout(f.try_clone().unwrap()).stderr(f).process_group(0);
-    let mut child = c.spawn().unwrap();
+    let (child, out) = start(c);
     let t0 = Instant::now();
-    while !dir.join("checkpoint.bin").exists() && t0.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    await_checkpoint(&dir);
     let r0 = rank_pid(child.id(), 0).unwrap_or(-1);
     let r1 = rank_pid(child.id(), 1).unwrap_or(-1);
     if stopped_itself {
@@ -68,28 +63,8 @@ fn stalled(tmp: &Path, name: &str, extra: &[&str], delay: f64, act: impl Fn(i32,
     let c0 = cpu_seconds(r0);
     std::thread::sleep(Duration::from_secs(1));
     let rank0_cores = cpu_seconds(r0) - c0;
-    let mut timed_out = false;
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if t_act.elapsed() > Duration::from_secs(60) {
-            timed_out = true;
-            // SAFETY: the job's process group (a stopped rank is continued to die).
-            unsafe {
-                libc::kill(-(child.id() as i32), libc::SIGCONT);
-                libc::kill(-(child.id() as i32), libc::SIGKILL);
-            }
-            break child.wait().unwrap();
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    };
     Stalled {
-        exec: Exec {
-            code: status.code(),
-            timed_out,
-            text: std::fs::read_to_string(out.path()).unwrap_or_default(),
-        },
+        exec: finish(child, &out, t_act, Duration::from_secs(60)),
         after_act: t_act.elapsed().as_secs_f64(),
         rank0_cores,
         dir,
