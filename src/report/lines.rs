@@ -60,6 +60,21 @@ struct LineChart {
     reference: Option<(String, Vec<(f64, f64)>)>,
 }
 
+impl LineChart {
+    /// Whether any computed point is finite, with a range of coordinates.
+    fn has_data(&self) -> bool {
+        let xs: Vec<f64> = self
+            .computed
+            .iter()
+            .flat_map(|c| c.1.iter().map(|p| p.0))
+            .collect();
+        let (lo, hi) = xs
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        hi > lo
+    }
+}
+
 impl Chart for LineChart {
     fn size(&self) -> (u32, u32) {
         (760, 520)
@@ -164,8 +179,9 @@ pub fn line_charts(runs: &[RunLines], s: &mut String, out: &Path) -> Result<(), 
         for f in &files {
             let Some(t) = read_csv(f) else { continue };
             let name = stem(f);
-            // Reference files (coordinate, computed, source) are drawn with their line.
-            if t.header.len() == 3 && t.header[1] == "computed" {
+            // Reference files (coordinate, computed, source) are drawn with their line;
+            // the extrema tables (`extrema_<source>.csv`) are not profiles.
+            if (t.header.len() == 3 && t.header[1] == "computed") || name.starts_with("extrema_") {
                 continue;
             }
             let pairs: Vec<&str> = t
@@ -212,6 +228,10 @@ pub fn line_charts(runs: &[RunLines], s: &mut String, out: &Path) -> Result<(), 
                     exact,
                     reference,
                 };
+                // A chart needs finite data (an empty range would stall the axis layout).
+                if !c.has_data() {
+                    continue;
+                }
                 let file = chart::file_stem(&format!("line-{group}-{name}-{q}"));
                 chart::write(&c, out, &file).map_err(RunError::Internal)?;
                 let _ = writeln!(s, "![{q} along {name}]({file}.svg)\n");
