@@ -23,6 +23,7 @@ pub mod plot;
 pub mod ppe;
 pub mod profile;
 pub mod report;
+pub mod richardson;
 pub mod solver;
 pub mod steps;
 pub mod study;

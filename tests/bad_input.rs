@@ -34,6 +34,7 @@ const CASES: &[(&str, &str)] = &[
     ),
     ("tolerance_unknown_word.json", "solver.tolerance"),
     ("tolerance_above_one.json", "solver.tolerance"),
+    ("probe_outside.json", "output.probes[1][1]"),
     ("truncated.json", "`"),
 ];
 

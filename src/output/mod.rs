@@ -4,6 +4,7 @@ pub mod checkpoint;
 pub mod last_word;
 pub mod lines;
 pub mod norms;
+pub mod outputs;
 pub mod rundir;
 pub mod vtk;
 
@@ -277,6 +278,13 @@ pub struct Metrics {
     pub references_beside: Vec<ReferenceComparison>,
     /// Peak resident memory of this process (bytes), from /proc/self/status VmHWM.
     pub peak_rss_bytes: Option<u64>,
+    /// The scalar outputs of the final fields ([`outputs`]): kinetic energy, the
+    /// probes' velocities, a cavity's centre-line extrema (older: empty).
+    #[serde(default)]
+    pub outputs: std::collections::BTreeMap<String, f64>,
+    /// The same outputs of the exact solution at the end time, where the case has one.
+    #[serde(default)]
+    pub outputs_exact: Option<std::collections::BTreeMap<String, f64>>,
 }
 
 /// `metrics.json` read back: a finished run's [`Metrics`] (completed, or terminated with a

@@ -101,6 +101,9 @@ impl<const D: usize> Coordinator<'_, D> {
         let table = trace::table(&per_rank);
         dir.write_json("timing.json", &table)?;
         dir.write("timing.md", trace::markdown(&table).as_bytes())?;
+        let cavity = matches!(p.case, Case::LidDrivenCavity { .. });
+        let (outputs, outputs_exact) =
+            output::outputs::outputs(lat, &flow, &u, h.t, &p.output.probes, cavity);
         let mut compared = self.write_lines(&u, &pr, h.t)?.into_iter();
         let reference = compared.next();
         let references_beside = compared.collect();
@@ -160,6 +163,8 @@ impl<const D: usize> Coordinator<'_, D> {
             reference,
             references_beside,
             peak_rss_bytes: output::peak_rss_bytes(),
+            outputs,
+            outputs_exact,
         };
         dir.write_json("metrics.json", &metrics)?;
         Ok(RunOutcome { metrics })

@@ -4,8 +4,8 @@ use super::bounds::{err, positive, within};
 use super::numbers::num;
 use super::{
     DEFAULT_STEP_LIMIT, MAX_DUMMY_LAYERS, MAX_INTERP_ELEMENTS, MAX_ITERATIONS, MAX_LEVELS,
-    MAX_NAME_LEN, MAX_PARTICLES, MAX_PARTITIONS, MAX_RESTART, MAX_ROW_BLOCKS, MAX_SWEEPS, Profile,
-    ProfileError, Tolerance,
+    MAX_NAME_LEN, MAX_PARTICLES, MAX_PARTITIONS, MAX_PROBES, MAX_RESTART, MAX_ROW_BLOCKS,
+    MAX_SWEEPS, Profile, ProfileError, Tolerance,
 };
 
 /// An integer in lo ..= hi.
@@ -282,6 +282,24 @@ pub fn check(p: &Profile) -> Result<(), ProfileError> {
             if !(0.0..=l).contains(&x) {
                 return err(
                     &format!("pressure.pin[{a}]"),
+                    format!("{x} lies outside the domain [0, {l}]"),
+                );
+            }
+        }
+    }
+    if p.output.probes.len() > MAX_PROBES {
+        return err(
+            "output.probes",
+            format!("{} points: at most {MAX_PROBES}", p.output.probes.len()),
+        );
+    }
+    for (k, probe) in p.output.probes.iter().enumerate() {
+        let name = format!("output.probes[{k}]");
+        vector_len(&name, probe, dim)?;
+        for (a, (&x, &l)) in probe.iter().zip(&p.domain.length).enumerate() {
+            if !(0.0..=l).contains(&x) {
+                return err(
+                    &format!("{name}[{a}]"),
                     format!("{x} lies outside the domain [0, {l}]"),
                 );
             }

@@ -44,6 +44,8 @@ pub const DEFAULT_STEP_LIMIT: f64 = 1e7;
 /// Bounds of the solver's integers, each passed to hypre as a 32-bit `int`: far above any
 /// useful value, far below what makes hypre allocate without end or overflow.
 pub const MAX_RESTART: u32 = 1000;
+/// Most points of `output.probes`.
+pub const MAX_PROBES: usize = 100;
 pub const MAX_ITERATIONS: u32 = 1_000_000;
 pub const MAX_SWEEPS: u32 = 100;
 pub const MAX_LEVELS: u32 = 64;

@@ -36,6 +36,12 @@ pub struct Output {
     /// writes the last good state to `last-good.bin`; default true.
     #[serde(default = "yes")]
     pub keep_last_good: bool,
+    /// Points (L_ref, one coordinate per dimension, inside the domain or on its walls)
+    /// whose final velocity metrics.json's `outputs` reports (`u(x,y)`, `v(x,y)`, …,
+    /// interpolated multilinearly), for error estimates across spacings (`eisph report`);
+    /// at most 100; default none.
+    #[serde(default)]
+    pub probes: Vec<Vec<f64>>,
 }
 
 fn yes() -> bool {
@@ -59,6 +65,7 @@ impl Default for Output {
             checkpoints_kept: 2,
             progress: ProgressMode::Auto,
             keep_last_good: true,
+            probes: Vec::new(),
         }
     }
 }

@@ -4,6 +4,7 @@
 //! observed orders and a log–log chart (`convergence.svg`). Every figure is read from the
 //! run directories; nothing is computed that the runs did not measure, except the orders.
 
+pub mod estimate;
 pub mod lines;
 
 use crate::error::RunError;
@@ -14,6 +15,8 @@ use std::path::{Path, PathBuf};
 
 struct Run {
     dir: PathBuf,
+    /// profile.json as written.
+    profile: serde_json::Value,
     name: String,
     dp: f64,
     h_over_dp: f64,
@@ -55,6 +58,7 @@ fn load(dir: &Path) -> Result<Run, RunError> {
         _ => Vec::new(),
     };
     Ok(Run {
+        profile: profile.clone(),
         from_lines,
         dir: dir.to_path_buf(),
         name: profile["name"].as_str().unwrap_or("?").to_string(),
@@ -142,6 +146,11 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
     }
     s.push_str(&t.render());
     convergence(&runs, &mut s, out)?;
+    estimate::section(
+        &runs.iter().filter_map(run_outputs).collect::<Vec<_>>(),
+        &mut s,
+        out,
+    )?;
     lines::line_charts(
         &runs
             .iter()
@@ -208,6 +217,77 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
     let path = out.join("report.md");
     write_atomic(&path, s.as_bytes())?;
     Ok(path)
+}
+
+/// What the error estimates need of a finished run: its outputs (older runs of a cavity:
+/// the extrema from its saved comparison), their truth where known, and its line files.
+fn run_outputs(r: &Run) -> Option<estimate::RunOutputs> {
+    let m = r.metrics.finished()?;
+    let mut outputs = m.outputs.clone();
+    let mut truth = m.outputs_exact.clone().unwrap_or_default();
+    let saved: Vec<crate::output::ReferenceComparison> = r
+        .from_lines
+        .iter()
+        .map(crate::output::ReferenceComparison::from_compared)
+        .collect();
+    let best = m.reference.as_ref().or(saved.first());
+    if let Some(b) = best {
+        for (k, x) in &b.extrema {
+            outputs.entry(k.clone()).or_insert(x.computed);
+            truth.insert(k.clone(), x.reference);
+        }
+    }
+    let mut lines = Vec::new();
+    let dir = r.dir.join("lines");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|f| f.ends_with(".csv") && !f.starts_with("extrema_"))
+        .collect();
+    files.sort();
+    for f in files {
+        let Some(header) = csv::Reader::from_path(dir.join(&f)).ok().and_then(|mut c| {
+            Some(
+                c.headers()
+                    .ok()?
+                    .iter()
+                    .map(str::to_string)
+                    .collect::<Vec<_>>(),
+            )
+        }) else {
+            continue;
+        };
+        let has = |c: &str| header.iter().any(|h| h == c);
+        if has("computed") && header.len() == 3 {
+            // <line>_<source>.csv: the truth only for the most accurate reference.
+            let key = &header[2];
+            if best.is_some_and(|b| b.source == crate::output::lines::citation(key)) {
+                lines.push(estimate::LineSource {
+                    file: f,
+                    value: "computed".into(),
+                    truth: Some(key.clone()),
+                });
+            }
+        } else {
+            for q in ["u", "v", "w"].into_iter().filter(|q| has(q)) {
+                let exact = format!("{q}_exact");
+                lines.push(estimate::LineSource {
+                    file: f.clone(),
+                    value: q.into(),
+                    truth: has(&exact).then_some(exact),
+                });
+            }
+        }
+    }
+    Some(estimate::RunOutputs {
+        dir: r.dir.clone(),
+        dp: r.dp,
+        family: estimate::family_of(&r.profile),
+        outputs,
+        truth,
+        lines,
+    })
 }
 
 /// The analytic errors of a finished run.
