@@ -250,6 +250,24 @@ pub const MAX_PROFILE_BYTES: u64 = 1 << 20;
 mod tests {
     use super::*;
 
+    /// A profile written and read back keeps every number to the bit (serde_json's
+    /// `float_roundtrip`): the studies compare a child run's profile fingerprint with the
+    /// one they wrote, and a spacing such as 1/101 read one ulp off made a completed run
+    /// read as failed.
+    #[test]
+    fn numbers_survive_a_write_and_a_read() {
+        for x in [
+            1.0 / 101.0,
+            1.0 / 3.0,
+            0.1 + 0.2,
+            1.0 / 197.0,
+            std::f64::consts::PI / 7.0,
+        ] {
+            let back: f64 = serde_json::from_str(&serde_json::to_string(&x).unwrap()).unwrap();
+            assert_eq!(back.to_bits(), x.to_bits(), "{x}");
+        }
+    }
+
     /// The operator sets' names in studies and run names are their profile spellings.
     #[test]
     fn operator_set_names_are_the_serialised_ones() {
