@@ -72,16 +72,18 @@ fn formal_order(f: &serde_json::Value) -> f64 {
     }
 }
 
-/// Read one column pair of a CSV (coordinate first).
+/// Read one column pair of a CSV (coordinate first), sorted by coordinate.
 fn read_line(path: &Path, value: &str) -> Option<Vec<(f64, f64)>> {
     let mut r = csv::Reader::from_path(path).ok()?;
     let header: Vec<String> = r.headers().ok()?.iter().map(str::to_string).collect();
     let k = header.iter().position(|h| h == value)?;
-    let rows: Vec<(f64, f64)> = r
+    let mut rows: Vec<(f64, f64)> = r
         .records()
         .map_while(Result::ok)
         .filter_map(|rec| Some((rec.get(0)?.parse().ok()?, rec.get(k)?.parse().ok()?)))
         .collect();
+    // By coordinate (the reference tables run either way): [`at`] interpolates in order.
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
     (!rows.is_empty()).then_some(rows)
 }
 
@@ -298,6 +300,23 @@ pub fn section(runs: &[RunOutputs], s: &mut String, out: &Path) -> Result<(), Ru
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The reference tables run from the lid down: a line is read in coordinate order, so
+    /// that interpolation between its points is right.
+    #[test]
+    fn lines_read_in_coordinate_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("u_x0.5_src.csv");
+        std::fs::write(
+            &f,
+            "coordinate,computed,src\n1.0,1.0,1.0\n0.5,0.0,0.1\n0.0,0.0,0.0\n",
+        )
+        .unwrap();
+        let v = read_line(&f, "computed").unwrap();
+        assert_eq!(v, [(0.0, 0.0), (0.5, 0.0), (1.0, 1.0)]);
+        assert!((at(&v, 0.75) - 0.5).abs() < 1e-15);
+        assert_eq!(read_line(&f, "src").unwrap()[1], (0.5, 0.1));
+    }
 
     /// A family is the profile but for name, dp, partitions and output.
     #[test]
