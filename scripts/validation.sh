@@ -2,14 +2,14 @@
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
 # tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
 # tolerance tolerance-bound manufactured manufactured-norms cavity-references
-# stability-closure (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# stability-closure plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
 # run the paper's operators (operators.gradient_correction = none) and the
 # lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
 # tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 35 min,
-# cavity-references 100 min, stability-closure 15 min.
+# cavity-references 100 min, stability-closure 15 min, plan 40 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -275,8 +275,30 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references stability-closure all)" >&2; exit 2 ;;
+  plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
+    # targets and the Re 100 cavity (Marchi et al.) at two; each chosen profile run, and a
+    # reference sweep over the same settings for the cheapest point that meets each target
+    local d=runs/validation/plan T=profiles/validation/tgv2d-plan.json C=profiles/validation/ldc2d-re100.json
+    $E sweep $T --dp 0.05,0.04,0.03125,0.025,0.02,0.016666666666666666,0.0125,0.01 \
+      --operators none,lattice,fourth_order --schemes euler,ssp_rk3 --dt-factors 20,5 --out $d/tgv2d-sweep
+    for t in 1e-3 1e-4 1e-5; do
+      $E plan $T --target error=$t --operators none,lattice,fourth_order --schemes euler,ssp_rk3 \
+        --dt-factors 20,5 --out $d/tgv2d-$t
+      $E run $d/tgv2d-$t/tgv2d-plan-plan.json --backend cpu --out $d/tgv2d-$t/run --force --quiet
+    done
+    $E sweep $C --dp 0.041666666666666664,0.03125,0.020833333333333332,0.015625,0.010416666666666666 \
+      --operators lattice,fourth_order --out $d/ldc2d-re100-sweep
+    for t in 3e-3 1e-3; do
+      $E plan $C --target error=$t --operators lattice,fourth_order --out $d/ldc2d-re100-$t
+      $E run $d/ldc2d-re100-$t/ldc2d-re100-plan.json --backend cpu --out $d/ldc2d-re100-$t/run \
+        --force --quiet
+    done
+    { echo "Taylor-Green flow, Re 1000, t = 0.2, exact-state walls (\`$T\`):"; echo
+      python3 scripts/plan-table.py $d/tgv2d-sweep $d/tgv2d-1e-*/; echo
+      echo "Cavity, Re 100, against Marchi et al. (2009) (\`$C\`):"; echo
+      python3 scripts/plan-table.py $d/ldc2d-re100-sweep $d/ldc2d-re100-*e-3/; } > docs/validation/plan-table.md ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references stability-closure plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references stability-closure)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references stability-closure plan)
 for c in "${cases[@]}"; do run_case "$c"; done

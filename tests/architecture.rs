@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 /// The top-level modules, lowest first: each may import only those before it.
 const LAYERS: &[&str] = &[
     "table",
+    "richardson",
     "profile",
     "files",
     "plot",

@@ -172,6 +172,12 @@ pub enum Command {
         /// Operator sets, operators.gradient_correction (default: the profile's).
         #[arg(long, value_enum, value_delimiter = ',')]
         operators: Vec<crate::profile::GradientCorrection>,
+        /// Time schemes, time.scheme (default: the profile's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        schemes: Vec<crate::profile::TimeScheme>,
+        /// Time-step factors C, time.dt_factor (default: the profile's).
+        #[arg(long, value_delimiter = ',')]
+        dt_factors: Vec<f64>,
         /// Backends, e.g. cpu or cpu,cuda (cuda: the SPH steps on a GPU, the solve in GPU
         /// memory where the CUDA hypre is found; auto: cuda where there is a GPU).
         #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu")]
@@ -180,6 +186,56 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         partitions: usize,
         /// Where the sweep goes (default runs/sweep-<profile name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The cheapest setting that meets an accuracy target (or the most accurate within a
+    /// wall-time or memory budget), from a sweep: its own over coarse spacings, or --from.
+    #[command(after_help = "Targets:
+  error=E          the sweep's error (relative L2 with an exact solution, else the
+                   cavity's max |u - reference|) at most E
+  gci:OUTPUT=E     the grid convergence index of a metrics.json output (u_min,
+                   kinetic_energy, u(0.5,0.25), ...) at most E
+  wall=SECONDS     the most accurate setting within this wall time
+  memory=GIB       the most accurate setting within this peak memory
+Examples:
+  eisph plan profiles/tgv2d.json --target error=1e-5
+  eisph plan profiles/ldc2d.json --target gci:u_min=1e-3 --from runs/sweep-ldc2d")]
+    Plan {
+        profile: PathBuf,
+        /// What the plan must meet (see below).
+        #[arg(long)]
+        target: crate::study::planner::Target,
+        /// A sweep of this profile to plan from (its sweep.json), instead of running one.
+        #[arg(long, value_name = "SWEEP_DIR")]
+        from: Option<PathBuf>,
+        /// Spacings of the sweep it runs (default: the shortest domain length over 16, 24
+        /// and 32).
+        #[arg(long, value_delimiter = ',')]
+        dp: Vec<f64>,
+        /// Operator sets of the sweep it runs (default: none, lattice, fourth_order).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        operators: Vec<crate::profile::GradientCorrection>,
+        /// Time schemes of the sweep it runs (default: the profile's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        schemes: Vec<crate::profile::TimeScheme>,
+        /// Time-step factors C of the sweep it runs (default: the profile's).
+        #[arg(long, value_delimiter = ',')]
+        dt_factors: Vec<f64>,
+        /// Backend of the sweep it runs.
+        #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
+        backend: BackendChoice,
+        /// Partitions (MPI ranks) of the sweep it runs.
+        #[arg(long, default_value_t = 1)]
+        partitions: usize,
+        /// No candidate whose predicted wall time exceeds this (s).
+        #[arg(long, default_value_t = 86400.0)]
+        limit_wall_seconds: f64,
+        /// No candidate whose predicted peak memory exceeds this (GiB); default: the memory
+        /// this host has available.
+        #[arg(long)]
+        limit_memory_gib: Option<f64>,
+        /// Where plan.md, plan.json and the sweep go (default runs/plan-<profile name>).
         #[arg(long)]
         out: Option<PathBuf>,
     },

@@ -160,12 +160,41 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             eprintln!("eisph: sweep redrawn in {}", dir.display());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Plan {
+            profile,
+            target,
+            from,
+            dp,
+            operators,
+            schemes,
+            dt_factors,
+            backend,
+            partitions,
+            limit_wall_seconds,
+            limit_memory_gib,
+            out,
+        } => plan(PlanArgs {
+            profile,
+            target,
+            from,
+            dp,
+            operators,
+            schemes,
+            dt_factors,
+            backend,
+            partitions,
+            limit_wall_seconds,
+            limit_memory_gib,
+            out,
+        }),
         Command::Sweep {
             profile,
             dp,
             h_over_dp,
             tolerance,
             operators,
+            schemes,
+            dt_factors,
             backend,
             partitions,
             out,
@@ -177,6 +206,8 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
                 h_over_dp: or(h_over_dp, p.particles.h_over_dp),
                 tolerance: or(tolerance, p.solver.tolerance),
                 operators: or(operators, p.operators.gradient_correction),
+                scheme: or(schemes, p.time.scheme),
+                dt_factor: or(dt_factors, p.time.dt_factor),
                 backend,
                 partitions,
             };
@@ -290,6 +321,169 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
                 backend,
             )?;
             Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// `eisph plan`'s options.
+struct PlanArgs {
+    profile: PathBuf,
+    target: study::planner::Target,
+    from: Option<PathBuf>,
+    dp: Vec<f64>,
+    operators: Vec<profile::GradientCorrection>,
+    schemes: Vec<profile::TimeScheme>,
+    dt_factors: Vec<f64>,
+    backend: crate::backend::BackendChoice,
+    partitions: usize,
+    limit_wall_seconds: f64,
+    limit_memory_gib: Option<f64>,
+    out: Option<PathBuf>,
+}
+
+fn plan(a: PlanArgs) -> Result<ExitCode, RunError> {
+    use study::planner;
+    let p = profile::load(&a.profile)?;
+    let partitions = at_least_one("--partitions", a.partitions)?;
+    if a.limit_wall_seconds.is_nan() || a.limit_wall_seconds <= 0.0 {
+        return Err(RunError::Usage("--limit-wall-seconds: must be > 0".into()));
+    }
+    let memory_bytes = match a.limit_memory_gib {
+        Some(g) if g > 0.0 && g.is_finite() => g * 1073741824.0,
+        Some(g) => {
+            return Err(RunError::Usage(format!(
+                "--limit-memory-gib {g}: must be > 0"
+            )));
+        }
+        None => profile::estimate::available_bytes().map_or(f64::INFINITY, |m| m.bytes),
+    };
+    let out = default_out(a.out, "plan-", &p);
+    let sweep = match &a.from {
+        Some(dir) => {
+            let s = study::sweep::read(dir)?;
+            if s.profile != p.name {
+                return Err(RunError::Usage(format!(
+                    "--from {}: a sweep of profile {:?}, not of {:?}",
+                    dir.display(),
+                    s.profile,
+                    p.name
+                )));
+            }
+            s
+        }
+        None => {
+            let l0 = p.domain.length.iter().copied().fold(f64::MAX, f64::min);
+            let dp = if a.dp.is_empty() {
+                [16.0, 24.0, 32.0].iter().map(|n| l0 / n).collect()
+            } else {
+                a.dp
+            };
+            let grid = study::sweep::Grid {
+                dp,
+                h_over_dp: vec![p.particles.h_over_dp],
+                tolerance: vec![p.solver.tolerance],
+                operators: if a.operators.is_empty() {
+                    vec![
+                        profile::GradientCorrection::None,
+                        profile::GradientCorrection::Lattice,
+                        profile::GradientCorrection::FourthOrder,
+                    ]
+                } else {
+                    a.operators
+                },
+                scheme: or(a.schemes, p.time.scheme),
+                dt_factor: or(a.dt_factors, p.time.dt_factor),
+                backend: vec![a.backend],
+                partitions,
+            };
+            let dir = out.join("sweep");
+            let s = study::sweep::run(&p, &grid, &dir)?;
+            study::cost::write(&s, &dir).map_err(RunError::Internal)?;
+            s
+        }
+    };
+    let limits = planner::Limits {
+        wall_seconds: a.limit_wall_seconds,
+        memory_bytes,
+    };
+    let mut pl = planner::plan(&p, &sweep, &a.target, &limits);
+    // Calibration runs near the spacings of the three cheapest, then the plan again, until
+    // those three rest on runs near their spacings (three rounds at most).
+    let mut s = sweep.clone();
+    let mut runs = 0;
+    for _ in 0..3 {
+        let cal = planner::calibrations(&p, &pl);
+        if cal.is_empty() {
+            break;
+        }
+        for (i, dp) in cal {
+            let k = runs;
+            runs += 1;
+            let c = &pl.candidates[i];
+            let q = planner::profile_of(&p, c)?;
+            let grid = study::sweep::Grid {
+                dp: vec![dp],
+                h_over_dp: vec![c.h_over_dp],
+                tolerance: vec![q.solver.tolerance],
+                operators: vec![q.operators.gradient_correction],
+                scheme: vec![q.time.scheme],
+                dt_factor: vec![q.time.dt_factor],
+                backend: vec![a.backend],
+                partitions: sweep.partitions,
+            };
+            let done = study::sweep::run(&p, &grid, &out.join(format!("calibrate-{k}")))?;
+            s.points.extend(done.points);
+        }
+        pl = planner::plan(&p, &s, &a.target, &limits);
+    }
+    if runs > 0 {
+        study::sweep::write_merged(&s, &out.join("calibrated"))?;
+    }
+    let written = out.join(format!("{}-plan.json", p.name));
+    let chosen = planner::write(&p, &pl, &sweep.error_kind, &out, &written)?;
+    print!(
+        "{}",
+        planner::markdown(
+            &pl,
+            &sweep.error_kind,
+            chosen.as_ref().map(|_| written.as_path())
+        )
+    );
+    match (chosen, pl.chosen) {
+        (Some(_), Some(k)) => {
+            let c = &pl.candidates[k];
+            let mpi = if pl.partitions > 1 {
+                format!("mpirun -np {} ", pl.partitions)
+            } else {
+                String::new()
+            };
+            eprintln!(
+                "eisph: plan.md and plan.json in {}; run the chosen setting with\n  {mpi}eisph run {} --backend {}",
+                out.display(),
+                written.display(),
+                c.backend.split('-').next().unwrap_or("cpu")
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        _ => {
+            let why: Vec<String> = pl
+                .candidates
+                .iter()
+                .map(|c| {
+                    format!(
+                        "{} / {}: {}",
+                        c.operators,
+                        c.scheme,
+                        c.refused.clone().unwrap_or_default()
+                    )
+                })
+                .collect();
+            Err(RunError::Usage(format!(
+                "--target: no setting meets {} within the limits ({}); plan.md in {}",
+                planner::describe(&pl.target, &sweep.error_kind),
+                why.join("; "),
+                out.display()
+            )))
         }
     }
 }

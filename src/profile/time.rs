@@ -80,9 +80,19 @@ pub enum BoundaryData {
 
 /// `time.scheme`.
 #[derive(
-    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+    Debug,
+    Clone,
+    Copy,
+    Serialize,
+    Deserialize,
+    PartialEq,
+    Eq,
+    Default,
+    schemars::JsonSchema,
+    clap::ValueEnum,
 )]
 #[serde(rename_all = "snake_case")]
+#[value(rename_all = "snake_case")]
 pub enum TimeScheme {
     /// uⁿ⁺¹ = E(uⁿ), E the projection step of eq. 8–10 (one solve a step).
     #[default]

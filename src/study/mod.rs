@@ -7,6 +7,7 @@
 pub mod capacity;
 pub mod cost;
 pub mod launch;
+pub mod planner;
 pub mod scale;
 pub mod stability;
 pub mod sweep;

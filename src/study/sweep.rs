@@ -14,7 +14,7 @@ use super::launch::{self, Launch};
 use crate::error::RunError;
 use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::plot::{self as chart, Chart};
-use crate::profile::{GradientCorrection, Profile, Tolerance};
+use crate::profile::{GradientCorrection, Profile, TimeScheme, Tolerance};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -28,6 +28,10 @@ pub struct Grid {
     pub tolerance: Vec<Tolerance>,
     /// `operators.gradient_correction` of the runs.
     pub operators: Vec<GradientCorrection>,
+    /// `time.scheme` of the runs.
+    pub scheme: Vec<TimeScheme>,
+    /// `time.dt_factor` C of the runs.
+    pub dt_factor: Vec<f64>,
     pub backend: Vec<crate::backend::BackendChoice>,
     pub partitions: usize,
 }
@@ -45,6 +49,12 @@ pub struct Point {
     /// `operators.gradient_correction`: "none" (the paper's operators) or "lattice".
     #[serde(default = "paper_operators")]
     pub operators: String,
+    /// `time.scheme` (older sweeps: absent, "euler").
+    #[serde(default = "euler")]
+    pub scheme: String,
+    /// `time.dt_factor` C (older sweeps: absent, the profile's).
+    #[serde(default)]
+    pub dt_factor: Option<f64>,
     /// What ran: `cpu`, `cuda` (the SPH steps on a GPU, the solve on the host) or
     /// `cuda-device` (the solve in GPU memory too).
     pub backend: String,
@@ -65,6 +75,9 @@ pub struct Point {
     pub peak_memory_bytes: Option<u64>,
     pub velocity_error: Option<f64>,
     pub pressure_error: Option<f64>,
+    /// The run's scalar outputs (metrics.json `outputs`; older sweeps: empty).
+    #[serde(default)]
+    pub outputs: std::collections::BTreeMap<String, f64>,
     /// On the Pareto front of (wall time, velocity error) / (peak memory, velocity error).
     pub front_time: bool,
     pub front_memory: bool,
@@ -81,6 +94,10 @@ pub struct Sweep {
 
 fn paper_operators() -> String {
     "none".into()
+}
+
+fn euler() -> String {
+    "euler".into()
 }
 
 /// Which of the points (x, y), both to be small, no other point beats: another point
@@ -115,10 +132,14 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
     let mut combos = Vec::new();
     for b in &g.backend {
         for &ops in &g.operators {
-            for &tol in &g.tolerance {
-                for &h in &g.h_over_dp {
-                    for &dp in &g.dp {
-                        combos.push((*b, ops, tol, h, dp));
+            for &scheme in &g.scheme {
+                for &c in &g.dt_factor {
+                    for &tol in &g.tolerance {
+                        for &h in &g.h_over_dp {
+                            for &dp in &g.dp {
+                                combos.push((*b, ops, scheme, c, tol, h, dp));
+                            }
+                        }
                     }
                 }
             }
@@ -138,13 +159,21 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         points: Vec::new(),
     };
     write_tables(&s, out)?;
-    for (backend, ops, tol, h, dp) in combos {
+    for (backend, ops, scheme, c, tol, h, dp) in combos {
         let mut q = p.clone();
-        let tag = if ops == p.operators.gradient_correction {
+        let mut tag = if ops == p.operators.gradient_correction {
             String::new()
         } else {
             format!("-{}", ops.name())
         };
+        if scheme != p.time.scheme {
+            tag.push_str(&format!("-{}", scheme.name()));
+        }
+        if c != p.time.dt_factor {
+            tag.push_str(&format!("-c{c}"));
+        }
+        q.time.scheme = scheme;
+        q.time.dt_factor = c;
         q.name = format!("{}-dp{dp}-h{h:.4}-tol{tol}{tag}-{}", p.name, backend.name());
         q.operators.gradient_correction = ops;
         q.particles.dp = dp;
@@ -178,6 +207,8 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
             tolerance: tol,
             tolerance_used: done.and_then(|m| m.solver_tolerance),
             operators: ops.name().into(),
+            scheme: scheme.name().into(),
+            dt_factor: Some(c),
             status: if f.success { "completed" } else { "failed" }.into(),
             error: f.error(),
             particles: done.map(|m| m.particles.total as u64),
@@ -195,6 +226,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
             peak_device_bytes,
             velocity_error,
             pressure_error: done.and_then(|m| m.errors.as_ref()).map(|e| e.pressure_l2),
+            outputs: done.map(|m| m.outputs.clone()).unwrap_or_default(),
             front_time: false,
             front_memory: false,
         });
@@ -231,11 +263,20 @@ pub fn redraw(dir: &Path, merge: &[std::path::PathBuf]) -> Result<Sweep, RunErro
     Ok(s)
 }
 
-fn read(dir: &Path) -> Result<Sweep, RunError> {
+pub fn read(dir: &Path) -> Result<Sweep, RunError> {
     let path = dir.join("sweep.json");
     let text = std::fs::read_to_string(&path).map_err(|e| RunError::io(&path, e))?;
     serde_json::from_str(&text)
         .map_err(|e| RunError::Usage(format!("{}: not a sweep: {e}", path.display())))
+}
+
+/// Write a sweep made of several (the planner's, with its calibration runs) into `out`:
+/// its fronts marked over all the points, its tables and chart.
+pub fn write_merged(s: &Sweep, out: &Path) -> Result<(), RunError> {
+    std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
+    let mut s = s.clone();
+    mark_fronts(&mut s.points);
+    write_all(&s, out)
 }
 
 fn write_all(s: &Sweep, out: &Path) -> Result<(), RunError> {
@@ -280,7 +321,7 @@ pub fn csv(s: &Sweep) -> String {
     let mut o = String::from(
         "dp,h_over_dp,tolerance,backend,status,particles,steps,wall_seconds,main_loop_seconds,\
          mean_iterations,peak_host_bytes,peak_device_bytes,peak_memory_bytes,velocity_error,\
-         pressure_error,front_time,front_memory,operators,tolerance_used\n",
+         pressure_error,front_time,front_memory,operators,tolerance_used,scheme,dt_factor\n",
     );
     for p in &s.points {
         let row = [
@@ -303,6 +344,8 @@ pub fn csv(s: &Sweep) -> String {
             p.front_memory.to_string(),
             p.operators.clone(),
             opt(&p.tolerance_used),
+            p.scheme.clone(),
+            opt(&p.dt_factor),
         ];
         o.push_str(&row.join(","));
         o.push('\n');
@@ -334,6 +377,8 @@ pub fn markdown(s: &Sweep) -> String {
         "h/dp",
         "tol",
         "operators",
+        "scheme",
+        "C",
         "backend",
         "particles",
         "wall (s)",
@@ -359,6 +404,8 @@ pub fn markdown(s: &Sweep) -> String {
                 (t, _) => t.to_string(),
             },
             p.operators.clone(),
+            p.scheme.clone(),
+            p.dt_factor.map_or("–".into(), |c| c.to_string()),
             p.backend.clone(),
             p.particles.map_or("–".into(), |x| x.to_string()),
             f(p.wall_seconds, 2),
@@ -383,7 +430,7 @@ impl Sweep {
         let mut g: Vec<(String, Vec<&Point>)> = Vec::new();
         for p in self.points.iter().filter(|p| p.velocity_error.is_some()) {
             let key = format!(
-                "h/dp {:.3}, tol {}, {}{}",
+                "h/dp {:.3}, tol {}, {}{}{}{}",
                 p.h_over_dp,
                 p.tolerance,
                 p.backend,
@@ -391,7 +438,13 @@ impl Sweep {
                     String::new()
                 } else {
                     format!(", {}", p.operators)
-                }
+                },
+                if p.scheme == "euler" {
+                    String::new()
+                } else {
+                    format!(", {}", p.scheme)
+                },
+                p.dt_factor.map_or(String::new(), |c| format!(", C {c}"))
             );
             match g.iter_mut().find(|(k, _)| *k == key) {
                 Some((_, v)) => v.push(p),
@@ -568,6 +621,9 @@ mod tests {
             tolerance: Tolerance::Relative(1e-6),
             tolerance_used: Some(1e-6),
             operators: "none".into(),
+            scheme: "euler".into(),
+            dt_factor: None,
+            outputs: Default::default(),
             backend: backend.into(),
             status: "completed".into(),
             error: None,
