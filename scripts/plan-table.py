@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
-"""The planner's check against the truth (docs/validation/plan.md), from the runs of
+"""The planner's check against the truth (docs/validation/plan-table.md), from the runs of
 `scripts/validation.sh plan`: for each plan directory, the chosen setting, its predicted
 and measured error and wall time, and the cheapest point of the reference sweep over the
-same settings that meets the target.
+same settings that meets the target. "Planning runs" counts the plan's sweep, its
+calibration runs and any run that missed before the last.
 
-Usage: plan-table.py SWEEP_DIR PLAN_DIR... (each PLAN_DIR holds plan.json and run/)."""
+Usage: plan-table.py SWEEP_DIR PLAN_DIR... (each PLAN_DIR from `eisph plan --run`)."""
 import glob, json, os, sys
 
 
@@ -27,11 +28,21 @@ def setting(c):
     return f'{c["operators"]}, {c["scheme"]}, C {c.get("dt_factor")}, dp 1/{1 / dp:.0f}'
 
 
+def plan_first(d):
+    # The first try's setting and error, where it missed.
+    tries = sorted(glob.glob(os.path.join(d, "run-*", "sweep.json")))
+    if len(tries) < 2:
+        return ""
+    p = load(tries[0])["points"][0]
+    return f'; first try {p["operators"]}, dp 1/{1 / p["dp"]:.0f}: {p["velocity_error"]:.2e}, missed'
+
+
 def planning_seconds(d):
     total = 0.0
+    tries = sorted(glob.glob(os.path.join(d, "run-*", "sweep.json")))
     for s in glob.glob(os.path.join(d, "sweep", "sweep.json")) + glob.glob(
         os.path.join(d, "calibrate-*", "sweep.json")
-    ):
+    ) + tries[:-1]:
         total += sum(p.get("wall_seconds") or 0.0 for p in load(s)["points"])
     return total
 
@@ -50,8 +61,12 @@ def main():
             rows.append(f"| {plan['profile']} | {t:g} | no setting within the limits | | | | | | | | | |")
             continue
         c = plan["candidates"][k]
-        m = load(os.path.join(d, "run", "metrics.json"))
-        err, wall = measured_error(m), m["wall_seconds"]
+        # eisph plan --run: run-1, run-2, … (a miss re-plans); the last is the chosen one.
+        tries = sorted(glob.glob(os.path.join(d, "run-*", "sweep.json")))
+        points = [load(t)["points"][0] for t in tries]
+        last = points[-1]
+        err, wall = last.get("velocity_error") or float("nan"), last.get("wall_seconds") or float("nan")
+        first = plan_first(d)
         best = None
         for p in sweep["points"]:
             if p["status"] == "completed" and p.get("velocity_error") is not None and p["velocity_error"] <= t:
@@ -63,7 +78,7 @@ def main():
         else:
             bs, ratio = "none meets it", "–"
         rows.append(
-            f"| {plan['profile']} | {t:g} | {setting(c)} | {c['predicted_error']:.2e} | {err:.2e} | "
+            f"| {plan['profile']} | {t:g} | {setting(c)}{first} | {c['predicted_error']:.2e} | {err:.2e} | "
             f"{'yes' if err <= t else 'no'} | {c['predicted_wall_seconds']:.1f} | {wall:.1f} | "
             f"{wall / c['predicted_wall_seconds']:.2f} | {bs} | {ratio} | {planning_seconds(d):.0f} |"
         )

@@ -69,16 +69,27 @@ v["time"]["boundary_data"] = b; json.dump(v, open(sys.argv[2], "w"), indent=2)' 
     done
     python3 scripts/run-tables.py cavity runs/validation/cavity-references/re1000/*/ \
       > docs/validation/cavity-references/re1000.md
-    v=fourth_order-mirror-paper-dp128
-    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-" + sys.argv[3]
-v["operators"] = {"gradient_correction": "fourth_order"}; v["particles"]["dp"] = 0.0078125
-json.dump(v, open(sys.argv[2], "w"), indent=2)' \
-      profiles/validation/ldc2d-re1000.json runs/validation/ldc2d-re1000-$v.json $v
-    $E run runs/validation/ldc2d-re1000-$v.json --out runs/validation/cavity-references/re1000-fine/$v \
-      --force --quiet
+    for c in mirror quadratic; do for n in 32 128; do
+      v=fourth_order-$c-paper-dp$n
+      python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-" + sys.argv[3]
+v["operators"] = {"gradient_correction": "fourth_order", "wall_closure": sys.argv[4]}
+v["particles"]["dp"] = 1 / int(sys.argv[5]); json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+        profiles/validation/ldc2d-re1000.json runs/validation/ldc2d-re1000-$v.json $v $c $n
+      $E run runs/validation/ldc2d-re1000-$v.json --out runs/validation/cavity-references/re1000-fine/$v \
+        --force --quiet
+    done; done
     python3 scripts/run-tables.py cavity runs/validation/cavity-references/re1000-fine/*/ \
-      runs/validation/cavity-references/re1000/fourth_order-mirror-paper/ \
+      runs/validation/cavity-references/re1000/fourth_order-{mirror,quadratic}-paper/ \
       > docs/validation/cavity-references/re1000-fine.md
+    # The error estimates (Richardson, GCI) of both families against Botella & Peyret
+    $E report runs/validation/cavity-references/re1000-fine/*/ \
+      runs/validation/cavity-references/re1000/fourth_order-{mirror,quadratic}-paper/ \
+      --out runs/validation/cavity-references/re1000-estimates
+    sed -n '/^## Error estimates/,/^## Line profiles/p' \
+      runs/validation/cavity-references/re1000-estimates/report.md | sed '$d' \
+      > docs/validation/cavity-references/re1000-estimates.md
+    cp runs/validation/cavity-references/re1000-estimates/{estimates,gci}-*.csv \
+      docs/validation/cavity-references/
     $E sweep profiles/validation/ldc2d-re100.json --dp 0.03125,0.015625,0.0078125 \
       --operators none,lattice,fourth_order --out runs/validation/cavity-references/re100-paper
     $E sweep profiles/validation/ldc2d-re100-incremental.json --dp 0.03125,0.015625,0.0078125 \
@@ -276,22 +287,20 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
-    # targets and the Re 100 cavity (Marchi et al.) at two; each chosen profile run, and a
-    # reference sweep over the same settings for the cheapest point that meets each target
+    # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
+    # on a miss, re-planned and run again), and a reference sweep over the same settings for
+    # the cheapest point that meets each target
     local d=runs/validation/plan T=profiles/validation/tgv2d-plan.json C=profiles/validation/ldc2d-re100.json
     $E sweep $T --dp 0.05,0.04,0.03125,0.025,0.02,0.016666666666666666,0.0125,0.01 \
       --operators none,lattice,fourth_order --schemes euler,ssp_rk3 --dt-factors 20,5 --out $d/tgv2d-sweep
     for t in 1e-3 1e-4 1e-5; do
       $E plan $T --target error=$t --operators none,lattice,fourth_order --schemes euler,ssp_rk3 \
-        --dt-factors 20,5 --out $d/tgv2d-$t
-      $E run $d/tgv2d-$t/tgv2d-plan-plan.json --backend cpu --out $d/tgv2d-$t/run --force --quiet
+        --dt-factors 20,5 --run --out $d/tgv2d-$t
     done
     $E sweep $C --dp 0.041666666666666664,0.03125,0.020833333333333332,0.015625,0.010416666666666666 \
       --operators lattice,fourth_order --out $d/ldc2d-re100-sweep
     for t in 3e-3 1e-3; do
-      $E plan $C --target error=$t --operators lattice,fourth_order --out $d/ldc2d-re100-$t
-      $E run $d/ldc2d-re100-$t/ldc2d-re100-plan.json --backend cpu --out $d/ldc2d-re100-$t/run \
-        --force --quiet
+      $E plan $C --target error=$t --operators lattice,fourth_order --run --out $d/ldc2d-re100-$t
     done
     { echo "Taylor-Green flow, Re 1000, t = 0.2, exact-state walls (\`$T\`):"; echo
       python3 scripts/plan-table.py $d/tgv2d-sweep $d/tgv2d-1e-*/; echo

@@ -1,5 +1,5 @@
 //! `eisph plan`: on a small Taylor–Green case the chosen setting meets its target when
-//! run; a wall-time budget from the same sweep picks a setting predicted within it; a
+//! run (by `--run`, and by the written profile); a wall-time budget from the same sweep picks a setting predicted within it; a
 //! target nothing can meet is a clear message (exit 2), not a guess.
 
 mod common;
@@ -32,6 +32,7 @@ fn the_plan_meets_its_target_and_says_when_none_can() {
             "0.1,0.0625,0.05",
             "--operators",
             "lattice,fourth_order",
+            "--run",
             "--out",
             out.to_str().unwrap(),
         ],
@@ -43,6 +44,11 @@ fn the_plan_meets_its_target_and_says_when_none_can() {
         text.contains("# Plan for plan-tg: relative L2 error ≤ 2e-3"),
         "{text}"
     );
+    // --run ran the chosen setting, which met the target.
+    assert!(text.contains("met the target"), "{text}");
+    let ran = json(&out.join("run-1/sweep.json"));
+    let e = ran["points"][0]["velocity_error"].as_f64().unwrap();
+    assert!(e <= target, "run-1: {e}");
     let plan = json(&out.join("plan.json"));
     let k = plan["chosen"].as_u64().expect("a setting is chosen") as usize;
     let chosen = &plan["candidates"][k];

@@ -235,6 +235,11 @@ Examples:
         /// this host has available.
         #[arg(long)]
         limit_memory_gib: Option<f64>,
+        /// Then run the chosen setting (into OUT/run-1); where it misses an accuracy
+        /// target, its result joins the sweep and the next plan's choice runs (run-2,
+        /// run-3), three at most.
+        #[arg(long)]
+        run: bool,
         /// Where plan.md, plan.json and the sweep go (default runs/plan-<profile name>).
         #[arg(long)]
         out: Option<PathBuf>,

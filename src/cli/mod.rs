@@ -172,6 +172,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             partitions,
             limit_wall_seconds,
             limit_memory_gib,
+            run,
             out,
         } => plan(PlanArgs {
             profile,
@@ -185,6 +186,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             partitions,
             limit_wall_seconds,
             limit_memory_gib,
+            run,
             out,
         }),
         Command::Sweep {
@@ -338,6 +340,7 @@ struct PlanArgs {
     partitions: usize,
     limit_wall_seconds: f64,
     limit_memory_gib: Option<f64>,
+    run: bool,
     out: Option<PathBuf>,
 }
 
@@ -436,7 +439,47 @@ fn plan(a: PlanArgs) -> Result<ExitCode, RunError> {
         }
         pl = planner::plan(&p, &s, &a.target, &limits);
     }
-    if runs > 0 {
+    // --run: the chosen setting, and on a miss the next plan's, three at most.
+    let mut ran = None;
+    if a.run {
+        for attempt in 1..=3 {
+            let Some(k) = pl.chosen else { break };
+            let c = pl.candidates[k].clone();
+            let q = planner::profile_of(&p, &c)?;
+            let grid = study::sweep::Grid {
+                dp: vec![c.dp],
+                h_over_dp: vec![c.h_over_dp],
+                tolerance: vec![q.solver.tolerance],
+                operators: vec![q.operators.gradient_correction],
+                scheme: vec![q.time.scheme],
+                dt_factor: vec![q.time.dt_factor],
+                backend: vec![a.backend],
+                partitions: s.partitions,
+            };
+            let done = study::sweep::run(&p, &grid, &out.join(format!("run-{attempt}")))?;
+            let point = done.points.into_iter().next();
+            let met = planner::meets(&pl.target, point.as_ref());
+            if let Some(pt) = point {
+                eprintln!(
+                    "eisph: run-{attempt}: {} / {} / C {} at dp {}: {}, {:.1} s",
+                    c.operators,
+                    c.scheme,
+                    q.time.dt_factor,
+                    c.dp,
+                    pt.velocity_error
+                        .map_or("no result".into(), |e| format!("error {e:.3e}")),
+                    pt.wall_seconds.unwrap_or(f64::NAN)
+                );
+                s.points.push(pt);
+            }
+            if met {
+                ran = Some(attempt);
+                break;
+            }
+            pl = planner::plan(&p, &s, &a.target, &limits);
+        }
+    }
+    if runs > 0 || a.run {
         study::sweep::write_merged(&s, &out.join("calibrated"))?;
     }
     let written = out.join(format!("{}-plan.json", p.name));
@@ -449,6 +492,19 @@ fn plan(a: PlanArgs) -> Result<ExitCode, RunError> {
             chosen.as_ref().map(|_| written.as_path())
         )
     );
+    if a.run && ran.is_none() {
+        return Err(RunError::Internal(format!(
+            "--run: no run met {} (plan.md and the runs in {})",
+            planner::describe(&pl.target, &sweep.error_kind),
+            out.display()
+        )));
+    }
+    if let Some(k) = ran {
+        eprintln!(
+            "eisph: run-{k} met the target: {}",
+            out.join(format!("run-{k}")).display()
+        );
+    }
     match (chosen, pl.chosen) {
         (Some(_), Some(k)) => {
             let c = &pl.candidates[k];

@@ -381,6 +381,18 @@ pub fn calibrations(p: &Profile, plan: &Plan) -> Vec<(usize, f64)> {
         .collect()
 }
 
+/// Whether a run's point meets an accuracy target (budgets: whether it completed; a GCI
+/// target: the plan cannot tell from one run, so completing is what counts).
+pub fn meets(target: &Target, point: Option<&Point>) -> bool {
+    let Some(p) = point.filter(|p| p.status == "completed") else {
+        return false;
+    };
+    match target {
+        Target::Error(e) => p.velocity_error.is_some_and(|v| v <= *e),
+        Target::Gci { .. } | Target::WallSeconds(_) | Target::MemoryGib(_) => true,
+    }
+}
+
 /// The limits a candidate must keep within.
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {

@@ -35,7 +35,8 @@ mod fit;
 mod table;
 
 pub use choose::{
-    Candidate, Limits, MAX_EXTRAPOLATION, Plan, SAFETY, Target, calibrations, plan, profile_of,
+    Candidate, Limits, MAX_EXTRAPOLATION, Plan, SAFETY, Target, calibrations, meets, plan,
+    profile_of,
 };
 pub use fit::{Cost, linear_fit, power_fit};
 pub use table::{describe, markdown, write};
