@@ -94,6 +94,18 @@ fn report(args: &[String], cwd: &std::path::Path) -> std::process::Output {
         .expect("timeout starts")
 }
 
+/// The report over run directories into `cwd/rep`, which must succeed: its directory and
+/// report.md.
+fn report_of(dirs: &[String], cwd: &std::path::Path) -> (std::path::PathBuf, String) {
+    let out = cwd.join("rep");
+    let mut args = dirs.to_vec();
+    args.extend(["--out".into(), out.display().to_string()]);
+    let o = report(&args, cwd);
+    assert!(o.status.success(), "{}", common::text(&o));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    (out, md)
+}
+
 /// The rows of a report's estimates table: output name → cells.
 fn estimate_rows(md: &str) -> std::collections::BTreeMap<String, Vec<String>> {
     md.split("## Error estimates")
@@ -115,7 +127,7 @@ fn estimate_rows(md: &str) -> std::collections::BTreeMap<String, Vec<String>> {
 #[test]
 fn error_estimates_of_three_spacings() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut dirs = Vec::new();
+    let mut dirs: Vec<String> = Vec::new();
     for dp in [0.04, 0.02, 0.01] {
         let v = common::profile_with("tgv2d", |v| {
             v["name"] = format!("est-{dp}").into();
@@ -136,11 +148,7 @@ fn error_estimates_of_three_spacings() {
         }
         dirs.push(dir.display().to_string());
     }
-    let out = tmp.path().join("rep");
-    dirs.extend(["--out".into(), out.display().to_string()]);
-    let o = report(&dirs, tmp.path());
-    assert!(o.status.success(), "{}", common::text(&o));
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let (out, md) = report_of(&dirs, tmp.path());
     assert!(
         md.contains("## Error estimates: taylor_green 2D, Re 1000, operators lattice"),
         "{md}"
@@ -165,7 +173,7 @@ fn error_estimates_of_three_spacings() {
 #[test]
 fn error_estimates_of_a_cavity() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut dirs = Vec::new();
+    let mut dirs: Vec<String> = Vec::new();
     for n in [16, 24, 32] {
         let v = common::profile_with("ldc2d", |v| {
             v["name"] = format!("est-ldc-{n}").into();
@@ -177,11 +185,7 @@ fn error_estimates_of_a_cavity() {
         assert!(o.status.success(), "{}", common::text(&o));
         dirs.push(dir.display().to_string());
     }
-    let out = tmp.path().join("rep");
-    dirs.extend(["--out".into(), out.display().to_string()]);
-    let o = report(&dirs, tmp.path());
-    assert!(o.status.success(), "{}", common::text(&o));
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let (out, md) = report_of(&dirs, tmp.path());
     assert!(
         md.contains("## Error estimates: lid_driven_cavity 2D, Re 100"),
         "{md}"

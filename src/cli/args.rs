@@ -201,49 +201,7 @@ pub enum Command {
 Examples:
   eisph plan profiles/tgv2d.json --target error=1e-5
   eisph plan profiles/ldc2d.json --target gci:u_min=1e-3 --from runs/sweep-ldc2d")]
-    Plan {
-        profile: PathBuf,
-        /// What the plan must meet (see below).
-        #[arg(long)]
-        target: crate::study::planner::Target,
-        /// A sweep of this profile to plan from (its sweep.json), instead of running one.
-        #[arg(long, value_name = "SWEEP_DIR")]
-        from: Option<PathBuf>,
-        /// Spacings of the sweep it runs (default: the shortest domain length over 16, 24
-        /// and 32).
-        #[arg(long, value_delimiter = ',')]
-        dp: Vec<f64>,
-        /// Operator sets of the sweep it runs (default: none, lattice, fourth_order).
-        #[arg(long, value_enum, value_delimiter = ',')]
-        operators: Vec<crate::profile::GradientCorrection>,
-        /// Time schemes of the sweep it runs (default: the profile's).
-        #[arg(long, value_enum, value_delimiter = ',')]
-        schemes: Vec<crate::profile::TimeScheme>,
-        /// Time-step factors C of the sweep it runs (default: the profile's).
-        #[arg(long, value_delimiter = ',')]
-        dt_factors: Vec<f64>,
-        /// Backend of the sweep it runs.
-        #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
-        backend: BackendChoice,
-        /// Partitions (MPI ranks) of the sweep it runs.
-        #[arg(long, default_value_t = 1)]
-        partitions: usize,
-        /// No candidate whose predicted wall time exceeds this (s).
-        #[arg(long, default_value_t = 86400.0)]
-        limit_wall_seconds: f64,
-        /// No candidate whose predicted peak memory exceeds this (GiB); default: the memory
-        /// this host has available.
-        #[arg(long)]
-        limit_memory_gib: Option<f64>,
-        /// Then run the chosen setting (into OUT/run-1); where it misses an accuracy
-        /// target, its result joins the sweep and the next plan's choice runs (run-2,
-        /// run-3), three at most.
-        #[arg(long)]
-        run: bool,
-        /// Where plan.md, plan.json and the sweep go (default runs/plan-<profile name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    Plan(PlanArgs),
     /// Write a sweep's table, CSV and chart again from its sweep.json, running nothing; the
     /// points of other sweeps (same profile and partitions) may join it.
     Redraw {
@@ -308,6 +266,52 @@ Examples:
         #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
         backend: BackendChoice,
     },
+}
+
+/// The options of `eisph plan`.
+#[derive(Debug, clap::Args)]
+pub struct PlanArgs {
+    pub profile: PathBuf,
+    /// What the plan must meet (see below).
+    #[arg(long)]
+    pub target: crate::study::planner::Target,
+    /// A sweep of this profile to plan from (its sweep.json), instead of running one.
+    #[arg(long, value_name = "SWEEP_DIR")]
+    pub from: Option<PathBuf>,
+    /// Spacings of the sweep it runs (default: the shortest domain length over 16, 24
+    /// and 32).
+    #[arg(long, value_delimiter = ',')]
+    pub dp: Vec<f64>,
+    /// Operator sets of the sweep it runs (default: none, lattice, fourth_order).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub operators: Vec<crate::profile::GradientCorrection>,
+    /// Time schemes of the sweep it runs (default: the profile's).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub schemes: Vec<crate::profile::TimeScheme>,
+    /// Time-step factors C of the sweep it runs (default: the profile's).
+    #[arg(long, value_delimiter = ',')]
+    pub dt_factors: Vec<f64>,
+    /// Backend of the sweep it runs.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
+    pub backend: BackendChoice,
+    /// Partitions (MPI ranks) of the sweep it runs.
+    #[arg(long, default_value_t = 1)]
+    pub partitions: usize,
+    /// No candidate whose predicted wall time exceeds this (s).
+    #[arg(long, default_value_t = 86400.0)]
+    pub limit_wall_seconds: f64,
+    /// No candidate whose predicted peak memory exceeds this (GiB); default: the memory
+    /// this host has available.
+    #[arg(long)]
+    pub limit_memory_gib: Option<f64>,
+    /// Then run the chosen setting (into OUT/run-1); where it misses an accuracy
+    /// target, its result joins the sweep and the next plan's choice runs (run-2,
+    /// run-3), three at most.
+    #[arg(long)]
+    pub run: bool,
+    /// Where plan.md, plan.json and the sweep go (default runs/plan-<profile name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// The options of `eisph run`.

@@ -160,35 +160,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             eprintln!("eisph: sweep redrawn in {}", dir.display());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Plan {
-            profile,
-            target,
-            from,
-            dp,
-            operators,
-            schemes,
-            dt_factors,
-            backend,
-            partitions,
-            limit_wall_seconds,
-            limit_memory_gib,
-            run,
-            out,
-        } => plan(PlanArgs {
-            profile,
-            target,
-            from,
-            dp,
-            operators,
-            schemes,
-            dt_factors,
-            backend,
-            partitions,
-            limit_wall_seconds,
-            limit_memory_gib,
-            run,
-            out,
-        }),
+        Command::Plan(a) => plan(a),
         Command::Sweep {
             profile,
             dp,
@@ -327,24 +299,26 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
     }
 }
 
-/// `eisph plan`'s options.
-struct PlanArgs {
-    profile: PathBuf,
-    target: study::planner::Target,
-    from: Option<PathBuf>,
-    dp: Vec<f64>,
-    operators: Vec<profile::GradientCorrection>,
-    schemes: Vec<profile::TimeScheme>,
-    dt_factors: Vec<f64>,
+/// The sweep grid of one run of profile q's setting at spacing dp.
+fn one_point(
+    q: &Profile,
+    dp: f64,
     backend: crate::backend::BackendChoice,
     partitions: usize,
-    limit_wall_seconds: f64,
-    limit_memory_gib: Option<f64>,
-    run: bool,
-    out: Option<PathBuf>,
+) -> study::sweep::Grid {
+    study::sweep::Grid {
+        dp: vec![dp],
+        h_over_dp: vec![q.particles.h_over_dp],
+        tolerance: vec![q.solver.tolerance],
+        operators: vec![q.operators.gradient_correction],
+        scheme: vec![q.time.scheme],
+        dt_factor: vec![q.time.dt_factor],
+        backend: vec![backend],
+        partitions,
+    }
 }
 
-fn plan(a: PlanArgs) -> Result<ExitCode, RunError> {
+fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
     use study::planner;
     let p = profile::load(&a.profile)?;
     let partitions = at_least_one("--partitions", a.partitions)?;
@@ -422,18 +396,8 @@ fn plan(a: PlanArgs) -> Result<ExitCode, RunError> {
         for (i, dp) in cal {
             let k = runs;
             runs += 1;
-            let c = &pl.candidates[i];
-            let q = planner::profile_of(&p, c)?;
-            let grid = study::sweep::Grid {
-                dp: vec![dp],
-                h_over_dp: vec![c.h_over_dp],
-                tolerance: vec![q.solver.tolerance],
-                operators: vec![q.operators.gradient_correction],
-                scheme: vec![q.time.scheme],
-                dt_factor: vec![q.time.dt_factor],
-                backend: vec![a.backend],
-                partitions: sweep.partitions,
-            };
+            let q = planner::profile_of(&p, &pl.candidates[i])?;
+            let grid = one_point(&q, dp, a.backend, s.partitions);
             let done = study::sweep::run(&p, &grid, &out.join(format!("calibrate-{k}")))?;
             s.points.extend(done.points);
         }
@@ -446,16 +410,7 @@ fn plan(a: PlanArgs) -> Result<ExitCode, RunError> {
             let Some(k) = pl.chosen else { break };
             let c = pl.candidates[k].clone();
             let q = planner::profile_of(&p, &c)?;
-            let grid = study::sweep::Grid {
-                dp: vec![c.dp],
-                h_over_dp: vec![c.h_over_dp],
-                tolerance: vec![q.solver.tolerance],
-                operators: vec![q.operators.gradient_correction],
-                scheme: vec![q.time.scheme],
-                dt_factor: vec![q.time.dt_factor],
-                backend: vec![a.backend],
-                partitions: s.partitions,
-            };
+            let grid = one_point(&q, c.dp, a.backend, s.partitions);
             let done = study::sweep::run(&p, &grid, &out.join(format!("run-{attempt}")))?;
             let point = done.points.into_iter().next();
             let met = planner::meets(&pl.target, point.as_ref());
