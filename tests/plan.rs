@@ -32,6 +32,8 @@ fn the_plan_meets_its_target_and_says_when_none_can() {
             "0.1,0.0625,0.05",
             "--operators",
             "lattice,fourth_order",
+            "--tolerance",
+            "1e-10,auto",
             "--run",
             "--out",
             out.to_str().unwrap(),

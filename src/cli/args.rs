@@ -291,6 +291,10 @@ pub struct PlanArgs {
     /// Time-step factors C of the sweep it runs (default: the profile's).
     #[arg(long, value_delimiter = ',')]
     pub dt_factors: Vec<f64>,
+    /// GMRES tolerances of the sweep it runs, each a number or `auto` (default: the
+    /// profile's).
+    #[arg(long, value_delimiter = ',')]
+    pub tolerance: Vec<crate::profile::Tolerance>,
     /// Backend of the sweep it runs.
     #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
     pub backend: BackendChoice,

@@ -358,7 +358,7 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
             let grid = study::sweep::Grid {
                 dp,
                 h_over_dp: vec![p.particles.h_over_dp],
-                tolerance: vec![p.solver.tolerance],
+                tolerance: or(a.tolerance, p.solver.tolerance),
                 operators: if a.operators.is_empty() {
                     vec![
                         profile::GradientCorrection::None,
