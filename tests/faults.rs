@@ -16,6 +16,8 @@
 
 #[path = "faults/accepted.rs"]
 mod accepted;
+#[path = "faults/arithmetic.rs"]
+mod arithmetic;
 mod common;
 #[path = "faults/disk.rs"]
 mod disk;
@@ -138,6 +140,25 @@ fn refused_by_check_and_run(
             check(format!("{cmd} {what}"), expect_error(&e, 2, named))
         })
         .collect()
+}
+
+/// Each case's edit of [`small`] (named `prefix` and its index), refused by `check` and by
+/// `run` with an error naming its field: the checks "check with {what}", "run with {what}".
+fn refused_edits(tmp: &Path, prefix: &str, cases: &[(&str, &str, Edit)]) -> Vec<Check> {
+    let mut out = Vec::new();
+    for (k, (what, field, edit)) in cases.iter().enumerate() {
+        let mut v = small(&format!("{prefix}{k}"));
+        edit(&mut v);
+        let path = write_profile(tmp, &v);
+        out.extend(refused_by_check_and_run(
+            tmp,
+            &path,
+            &[],
+            &format!("with {what}"),
+            field,
+        ));
+    }
+    out
 }
 
 fn eisph_cmd(n: usize, args: &[&str], cwd: &Path) -> Command {
@@ -502,117 +523,6 @@ fn class_blow_up(tmp: &Path) -> Vec<Check> {
     out
 }
 
-fn class_arithmetic(tmp: &Path) -> Vec<Check> {
-    let cases: [(&str, &str, Edit); 5] = [
-        ("dp = 1e-300", "particles.dp", |v| {
-            v["particles"]["dp"] = 1e-300.into()
-        }),
-        ("a domain of 1e308", "particles.dp", |v| {
-            v["domain"]["length"] = serde_json::json!([1e308, 1e308])
-        }),
-        ("dummy_layers = 2^63", "particles.dummy_layers", |v| {
-            v["particles"]["dummy_layers"] = 9223372036854775808u64.into()
-        }),
-        (
-            "1.6e9 particles, under the 32-bit cap",
-            "particles.dp",
-            |v| v["particles"]["dp"] = 2.5e-5.into(),
-        ),
-        ("h/dp = 1e300", "particles.h_over_dp", |v| {
-            v["particles"]["h_over_dp"] = 1e300.into()
-        }),
-    ];
-    let mut out = Vec::new();
-    for (k, (what, field, edit)) in cases.iter().enumerate() {
-        let mut v = small(&format!("arith{k}"));
-        edit(&mut v);
-        let path = write_profile(tmp, &v);
-        out.extend(refused_by_check_and_run(
-            tmp,
-            &path,
-            &[],
-            &format!("with {what}"),
-            field,
-        ));
-    }
-    let path = write_profile(tmp, &small("limit"));
-    out.extend(refused_by_check_and_run(
-        tmp,
-        &path,
-        &["--memory-limit-gib", "0.0001"],
-        "over --memory-limit-gib",
-        "particles.dp",
-    ));
-    // Under an address-space limit below the host's memory (ulimit -v 4000000), a lattice
-    // of 1.23e7 particles (about 16.7 GiB) is refused before anything is allocated, also
-    // when --memory-limit-gib asks for more.
-    let mut big = small("ulimit");
-    big["particles"]["dp"] = (1.0 / 3507.0).into();
-    let path = write_profile(tmp, &big);
-    let udir = tmp.join("runs/ulimit");
-    for (what, extra) in [
-        ("check", vec!["check", path.to_str().unwrap()]),
-        (
-            "run",
-            vec![
-                "run",
-                path.to_str().unwrap(),
-                "--out",
-                udir.to_str().unwrap(),
-            ],
-        ),
-        (
-            "run with --memory-limit-gib 30",
-            vec![
-                "run",
-                path.to_str().unwrap(),
-                "--out",
-                udir.to_str().unwrap(),
-                "--memory-limit-gib",
-                "30",
-            ],
-        ),
-    ] {
-        let mut c = eisph_cmd(1, &extra, tmp);
-        // SAFETY: setrlimit only, in the child between fork and exec.
-        unsafe {
-            c.pre_exec(|| {
-                let l = libc::rlimit {
-                    rlim_cur: 4_000_000 * 1024,
-                    rlim_max: 4_000_000 * 1024,
-                };
-                if libc::setrlimit(libc::RLIMIT_AS, &l) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            })
-        };
-        let e = exec(c, Duration::from_secs(60));
-        let mut r = expect_error(&e, 2, "RLIMIT_AS");
-        if metrics(&udir)["status"] == "running" {
-            r = (SilentWrong, format!("metrics.json left running; {}", r.1));
-        }
-        out.push(check(format!("{what} under ulimit -v 4000000"), r));
-    }
-    // Memory that runs out during a run: exit 1, the failure recorded with its step, no
-    // abort.
-    let v = small("oom");
-    let (e, dir) = run(tmp, &v, &["--inject-failure", "memory:3"]);
-    let m = metrics(&dir);
-    let mut r = expect_error(&e, 1, "out of memory");
-    if r.0 == ClearError && !(m["status"] == "failed" && m["failed_at_step"] == 3) {
-        r = (
-            UnclearError,
-            format!(
-                "metrics.json: {} at {}; {}",
-                m["status"], m["failed_at_step"], r.1
-            ),
-        );
-    }
-    out.push(check("memory that runs out at step 3", r));
-    out
-}
-
 /// The command of a long run of `n` ranks (some thousand steps, with a checkpoint every
 /// 5: a signal or a stop lands mid-run) with `extra` arguments, and its directory.
 fn long_job(tmp: &Path, name: &str, n: usize, extra: &[&str]) -> (Command, PathBuf) {
@@ -725,7 +635,7 @@ const CLASSES: [Class; 12] = [
     ("3 --force, locks and status", force::class_force),
     ("4 solver settings", class_solver),
     ("5 blow-up and its last good state", class_blow_up),
-    ("6 arithmetic and memory", class_arithmetic),
+    ("6 arithmetic and memory", arithmetic::class_arithmetic),
     ("7 disk full and signals", disk::class_disk_and_signals),
     ("8 silently accepted input", accepted::class_accepted),
     ("9 metrics", class_metrics),

@@ -48,19 +48,7 @@ pub(super) fn class_accepted(tmp: &Path) -> Vec<Check> {
             v["pressure"]["pin_value"] = 1e300.into()
         }),
     ];
-    for (k, (what, field, edit)) in cases.iter().enumerate() {
-        let mut v = small(&format!("accepted{k}"));
-        edit(&mut v);
-        let path = tmp.join(format!("accepted{k}.json"));
-        std::fs::write(&path, v.to_string()).unwrap();
-        out.extend(refused_by_check_and_run(
-            tmp,
-            &path,
-            &[],
-            &format!("with {what}"),
-            field,
-        ));
-    }
+    out.extend(refused_edits(tmp, "accepted", &cases));
     let path = write_profile(tmp, &small("flags"));
     let p = path.to_str().unwrap();
     let e = exec(

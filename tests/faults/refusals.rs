@@ -73,18 +73,7 @@ pub(super) fn class_refusals(tmp: &Path) -> Vec<Check> {
             v["time"]["end_time"] = 1e-300.into()
         }),
     ];
-    for (what, field, edit) in cases {
-        let mut v = small("step0");
-        edit(&mut v);
-        let path = write_profile(tmp, &v);
-        out.extend(refused_by_check_and_run(
-            tmp,
-            &path,
-            &[],
-            &format!("with {what}"),
-            field,
-        ));
-    }
+    out.extend(refused_edits(tmp, "step0-", &cases));
     // check refuses what run refuses on this machine, in run's words.
     let mut v = small("devhere");
     v["solver"]["location"] = "device".into();
