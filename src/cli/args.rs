@@ -355,11 +355,12 @@ pub struct RunArgs {
     /// Debug: make worker thread K or solver rank K fail at step STEP
     /// (`worker:K:STEP`, `rank:K:STEP`), to check that the whole job ends; or let rank 0
     /// write no file past BYTES (`disk:BYTES`), as on a full disk; or run rank 0 out of
-    /// memory at step STEP (`memory:STEP`).
+    /// memory at step STEP (`memory:STEP`); or make rank 0's end of the run MS ms slower
+    /// (`slow-finish:MS`), as a large run's gathers and output files are.
     #[arg(
         long,
         hide = true,
-        value_name = "worker|rank:K:STEP|disk:BYTES|memory:STEP"
+        value_name = "worker|rank|stall:K:STEP|disk:BYTES|memory:STEP|slow-finish:MS"
     )]
     pub inject_failure: Option<Injection>,
     /// Debug: fill every halo with NaN before each transfer, so that a row that reads

@@ -23,6 +23,9 @@ impl<const D: usize> Coordinator<'_, D> {
         end: LoopEnd,
     ) -> Result<RunOutcome, RunError> {
         let (p, n, lat) = (self.p, self.n(), self.lat);
+        if let Some(super::protocol::Injection::SlowFinish { ms }) = self.opts.inject {
+            std::thread::sleep(std::time::Duration::from_millis(ms));
+        }
         for ctl in solve.controls.iter() {
             ring(ctl, control::STOP, h.step);
         }

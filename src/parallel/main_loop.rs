@@ -124,6 +124,7 @@ impl<const D: usize> Coordinator<'_, D> {
             if self.signalled() {
                 self.save_periodic(h)?;
                 solve.watch.checkpointed(h.step);
+                solve.watch.record_signal(h.step);
                 terminated = true;
                 break;
             }
@@ -149,6 +150,7 @@ impl<const D: usize> Coordinator<'_, D> {
         if !terminated && self.signalled() {
             self.save_periodic(h)?;
             solve.watch.checkpointed(h.step);
+            solve.watch.record_signal(h.step);
             terminated = true;
         }
         drop(main_loop);

@@ -158,17 +158,30 @@ pub enum Injection {
     /// Rank 0 asks for more memory than any host has (a petabyte) at the start of step
     /// `step`, as a run whose memory runs out does.
     Memory { step: u64 },
+    /// Rank 0's end of the run (the gathers and the output files, before the final
+    /// record) takes `ms` milliseconds longer, as a large run's does: a signal's record
+    /// must not wait for it.
+    SlowFinish { ms: u64 },
 }
 
 impl std::str::FromStr for Injection {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let bad =
-            || format!("expected worker:K:STEP, rank:K:STEP, disk:BYTES or memory:STEP, got {s:?}");
+        let bad = || {
+            format!(
+                "expected worker:K:STEP, rank:K:STEP, stall:K:STEP, disk:BYTES, memory:STEP \
+                     or slow-finish:MS, got {s:?}"
+            )
+        };
         let parts: Vec<&str> = s.split(':').collect();
         if let ["disk", b] = parts[..] {
             return Ok(Injection::Disk {
                 bytes: b.parse().map_err(|_| bad())?,
+            });
+        }
+        if let ["slow-finish", ms] = parts[..] {
+            return Ok(Injection::SlowFinish {
+                ms: ms.parse().map_err(|_| bad())?,
             });
         }
         if let ["memory", k] = parts[..] {

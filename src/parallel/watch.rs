@@ -48,6 +48,9 @@ pub struct Watch {
     checkpoint_step: AtomicU64,
     /// The run's metrics.json, where a signal is recorded at once ([`Watch::watch`]).
     metrics: Option<std::path::PathBuf>,
+    /// Held while a signal's record is written: the watch thread and the main loop may
+    /// both write one.
+    recording: std::sync::Mutex<()>,
 }
 
 impl Watch {
@@ -67,6 +70,7 @@ impl Watch {
         Arc::new(Watch {
             checkpoint_step: AtomicU64::new(newest.unwrap_or(u64::MAX)),
             metrics,
+            recording: std::sync::Mutex::new(()),
             controls,
             terminate,
             floor: seconds.unwrap_or(DEFAULT_SECONDS),
@@ -191,14 +195,17 @@ impl Watch {
         }
     }
 
-    /// What a signal leaves in metrics.json at once, before the step's end writes the
-    /// signal's own checkpoint and the final record over it: so that a job that mpirun
-    /// (or anyone) kills before that says how it ended and where its newest state is,
-    /// never "running".
-    fn record_signal(&self, step: u64) {
+    /// What a signal leaves in metrics.json, before the job's final record is written
+    /// over it: so that a job that mpirun (or anyone) kills first says how it ended and
+    /// where its newest state is, never "running". The watch thread writes it as soon as
+    /// it sees the signal (naming the newest periodic checkpoint); the main loop writes
+    /// it again once the signal's own checkpoint is on disk, since the loop may see the
+    /// signal, checkpoint and end (stopping this thread) before the thread has looked.
+    pub fn record_signal(&self, step: u64) {
         let Some(path) = &self.metrics else {
             return;
         };
+        let _held = self.recording.lock();
         // A failure another rank recorded first stands.
         if crate::output::recorded_failure(path) {
             return;
@@ -212,6 +219,16 @@ impl Watch {
                      written: there is nothing to resume from"
                 ),
                 Some(step),
+            ),
+            k if k == step => (
+                crate::output::Status::Terminated,
+                format!(
+                    "a signal stopped the run after step {step}, and the process ended \
+                     before the run's final record was written: checkpoint.bin holds step \
+                     {k}; that is the signal's own checkpoint: continue with `eisph run --resume {}`",
+                    dir.display()
+                ),
+                None,
             ),
             k => (
                 crate::output::Status::Terminated,

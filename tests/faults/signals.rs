@@ -6,14 +6,21 @@
 
 use super::*;
 
-/// One trial: a 2-rank job signalled `delay_ms` after its first checkpoint, under
-/// mpirun's default grace or the documented one. What it left, or why it is wrong.
-fn trial(tmp: &Path, k: usize, delay_ms: u64, documented_grace: bool) -> Result<String, String> {
+/// One trial: a 2-rank job (with `extra` arguments) signalled `delay_ms` after its first
+/// checkpoint, under mpirun's default grace or the documented one. What it left (the
+/// status, the step and the record's text), or why it is wrong.
+fn trial(
+    tmp: &Path,
+    k: usize,
+    delay_ms: u64,
+    documented_grace: bool,
+    extra: &[&str],
+) -> Result<(String, u64, String), String> {
     let name = format!("term{k}");
     // Some 9,000 steps (tens of seconds): longer than mpirun holds the signal, so that
     // every trial is signalled mid-run. (A job that reaches its end time while mpirun
     // holds the signal completes: its result stands, and mpirun exits 1.)
-    let (mut c, dir) = long_job_of(tmp, &name, 2, &[], 400.0);
+    let (mut c, dir) = long_job_of(tmp, &name, 2, extra, 400.0);
     // A grace of 3 s (mpirun holds the signal that long before it passes it on), or
     // mpirun's default 1 s.
     if documented_grace {
@@ -63,7 +70,11 @@ fn trial(tmp: &Path, k: usize, delay_ms: u64, documented_grace: bool) -> Result<
             m["status"], m["error"]
         ));
     }
-    Ok(format!("{} at step {}", m["status"], step.unwrap_or(0)))
+    Ok((
+        m["status"].to_string(),
+        step.unwrap_or(0),
+        m["error"].as_str().unwrap_or("").to_string(),
+    ))
 }
 
 #[test]
@@ -72,8 +83,8 @@ fn sigterm_to_mpirun_always_ends_terminated_with_a_checkpoint() {
     let mut failures = Vec::new();
     for k in 0..21 {
         let delay = (k as u64 * 37) % 400;
-        match trial(tmp.path(), k, delay, k % 3 != 2) {
-            Ok(s) => println!("trial {k}: {s}"),
+        match trial(tmp.path(), k, delay, k % 3 != 2, &[]) {
+            Ok((s, step, _)) => println!("trial {k}: {s} at step {step}"),
             Err(e) => failures.push(e),
         }
     }
@@ -89,6 +100,41 @@ fn sigterm_to_mpirun_always_ends_terminated_with_a_checkpoint() {
     );
     if e.code != Some(0) || metrics(&dir)["status"] != "completed" {
         failures.push(format!("resume of trial 0: {:?} {}", e.code, e.text));
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The race behind an intermittent "running": the main loop sees the signal, writes the
+/// signal's checkpoint and leaves the loop (which stops the watch thread) before the
+/// watch thread has looked; if the end of the run then outlasts mpirun's grace, nothing
+/// recorded the signal. The main loop now records it once the signal's checkpoint is on
+/// disk. With the end made 4 s slower, under mpirun's default 1 s grace, every job must
+/// end "terminated" with that record: the signal's own checkpoint, on disk.
+#[test]
+fn a_signal_before_a_slow_end_of_the_run_is_recorded_with_its_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    for k in 0..3 {
+        let delay = 50 + 70 * k as u64;
+        match trial(
+            tmp.path(),
+            k,
+            delay,
+            false,
+            &["--inject-failure", "slow-finish:4000"],
+        ) {
+            Ok((_, step, text)) => {
+                let dir = tmp.path().join(format!("runs/term{k}"));
+                let held = eisph::output::checkpoint::peek_step(&dir.join("checkpoint.bin"));
+                if !text.contains("that is the signal's own checkpoint") || held != Some(step) {
+                    failures.push(format!(
+                        "trial {k}: checkpoint.bin holds {held:?}, the record says step \
+                         {step}: {text}"
+                    ));
+                }
+            }
+            Err(e) => failures.push(e),
+        }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
