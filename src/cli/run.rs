@@ -257,7 +257,10 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
                 }
             }
             for r in m.reference.iter().chain(&m.references_beside) {
-                eprintln!("eisph: against {}:", r.source);
+                match &r.differs {
+                    None => eprintln!("eisph: against {}:", r.source),
+                    Some(why) => eprintln!("eisph: beside {} ({why}):", r.source),
+                }
                 for line in r.summary() {
                     eprintln!("eisph:   {line}");
                 }

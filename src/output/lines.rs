@@ -67,11 +67,83 @@ pub fn citation(source: &str) -> &'static str {
     }
 }
 
-/// The references of a cavity for the lattice's dimension and Reynolds number, the most
-/// accurate first: at Re 1000 in 2D Botella & Peyret (lines and extrema) then Ghia, at
-/// Re 100 Marchi et al. (extrema) then Ghia, in 3D at Re 1000 Albensoeder & Kuhlmann;
-/// empty where none is tabulated.
-pub fn cavity_references(dims: usize, reynolds: f64) -> Vec<Reference> {
+/// What the comparison of a cavity run with the tabulated references needs of its
+/// problem. Every table is for a square (cube) with a uniform lid, velocities in the lid
+/// speed: a box of other proportions has none, and a regularised lid's run is compared
+/// only beside, marked as another problem (near the lid its converged profiles differ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CavityProblem {
+    pub dims: usize,
+    pub reynolds: f64,
+    /// u_ref: the lines' velocities are divided by it before they are compared.
+    pub lid_speed: f64,
+    pub uniform_lid: bool,
+    /// Every edge of the box is as long as the first.
+    pub equal_sides: bool,
+}
+
+/// What a regularised lid's comparisons carry (they are never the run's reference).
+pub const REGULARISED_DIFFERS: &str = "tabulated for a uniform lid; this run's lid is regularised, so the two converged \
+     solutions differ near the lid: not an error of this run";
+
+impl CavityProblem {
+    /// A cavity profile's problem (None for other cases).
+    pub fn of(p: &crate::profile::Profile) -> Option<Self> {
+        let crate::profile::Case::LidDrivenCavity { lid, lid_speed } = p.case else {
+            return None;
+        };
+        Some(Self::new(
+            p.dimensions,
+            p.fluid.reynolds,
+            lid_speed,
+            lid == crate::profile::LidProfile::Uniform,
+            &p.domain.length,
+        ))
+    }
+
+    /// From a run directory's profile.json (None for other cases or an unreadable one).
+    pub fn of_json(v: &serde_json::Value) -> Option<Self> {
+        if v["case"]["type"] != "lid_driven_cavity" {
+            return None;
+        }
+        let lengths: Vec<f64> = v["domain"]["length"]
+            .as_array()?
+            .iter()
+            .filter_map(|x| x.as_f64())
+            .collect();
+        Some(Self::new(
+            v["dimensions"].as_u64()? as usize,
+            v["fluid"]["reynolds"].as_f64()?,
+            v["case"]["lid_speed"].as_f64().unwrap_or(1.0),
+            v["case"]["lid"].as_str().unwrap_or("uniform") == "uniform",
+            &lengths,
+        ))
+    }
+
+    fn new(dims: usize, reynolds: f64, lid_speed: f64, uniform_lid: bool, lengths: &[f64]) -> Self {
+        let first = lengths.first().copied().unwrap_or(f64::NAN);
+        CavityProblem {
+            dims,
+            reynolds,
+            lid_speed,
+            uniform_lid,
+            equal_sides: lengths.len() == dims
+                && lengths
+                    .iter()
+                    .all(|l| (l - first).abs() <= 1e-12 * first.abs()),
+        }
+    }
+}
+
+/// The references of a cavity problem, the most accurate first: at Re 1000 in 2D Botella
+/// & Peyret (lines and extrema) then Ghia, at Re 100 Marchi et al. (extrema) then Ghia, in
+/// 3D at Re 1000 Albensoeder & Kuhlmann; empty where none is tabulated or the box is not
+/// a square (cube).
+pub fn cavity_references(c: &CavityProblem) -> Vec<Reference> {
+    if !c.equal_sides {
+        return Vec::new();
+    }
+    let (dims, reynolds) = (c.dims, c.reynolds);
     let re = |r: f64| (reynolds - r).abs() < 1e-9;
     let ghia = |col: usize| Reference {
         source: "ghia1982",
@@ -186,6 +258,8 @@ pub struct Compared {
     pub source: &'static str,
     pub lines: BTreeMap<String, f64>,
     pub extrema: BTreeMap<String, ExtremumFound>,
+    /// Why the reference's problem is not the run's (then it is only beside the run).
+    pub differs: Option<&'static str>,
 }
 
 impl Compared {
@@ -213,13 +287,20 @@ impl Compared {
 /// comparison files and the comparisons, the most accurate reference first.
 fn compare_all(
     samples: &BTreeMap<String, Vec<(f64, f64)>>,
-    references: &[Reference],
+    problem: &CavityProblem,
 ) -> (Vec<LineFile>, Vec<Compared>) {
     let mut files = Vec::new();
     let mut all = Vec::new();
-    for r in references {
+    // In the lid speed, as the tables are.
+    let scale = 1.0 / problem.lid_speed;
+    let samples: BTreeMap<String, Vec<(f64, f64)>> = samples
+        .iter()
+        .map(|(k, s)| (k.clone(), s.iter().map(|&(c, v)| (c, v * scale)).collect()))
+        .collect();
+    let differs = (!problem.uniform_lid).then_some(REGULARISED_DIFFERS);
+    for r in &cavity_references(problem) {
         let mut lines = BTreeMap::new();
-        for (name, s) in samples {
+        for (name, s) in &samples {
             if r.points.iter().any(|p| &p.0 == name) {
                 let (file, worst) = compare(s, name, r.source, &r.points);
                 files.push(file);
@@ -246,6 +327,7 @@ fn compare_all(
             source: r.source,
             lines,
             extrema,
+            differs,
         };
         files.extend(c.extrema_file());
         all.push(c);
@@ -319,7 +401,7 @@ pub fn analytic_lines<const D: usize>(
 pub fn cavity_lines<const D: usize>(
     lat: &Lattice<D>,
     u: &[Vec<f64>; D],
-    reynolds: f64,
+    problem: &CavityProblem,
 ) -> (Vec<LineFile>, Vec<Compared>) {
     let len: [f64; D] = std::array::from_fn(|a| lat.cells[a] as f64 * lat.dp);
     let mid: [f64; D] = std::array::from_fn(|a| 0.5 * len[a]);
@@ -347,7 +429,7 @@ pub fn cavity_lines<const D: usize>(
         });
         lines.insert(name.to_string(), samples);
     }
-    let (more, compared) = compare_all(&lines, &cavity_references(D, reynolds));
+    let (more, compared) = compare_all(&lines, problem);
     files.extend(more);
     (files, compared)
 }
@@ -387,11 +469,10 @@ fn compare(samples: &[(f64, f64)], name: &str, source: &str, table: &RefPoints) 
 /// file is missing.
 pub fn compare_saved(
     lines: &std::path::Path,
-    dims: usize,
-    reynolds: f64,
+    problem: &CavityProblem,
 ) -> Result<Vec<Compared>, crate::error::RunError> {
     use crate::error::RunError;
-    let references = cavity_references(dims, reynolds);
+    let references = cavity_references(problem);
     let mut names: Vec<&str> = references
         .iter()
         .flat_map(|r| {
@@ -426,7 +507,7 @@ pub fn compare_saved(
         }
         samples.insert(name.to_string(), s);
     }
-    let (files, compared) = compare_all(&samples, &references);
+    let (files, compared) = compare_all(&samples, problem);
     for file in files {
         crate::output::rundir::write_atomic(&lines.join(&file.name), file.csv.as_bytes())?;
     }
@@ -467,6 +548,17 @@ pub fn fields_csv<const D: usize>(lat: &Lattice<D>, u: &[Vec<f64>; D], p: &[f64]
 mod tests {
     use super::*;
 
+    /// A unit square (cube) with a uniform lid at speed 1.
+    fn square(dims: usize, reynolds: f64) -> CavityProblem {
+        CavityProblem {
+            dims,
+            reynolds,
+            lid_speed: 1.0,
+            uniform_lid: true,
+            equal_sides: true,
+        }
+    }
+
     /// Every row of the embedded tables is read: Ghia's 17 points on each of its two lines
     /// with both Reynolds numbers, Botella & Peyret's lines and three extrema, Marchi's
     /// three extrema, Albensoeder & Kuhlmann's 17 points on each of theirs.
@@ -477,7 +569,7 @@ mod tests {
             assert_eq!(g.iter().filter(|r| r.0 == line).count(), 17, "{line}");
         }
         assert_eq!(g[1], ("u_x0.5".to_string(), 0.9766, 0.84123, 0.65928));
-        let a = &cavity_references(3, 1000.0)[0];
+        let a = &cavity_references(&square(3, 1000.0))[0];
         assert_eq!(a.source, "albensoeder2005");
         for line in ["u_x0.5_y0.5", "w_y0.5_z0.5"] {
             assert_eq!(
@@ -486,12 +578,12 @@ mod tests {
                 "{line}"
             );
         }
-        let r100 = cavity_references(2, 100.0);
+        let r100 = cavity_references(&square(2, 100.0));
         assert_eq!(r100[0].source, "marchi2009");
         assert_eq!(r100[0].extrema.len(), 3);
         assert_eq!(r100[0].extrema[2].value, -0.2538030);
         assert_eq!(r100[1].points.len(), 34);
-        let r1000 = cavity_references(2, 1000.0);
+        let r1000 = cavity_references(&square(2, 1000.0));
         assert_eq!(r1000[0].source, "botella_peyret1998");
         let text_rows = |t: &str| {
             t.lines()
@@ -510,7 +602,7 @@ mod tests {
             }
         );
         assert_eq!(r1000[1].source, "ghia1982");
-        assert!(cavity_references(2, 400.0).is_empty());
+        assert!(cavity_references(&square(2, 400.0)).is_empty());
     }
 
     /// The extremum of a parabola is found exactly from three samples about it, wherever
@@ -543,7 +635,7 @@ mod tests {
         let lat = Lattice::<2>::new(1.0 / n as f64, [n, n], 1);
         // u = the BP u-profile as a function of y, v = the BP v-profile of x: the fields'
         // centre lines are the profiles interpolated linearly between BP's points.
-        let bp = &cavity_references(2, 1000.0)[0];
+        let bp = &cavity_references(&square(2, 1000.0))[0];
         let profile = |line: &str, c: f64| {
             let mut pts: Vec<(f64, f64)> = bp
                 .points
@@ -564,7 +656,7 @@ mod tests {
                 .map(|i| profile("v_y0.5", lat.pos[0][i]))
                 .collect(),
         ];
-        let (files, compared) = cavity_lines(&lat, &u, 1000.0);
+        let (files, compared) = cavity_lines(&lat, &u, &square(2, 1000.0));
         assert_eq!(compared.len(), 2);
         let (bpc, gh) = (&compared[0], &compared[1]);
         assert_eq!(bpc.source, "botella_peyret1998");
@@ -591,21 +683,20 @@ mod tests {
         {
             std::fs::write(dir.path().join(&f.name), &f.csv).unwrap();
         }
-        let saved = compare_saved(dir.path(), 2, 1000.0).unwrap();
+        let saved = compare_saved(dir.path(), &square(2, 1000.0)).unwrap();
         assert_eq!(saved.len(), 2);
         for (q, e) in &saved[0].extrema {
             assert!((e.computed - bpc.extrema[q].computed).abs() < 1e-9, "{q}");
         }
     }
 
-    /// A 3D cavity at Re 1000 is compared with Albensoeder & Kuhlmann whatever its lid: a
-    /// field equal to the reference's linear interpolant along the lines would differ by
+    /// A 3D cavity at Re 1000 is compared with Albensoeder & Kuhlmann: a field equal to the reference's linear interpolant along the lines would differ by
     /// the interpolation alone; a zero field differs by the reference's largest value.
     #[test]
     fn the_3d_cavity_at_re_1000_is_compared_with_its_reference() {
         let lat = Lattice::<3>::new(1.0 / 8.0, [8, 8, 8], 1);
         let u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; lat.len()]);
-        let (files, compared) = cavity_lines(&lat, &u, 1000.0);
+        let (files, compared) = cavity_lines(&lat, &u, &square(3, 1000.0));
         assert_eq!(compared.len(), 1);
         let (source, errs) = (compared[0].source, &compared[0].lines);
         assert_eq!(source, "albensoeder2005");
@@ -626,13 +717,13 @@ mod tests {
                 .map(|i| (3.0 * lat.pos[2][i] + a as f64).sin() * lat.pos[0][i].cos())
                 .collect()
         });
-        let (files, compared) = cavity_lines(&lat, &u, 1000.0);
+        let (files, compared) = cavity_lines(&lat, &u, &square(3, 1000.0));
         let dir = tempfile::tempdir().unwrap();
         for f in files.iter().filter(|f| !f.name.contains("albensoeder")) {
             std::fs::write(dir.path().join(&f.name), &f.csv).unwrap();
         }
         let errs = &compared[0].lines;
-        let saved = compare_saved(dir.path(), 3, 1000.0).unwrap();
+        let saved = compare_saved(dir.path(), &square(3, 1000.0)).unwrap();
         assert_eq!(saved[0].source, "albensoeder2005");
         let saved = &saved[0].lines;
         for (line, e) in errs {
@@ -650,9 +741,65 @@ mod tests {
             std::fs::read_to_string(written).unwrap(),
             again.unwrap().csv
         );
-        assert!(compare_saved(dir.path(), 3, 400.0).unwrap().is_empty());
+        assert!(
+            compare_saved(dir.path(), &square(3, 400.0))
+                .unwrap()
+                .is_empty()
+        );
         // No 3D table at other Reynolds numbers: the lines alone.
-        let (files, compared) = cavity_lines(&lat, &u, 400.0);
+        let (files, compared) = cavity_lines(&lat, &u, &square(3, 400.0));
         assert!(compared.is_empty() && files.len() == 2);
+    }
+
+    /// The tables are for a unit-speed uniform lid on a square: another lid speed compares
+    /// in its units; a regularised lid only beside, marked; another box not at all.
+    #[test]
+    fn only_the_tabulated_problem_is_compared_with_the_tables() {
+        let n = 32;
+        let lat = Lattice::<2>::new(1.0 / n as f64, [n, n], 1);
+        let u = [
+            (0..lat.len()).map(|i| lat.pos[1][i] - 0.5).collect(),
+            (0..lat.len()).map(|i| 0.5 - lat.pos[0][i]).collect(),
+        ];
+        let (_, base) = cavity_lines(&lat, &u, &square(2, 100.0));
+        assert!(base.iter().all(|c| c.differs.is_none()));
+        // Twice the lid speed, twice the velocities: the same comparison.
+        let u2 = [
+            u[0].iter().map(|x| 2.0 * x).collect(),
+            u[1].iter().map(|x| 2.0 * x).collect(),
+        ];
+        let fast = CavityProblem {
+            lid_speed: 2.0,
+            ..square(2, 100.0)
+        };
+        let (_, twice) = cavity_lines(&lat, &u2, &fast);
+        for (a, b) in base.iter().zip(&twice) {
+            for (q, e) in &a.extrema {
+                assert!((e.computed - b.extrema[q].computed).abs() < 1e-12, "{q}");
+            }
+            assert_eq!(a.lines, b.lines);
+        }
+        let regularised = CavityProblem {
+            uniform_lid: false,
+            ..square(2, 100.0)
+        };
+        let (_, beside) = cavity_lines(&lat, &u, &regularised);
+        assert_eq!(beside.len(), base.len());
+        assert!(
+            beside
+                .iter()
+                .all(|c| c.differs == Some(REGULARISED_DIFFERS))
+        );
+        let wide = CavityProblem {
+            equal_sides: false,
+            ..square(2, 100.0)
+        };
+        assert!(cavity_lines(&lat, &u, &wide).1.is_empty());
+        let v: serde_json::Value = serde_json::json!({
+            "dimensions": 2, "case": {"type": "lid_driven_cavity", "lid": "regularised"},
+            "domain": {"length": [2.0, 1.0]}, "fluid": {"reynolds": 100.0}
+        });
+        let p = CavityProblem::of_json(&v).unwrap();
+        assert!(!p.uniform_lid && !p.equal_sides && p.lid_speed == 1.0);
     }
 }

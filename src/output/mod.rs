@@ -119,6 +119,10 @@ pub struct ReferenceComparison {
     /// (older runs and references without extrema: empty).
     #[serde(default)]
     pub extrema: std::collections::BTreeMap<String, ExtremumComparison>,
+    /// Why the reference's problem is not this run's (a regularised lid against tables
+    /// for a uniform one): then it is only beside the run, never its reference.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub differs: Option<String>,
 }
 
 /// A centre-line extremum against the reference's (velocities in u_ref, coordinates in
@@ -139,6 +143,7 @@ impl ReferenceComparison {
     pub fn from_compared(c: &lines::Compared) -> Self {
         Self {
             source: lines::citation(c.source).into(),
+            differs: c.differs.map(String::from),
             max_abs_error: c.lines.clone(),
             extrema: c
                 .extrema

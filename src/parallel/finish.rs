@@ -107,9 +107,12 @@ impl<const D: usize> Coordinator<'_, D> {
         let cavity = matches!(p.case, Case::LidDrivenCavity { .. });
         let (outputs, outputs_exact) =
             output::outputs::outputs(lat, &flow, &u, h.t, &p.output.probes, cavity);
-        let mut compared = self.write_lines(&u, &pr, h.t)?.into_iter();
-        let reference = compared.next();
-        let references_beside = compared.collect();
+        // The most accurate reference of this run's own problem; the rest beside it.
+        let mut references_beside = self.write_lines(&u, &pr, h.t)?;
+        let reference = references_beside
+            .iter()
+            .position(|r| r.differs.is_none())
+            .map(|k| references_beside.remove(k));
         if p.output.fields {
             dir.write(
                 "fields.csv",
@@ -188,7 +191,9 @@ impl<const D: usize> Coordinator<'_, D> {
         let mut references = Vec::new();
         let files = match p.case {
             Case::LidDrivenCavity { .. } => {
-                let (files, compared) = output::lines::cavity_lines(self.lat, u, p.fluid.reynolds);
+                let problem = output::lines::CavityProblem::of(p)
+                    .ok_or_else(|| RunError::Internal("a cavity without its problem".into()))?;
+                let (files, compared) = output::lines::cavity_lines(self.lat, u, &problem);
                 references = compared
                     .iter()
                     .map(ReferenceComparison::from_compared)

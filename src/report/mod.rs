@@ -47,14 +47,12 @@ fn load(dir: &Path) -> Result<Run, RunError> {
         ))
     })?;
     let no_reference = metrics.finished().is_none_or(|m| m.reference.is_none());
-    let from_lines = match (
-        profile["case"]["type"].as_str(),
-        profile["dimensions"].as_u64(),
-        profile["fluid"]["reynolds"].as_f64(),
-    ) {
-        (Some("lid_driven_cavity"), Some(d), Some(re)) if no_reference => {
-            crate::output::lines::compare_saved(&dir.join("lines"), d as usize, re)?
-        }
+    let no_reference = no_reference
+        && metrics
+            .finished()
+            .is_none_or(|m| m.references_beside.is_empty());
+    let from_lines = match crate::output::lines::CavityProblem::of_json(&profile) {
+        Some(c) if no_reference => crate::output::lines::compare_saved(&dir.join("lines"), &c)?,
         _ => Vec::new(),
     };
     Ok(Run {
@@ -169,7 +167,7 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
     for (k, r) in runs.iter().enumerate() {
         let _ = writeln!(s, "\n## {} (`{}`)\n", r.name, r.dir.display());
         let (recorded, from_lines) = match r.metrics.finished() {
-            Some(m) if m.reference.is_some() => (
+            Some(m) if m.reference.is_some() || !m.references_beside.is_empty() => (
                 m.reference
                     .iter()
                     .chain(&m.references_beside)
@@ -188,7 +186,12 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
         for refc in &recorded {
             let _ = writeln!(
                 s,
-                "Against {}{}:\n",
+                "{} {}{}:\n",
+                if refc.differs.is_some() {
+                    "Beside"
+                } else {
+                    "Against"
+                },
                 refc.source,
                 if from_lines {
                     " (from the saved lines)"
@@ -196,6 +199,9 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
                     ""
                 }
             );
+            if let Some(why) = &refc.differs {
+                let _ = writeln!(s, "(Another problem: {why}.)\n");
+            }
             for line in refc.summary() {
                 let _ = writeln!(s, "- {line}");
             }
@@ -230,7 +236,10 @@ fn run_outputs(r: &Run) -> Option<estimate::RunOutputs> {
         .iter()
         .map(crate::output::ReferenceComparison::from_compared)
         .collect();
-    let best = m.reference.as_ref().or(saved.first());
+    let best = m
+        .reference
+        .as_ref()
+        .or(saved.iter().find(|c| c.differs.is_none()));
     if let Some(b) = best {
         for (k, x) in &b.extrema {
             outputs.entry(k.clone()).or_insert(x.computed);
