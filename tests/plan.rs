@@ -136,3 +136,72 @@ fn the_plan_meets_its_target_and_says_when_none_can() {
         common::text(&o)
     );
 }
+
+/// The partitions are chosen too: a sweep over 1 and 2 ranks gives each count its own
+/// candidates, the chosen one's count runs (`--run`, under mpirun for 2) and is written
+/// into the chosen profile; a count given twice is the user's error.
+#[test]
+fn the_plan_chooses_among_partition_counts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut v = json(&common::repo().join("profiles/validation/tgv2d-plan.json"));
+    v["name"] = "plan-np".into();
+    v["time"]["end_time"] = 0.05.into();
+    let p = tmp.path().join("plan-np.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let p = p.to_str().unwrap();
+    let out = tmp.path().join("plan");
+    let o = common::run(
+        &[
+            "plan",
+            p,
+            "--target",
+            "error=2e-3",
+            "--dp",
+            "0.1,0.0625,0.05",
+            "--operators",
+            "fourth_order",
+            "--partitions",
+            "1,2",
+            "--run",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", common::text(&o));
+    let plan = json(&out.join("plan.json"));
+    let counts: Vec<u64> = plan["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["partitions"].as_u64().unwrap())
+        .collect();
+    assert!(
+        counts.contains(&1) && counts.contains(&2),
+        "{counts:?}: a candidate per count"
+    );
+    let sweep = json(&out.join("sweep/sweep.json"));
+    let ran: Vec<u64> = sweep["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|q| q["partitions"].as_u64().unwrap())
+        .collect();
+    assert_eq!(ran.iter().filter(|&&n| n == 2).count(), 3, "{ran:?}");
+    let chosen = &plan["candidates"][plan["chosen"].as_u64().unwrap() as usize];
+    let n = chosen["partitions"].as_u64().unwrap();
+    let run = json(&out.join("run-1/sweep.json"));
+    assert_eq!(run["points"][0]["partitions"].as_u64(), Some(n), "{run}");
+    let q = json(&out.join("plan-np-plan.json"));
+    assert_eq!(
+        q["partitions"].as_u64(),
+        (n > 1).then_some(n),
+        "the chosen profile asks for its partitions"
+    );
+    let o = common::run(
+        &["plan", p, "--target", "error=1e-3", "--partitions", "2,2"],
+        tmp.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", common::text(&o));
+    assert!(common::text(&o).contains("--partitions: 2 is given twice"));
+}

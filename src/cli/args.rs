@@ -182,9 +182,9 @@ pub enum Command {
         /// memory where the CUDA hypre is found; auto: cuda where there is a GPU).
         #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu")]
         backend: Vec<BackendChoice>,
-        /// Partitions (MPI ranks) of every run.
-        #[arg(long, default_value_t = 1)]
-        partitions: usize,
+        /// Partitions (MPI ranks), each count a run of its own (e.g. 1,2).
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        partitions: Vec<usize>,
         /// Where the sweep goes (default runs/sweep-<profile name>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -295,12 +295,14 @@ pub struct PlanArgs {
     /// profile's).
     #[arg(long, value_delimiter = ',')]
     pub tolerance: Vec<crate::profile::Tolerance>,
-    /// Backend of the sweep it runs.
-    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
-    pub backend: BackendChoice,
-    /// Partitions (MPI ranks) of the sweep it runs.
-    #[arg(long, default_value_t = 1)]
-    pub partitions: usize,
+    /// Backends of the sweep it runs, among which the plan chooses (cpu, or cpu,cuda on a
+    /// GPU machine).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu")]
+    pub backend: Vec<BackendChoice>,
+    /// Partitions (MPI ranks) of the sweep it runs, among which the plan chooses (e.g.
+    /// 1,2,4: each count a run of its own).
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub partitions: Vec<usize>,
     /// No candidate whose predicted wall time exceeds this (s).
     #[arg(long, default_value_t = 86400.0)]
     pub limit_wall_seconds: f64,

@@ -30,6 +30,18 @@ fn at_least_one(what: &str, n: usize) -> Result<usize, RunError> {
     Ok(n)
 }
 
+/// A list of counts (`--partitions 1,2`): each at least one, none twice.
+fn counts(what: &str, v: Vec<usize>) -> Result<Vec<usize>, RunError> {
+    let mut seen = Vec::new();
+    for n in v {
+        if seen.contains(&n) {
+            return Err(RunError::Usage(format!("{what}: {n} is given twice")));
+        }
+        seen.push(at_least_one(what, n)?);
+    }
+    Ok(seen)
+}
+
 /// The default directory of a command's output: runs/<prefix><profile name>.
 fn default_out(out: Option<PathBuf>, prefix: &str, p: &Profile) -> PathBuf {
     out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{prefix}{}", p.name)))
@@ -174,7 +186,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             out,
         } => {
             let p = profile::load(&profile)?;
-            let partitions = at_least_one("--partitions", partitions)?;
+            let partitions = counts("--partitions", partitions)?;
             let grid = study::sweep::Grid {
                 dp: or(dp, p.particles.dp),
                 h_over_dp: or(h_over_dp, p.particles.h_over_dp),
@@ -314,14 +326,14 @@ fn one_point(
         scheme: vec![q.time.scheme],
         dt_factor: vec![q.time.dt_factor],
         backend: vec![backend],
-        partitions,
+        partitions: vec![partitions],
     }
 }
 
 fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
     use study::planner;
     let p = profile::load(&a.profile)?;
-    let partitions = at_least_one("--partitions", a.partitions)?;
+    let partitions = counts("--partitions", a.partitions)?;
     if a.limit_wall_seconds.is_nan() || a.limit_wall_seconds <= 0.0 {
         return Err(RunError::Usage("--limit-wall-seconds: must be > 0".into()));
     }
@@ -370,7 +382,7 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
                 },
                 scheme: or(a.schemes, p.time.scheme),
                 dt_factor: or(a.dt_factors, p.time.dt_factor),
-                backend: vec![a.backend],
+                backend: a.backend,
                 partitions,
             };
             let dir = out.join("sweep");
@@ -396,10 +408,11 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
         for (i, dp) in cal {
             let k = runs;
             runs += 1;
-            let q = planner::profile_of(&p, &pl.candidates[i])?;
-            let grid = one_point(&q, dp, a.backend, s.partitions);
+            let c = &pl.candidates[i];
+            let q = planner::profile_of(&p, c)?;
+            let grid = one_point(&q, dp, c.backend_choice(), c.partitions);
             let done = study::sweep::run(&p, &grid, &out.join(format!("calibrate-{k}")))?;
-            s.points.extend(done.points);
+            s.merge(done);
         }
         pl = planner::plan(&p, &s, &a.target, &limits);
     }
@@ -410,7 +423,7 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
             let Some(k) = pl.chosen else { break };
             let c = pl.candidates[k].clone();
             let q = planner::profile_of(&p, &c)?;
-            let grid = one_point(&q, c.dp, a.backend, s.partitions);
+            let grid = one_point(&q, c.dp, c.backend_choice(), c.partitions);
             let done = study::sweep::run(&p, &grid, &out.join(format!("run-{attempt}")))?;
             let point = done.points.into_iter().next();
             let met = planner::meets(&pl.target, point.as_ref());
@@ -463,8 +476,8 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
     match (chosen, pl.chosen) {
         (Some(_), Some(k)) => {
             let c = &pl.candidates[k];
-            let mpi = if pl.partitions > 1 {
-                format!("mpirun -np {} ", pl.partitions)
+            let mpi = if c.partitions > 1 {
+                format!("mpirun -np {} ", c.partitions)
             } else {
                 String::new()
             };

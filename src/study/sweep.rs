@@ -33,7 +33,8 @@ pub struct Grid {
     /// `time.dt_factor` C of the runs.
     pub dt_factor: Vec<f64>,
     pub backend: Vec<crate::backend::BackendChoice>,
-    pub partitions: usize,
+    /// Partitions (MPI ranks) of the runs, each count a run of its own.
+    pub partitions: Vec<usize>,
 }
 
 /// One run of the sweep.
@@ -58,6 +59,9 @@ pub struct Point {
     /// What ran: `cpu`, `cuda` (the SPH steps on a GPU, the solve on the host) or
     /// `cuda-device` (the solve in GPU memory too).
     pub backend: String,
+    /// Partitions (MPI ranks) of the run (older sweeps: absent, the sweep's).
+    #[serde(default)]
+    pub partitions: Option<usize>,
     /// "completed" or "failed".
     pub status: String,
     pub error: Option<String>,
@@ -88,8 +92,17 @@ pub struct Sweep {
     pub profile: String,
     /// What velocity_error means for this case.
     pub error_kind: String,
+    /// The partitions of its first points (and of every point of a sweep whose points
+    /// do not say theirs).
     pub partitions: usize,
     pub points: Vec<Point>,
+}
+
+impl Point {
+    /// The partitions the point ran on.
+    pub fn partitions_in(&self, s: &Sweep) -> usize {
+        self.partitions.unwrap_or(s.partitions)
+    }
 }
 
 fn paper_operators() -> String {
@@ -130,14 +143,18 @@ fn error_kind(p: &Profile) -> &'static str {
 pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
     let mut combos = Vec::new();
-    for b in &g.backend {
+    for (b, &n) in g
+        .backend
+        .iter()
+        .flat_map(|b| g.partitions.iter().map(move |n| (b, n)))
+    {
         for &ops in &g.operators {
             for &scheme in &g.scheme {
                 for &c in &g.dt_factor {
                     for &tol in &g.tolerance {
                         for &h in &g.h_over_dp {
                             for &dp in &g.dp {
-                                combos.push((*b, ops, scheme, c, tol, h, dp));
+                                combos.push((*b, n, ops, scheme, c, tol, h, dp));
                             }
                         }
                     }
@@ -155,11 +172,11 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
     let mut s = Sweep {
         profile: p.name.clone(),
         error_kind: error_kind(p).into(),
-        partitions: g.partitions,
+        partitions: g.partitions.first().copied().unwrap_or(1),
         points: Vec::new(),
     };
     write_tables(&s, out)?;
-    for (backend, ops, scheme, c, tol, h, dp) in combos {
+    for (backend, n, ops, scheme, c, tol, h, dp) in combos {
         let mut q = p.clone();
         let mut tag = if ops == p.operators.gradient_correction {
             String::new()
@@ -172,6 +189,9 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         if c != p.time.dt_factor {
             tag.push_str(&format!("-c{c}"));
         }
+        if n > 1 {
+            tag.push_str(&format!("-np{n}"));
+        }
         q.time.scheme = scheme;
         q.time.dt_factor = c;
         q.name = format!("{}-dp{dp}-h{h:.4}-tol{tol}{tag}-{}", p.name, backend.name());
@@ -182,7 +202,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         q.partitions = None;
         q.output.progress = crate::profile::ProgressMode::Never;
         bar.set_message(q.name.clone());
-        let l = Launch::new(g.partitions, backend);
+        let l = Launch::new(n, backend);
         let f = launch::run(&q, out, None, &l)?;
         // The point is labelled by what ran: the backend, and "-device" where hypre solved
         // in GPU memory.
@@ -222,6 +242,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
                 peak_device_bytes.or(peak_host_bytes)
             },
             backend: label,
+            partitions: Some(n),
             peak_host_bytes,
             peak_device_bytes,
             velocity_error,
@@ -239,24 +260,23 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
 }
 
 /// Read `dir/sweep.json` and write its table, CSV and chart again (after a change to the
-/// chart, say), running nothing. The points of each sweep in `merge` (same profile and
-/// partitions: CPU points from one run of the sweep, GPU points from another, say) join
-/// this one's first, and the fronts are marked over all of them.
+/// chart, say), running nothing. The points of each sweep in `merge` (same profile: CPU
+/// points from one run of the sweep, GPU points or other partition counts from another,
+/// say) join this one's first, each with its partitions, and the fronts are marked over
+/// all of them.
 pub fn redraw(dir: &Path, merge: &[std::path::PathBuf]) -> Result<Sweep, RunError> {
     let mut s = read(dir)?;
     for m in merge {
         let o = read(m)?;
-        if o.profile != s.profile || o.partitions != s.partitions {
+        if o.profile != s.profile {
             return Err(RunError::Usage(format!(
-                "--merge {}: a sweep of {} on {} partition(s), not of {} on {}",
+                "--merge {}: a sweep of {}, not of {}",
                 m.display(),
                 o.profile,
-                o.partitions,
-                s.profile,
-                s.partitions
+                s.profile
             )));
         }
-        s.points.extend(o.points);
+        s.merge(o);
     }
     mark_fronts(&mut s.points);
     write_all(&s, dir)?;
@@ -321,7 +341,8 @@ pub fn csv(s: &Sweep) -> String {
     let mut o = String::from(
         "dp,h_over_dp,tolerance,backend,status,particles,steps,wall_seconds,main_loop_seconds,\
          mean_iterations,peak_host_bytes,peak_device_bytes,peak_memory_bytes,velocity_error,\
-         pressure_error,front_time,front_memory,operators,tolerance_used,scheme,dt_factor\n",
+         pressure_error,front_time,front_memory,operators,tolerance_used,scheme,dt_factor,\
+         partitions\n",
     );
     for p in &s.points {
         let row = [
@@ -346,6 +367,7 @@ pub fn csv(s: &Sweep) -> String {
             opt(&p.tolerance_used),
             p.scheme.clone(),
             opt(&p.dt_factor),
+            p.partitions_in(s).to_string(),
         ];
         o.push_str(&row.join(","));
         o.push('\n');
@@ -364,13 +386,18 @@ pub fn sci_cell(x: Option<f64>) -> String {
 }
 
 pub fn markdown(s: &Sweep) -> String {
+    let ranks = if s.mixed_partitions() {
+        "N: partitions".to_string()
+    } else {
+        format!(
+            "{} partition{}",
+            s.partitions,
+            if s.partitions == 1 { "" } else { "s" }
+        )
+    };
     let mut o = format!(
-        "Sweep of {} ({} partition{}): error = {}; * marks the Pareto front \
-         (time / memory)\n\n",
-        s.profile,
-        s.partitions,
-        if s.partitions == 1 { "" } else { "s" },
-        s.error_kind
+        "Sweep of {} ({ranks}): error = {}; * marks the Pareto front (time / memory)\n\n",
+        s.profile, s.error_kind
     );
     let mut t = crate::table::Table::new([
         "dp",
@@ -406,7 +433,11 @@ pub fn markdown(s: &Sweep) -> String {
             p.operators.clone(),
             p.scheme.clone(),
             p.dt_factor.map_or("–".into(), |c| c.to_string()),
-            p.backend.clone(),
+            if s.mixed_partitions() {
+                format!("{}, N = {}", p.backend, p.partitions_in(s))
+            } else {
+                p.backend.clone()
+            },
             p.particles.map_or("–".into(), |x| x.to_string()),
             f(p.wall_seconds, 2),
             f(p.peak_memory_bytes.map(|b| b as f64 / 1048576.0), 1),
@@ -425,15 +456,36 @@ pub fn markdown(s: &Sweep) -> String {
 }
 
 impl Sweep {
+    /// Take `o`'s points after this sweep's, each with the partitions it ran on.
+    pub fn merge(&mut self, o: Sweep) {
+        let n = o.partitions;
+        self.points.extend(o.points.into_iter().map(|mut p| {
+            p.partitions.get_or_insert(n);
+            p
+        }));
+    }
+
+    /// Whether its points ran on more than one partition count.
+    pub fn mixed_partitions(&self) -> bool {
+        let mut n = self.points.iter().map(|p| p.partitions_in(self));
+        n.next().is_some_and(|first| n.any(|k| k != first))
+    }
+
     /// The groups of points drawn as one series: same h/dp, tolerance, backend and operators.
     pub fn groups(&self) -> Vec<(String, Vec<&Point>)> {
         let mut g: Vec<(String, Vec<&Point>)> = Vec::new();
+        let mixed = self.mixed_partitions();
         for p in self.points.iter().filter(|p| p.velocity_error.is_some()) {
             let key = format!(
-                "h/dp {:.3}, tol {}, {}{}{}{}",
+                "h/dp {:.3}, tol {}, {}{}{}{}{}",
                 p.h_over_dp,
                 p.tolerance,
                 p.backend,
+                if mixed {
+                    format!(" ×{}", p.partitions_in(self))
+                } else {
+                    String::new()
+                },
                 if p.operators == "none" {
                     String::new()
                 } else {
@@ -625,6 +677,7 @@ mod tests {
             dt_factor: None,
             outputs: Default::default(),
             backend: backend.into(),
+            partitions: None,
             status: "completed".into(),
             error: None,
             particles: Some(100),
@@ -667,5 +720,39 @@ mod tests {
         write_all(&other, dirs[1].path()).unwrap();
         let e = redraw(dirs[0].path(), &[dirs[1].path().to_path_buf()]).unwrap_err();
         assert!(e.to_string().contains("a sweep of ldc2d"), "{e}");
+    }
+
+    /// A sweep on two partitions merged into one on one: each point keeps the count it
+    /// ran on (the older sweep's points, which do not say theirs, take its count), and the
+    /// table names the count of each.
+    #[test]
+    fn merged_partition_counts_stay_with_their_points() {
+        let dirs = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+        let one = Sweep {
+            profile: "tgv2d".into(),
+            error_kind: "relative L2 error".into(),
+            partitions: 1,
+            points: vec![point("cpu", 10.0, 1e-3)],
+        };
+        let two = Sweep {
+            partitions: 2,
+            points: vec![point("cpu", 6.0, 1e-3)],
+            ..one.clone()
+        };
+        write_all(&one, dirs[0].path()).unwrap();
+        write_all(&two, dirs[1].path()).unwrap();
+        let s = redraw(dirs[0].path(), &[dirs[1].path().to_path_buf()]).unwrap();
+        let n: Vec<usize> = s.points.iter().map(|p| p.partitions_in(&s)).collect();
+        assert_eq!(n, [1, 2]);
+        assert!(s.mixed_partitions() && !one.mixed_partitions());
+        let md = markdown(&s);
+        assert!(
+            md.contains("cpu, N = 1") && md.contains("cpu, N = 2"),
+            "{md}"
+        );
+        assert!(csv(&s).lines().nth(2).unwrap().ends_with(",2"));
+        // Read back, the counts are the points' own.
+        let again = read(dirs[0].path()).unwrap();
+        assert_eq!(again.points[1].partitions, Some(2));
     }
 }

@@ -67,6 +67,9 @@ pub struct Candidate {
     pub tolerance: String,
     pub h_over_dp: f64,
     pub backend: String,
+    /// Partitions (MPI ranks) of the group's runs.
+    #[serde(default = "one")]
+    pub partitions: usize,
     /// error ≈ c dp^p (or the output's GCI, for a gci target).
     pub error_fit: (f64, f64),
     /// The cost model fitted to the group's runs.
@@ -81,14 +84,28 @@ pub struct Candidate {
     pub refused: Option<String>,
 }
 
+fn one() -> usize {
+    1
+}
+
 /// The plan: the target, every group's candidate, the chosen profile.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Plan {
     pub profile: String,
     pub target: Target,
-    pub partitions: usize,
     pub candidates: Vec<Candidate>,
     pub chosen: Option<usize>,
+}
+
+impl Candidate {
+    /// The backend to launch it on: what its group's runs ran on.
+    pub fn backend_choice(&self) -> crate::backend::BackendChoice {
+        if self.backend.starts_with("cuda") {
+            crate::backend::BackendChoice::Cuda
+        } else {
+            crate::backend::BackendChoice::Cpu
+        }
+    }
 }
 
 /// The finest spacing ≤ dp that divides every domain length: L0/n, n = ⌈L0/dp⌉ or more.
@@ -109,7 +126,8 @@ fn lattice_dp(p: &Profile, dp: f64) -> f64 {
     l0 / n
 }
 
-/// The points of one group: same operators, scheme, tolerance, h/dp and backend.
+/// The points of one group: same operators, scheme, C, tolerance, h/dp, backend and
+/// partitions.
 fn groups(s: &Sweep) -> Vec<Vec<&Point>> {
     let mut g: Vec<Vec<&Point>> = Vec::new();
     for p in s.points.iter().filter(|p| p.status == "completed") {
@@ -120,6 +138,7 @@ fn groups(s: &Sweep) -> Vec<Vec<&Point>> {
                 && q.tolerance == p.tolerance
                 && q.h_over_dp == p.h_over_dp
                 && q.backend == p.backend
+                && q.partitions_in(s) == p.partitions_in(s)
         };
         match g.iter_mut().find(|v| same(&v[0])) {
             Some(v) => v.push(p),
@@ -206,6 +225,7 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
                     && q.tolerance == first.tolerance
                     && q.h_over_dp == first.h_over_dp
                     && q.backend == first.backend
+                    && q.partitions_in(s) == first.partitions_in(s)
             })
             .collect();
         let cost = Cost::fit(&g, &pool, p.dimensions as u32);
@@ -216,6 +236,7 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
             tolerance: first.tolerance.to_string(),
             h_over_dp: first.h_over_dp,
             backend: first.backend.clone(),
+            partitions: first.partitions_in(s),
             error_fit: (f64::NAN, f64::NAN),
             cost,
             finest_swept_dp: finest,
@@ -357,7 +378,6 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
     Plan {
         profile: p.name.clone(),
         target: target.clone(),
-        partitions: s.partitions,
         candidates,
         chosen,
     }
@@ -415,7 +435,8 @@ pub fn profile_of(p: &Profile, c: &Candidate) -> Result<Profile, RunError> {
         .tolerance
         .parse::<Tolerance>()
         .map_err(|e| RunError::Internal(format!("tolerance {}: {e}", c.tolerance)))?;
-    q.partitions = None;
+    // The written profile asks for the partitions chosen (run it under `mpirun -np N`).
+    q.partitions = (c.partitions > 1).then_some(c.partitions);
     crate::profile::check(&q)?;
     Ok(q)
 }

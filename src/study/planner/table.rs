@@ -41,6 +41,7 @@ pub fn markdown(plan: &Plan, error_kind: &str, written: Option<&Path>) -> String
         "tol",
         "h/dp",
         "backend",
+        "N",
         "dp",
         "predicted error",
         "predicted wall (s)",
@@ -78,6 +79,7 @@ pub fn markdown(plan: &Plan, error_kind: &str, written: Option<&Path>) -> String
             c.tolerance.clone(),
             format!("{:.4}", c.h_over_dp),
             c.backend.clone(),
+            c.partitions.to_string(),
             if c.dp.is_finite() {
                 format!("1/{:.0}", 1.0 / c.dp)
             } else {
