@@ -205,3 +205,51 @@ fn the_plan_chooses_among_partition_counts() {
     assert_eq!(o.status.code(), Some(2), "{}", common::text(&o));
     assert!(common::text(&o).contains("--partitions: 2 is given twice"));
 }
+
+/// The wall closure is chosen too: on the manufactured flow, whose walls are smooth, the
+/// quadratic closure reaches 2e-3 on a coarser lattice than the mirror (its error falls
+/// at a higher order), so the plan picks it and writes it into the chosen profile.
+#[test]
+fn the_plan_chooses_the_wall_closure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut v = json(&common::repo().join("profiles/validation/mms2d-incremental.json"));
+    v["name"] = "plan-wc".into();
+    v["time"]["end_time"] = 0.1.into();
+    v["time"]["scheme"] = "ssp_rk3".into();
+    let p = tmp.path().join("plan-wc.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let out = tmp.path().join("plan");
+    let o = common::run(
+        &[
+            "plan",
+            p.to_str().unwrap(),
+            "--target",
+            "error=2e-3",
+            "--dp",
+            "0.0625,0.05,0.04",
+            "--operators",
+            "fourth_order",
+            "--wall-closures",
+            "mirror,quadratic",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", common::text(&o));
+    let plan = json(&out.join("plan.json"));
+    let closures: Vec<&str> = plan["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["wall_closure"].as_str().unwrap())
+        .collect();
+    assert!(
+        closures.contains(&"mirror") && closures.contains(&"quadratic"),
+        "{closures:?}"
+    );
+    let k = plan["chosen"].as_u64().unwrap() as usize;
+    assert_eq!(plan["candidates"][k]["wall_closure"], "quadratic", "{plan}");
+    let q = json(&out.join("plan-wc-plan.json"));
+    assert_eq!(q["operators"]["wall_closure"], "quadratic");
+}

@@ -172,6 +172,9 @@ pub enum Command {
         /// Operator sets, operators.gradient_correction (default: the profile's).
         #[arg(long, value_enum, value_delimiter = ',')]
         operators: Vec<crate::profile::GradientCorrection>,
+        /// Wall closures, operators.wall_closure (default: the profile's).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        wall_closures: Vec<crate::profile::WallClosure>,
         /// Time schemes, time.scheme (default: the profile's).
         #[arg(long, value_enum, value_delimiter = ',')]
         schemes: Vec<crate::profile::TimeScheme>,
@@ -285,6 +288,9 @@ pub struct PlanArgs {
     /// Operator sets of the sweep it runs (default: none, lattice, fourth_order).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub operators: Vec<crate::profile::GradientCorrection>,
+    /// Wall closures of the sweep it runs (default: the profile's).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub wall_closures: Vec<crate::profile::WallClosure>,
     /// Time schemes of the sweep it runs (default: the profile's).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub schemes: Vec<crate::profile::TimeScheme>,

@@ -179,6 +179,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             h_over_dp,
             tolerance,
             operators,
+            wall_closures,
             schemes,
             dt_factors,
             backend,
@@ -192,6 +193,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
                 h_over_dp: or(h_over_dp, p.particles.h_over_dp),
                 tolerance: or(tolerance, p.solver.tolerance),
                 operators: or(operators, p.operators.gradient_correction),
+                wall_closure: or(wall_closures, p.operators.wall_closure),
                 scheme: or(schemes, p.time.scheme),
                 dt_factor: or(dt_factors, p.time.dt_factor),
                 backend,
@@ -323,6 +325,7 @@ fn one_point(
         h_over_dp: vec![q.particles.h_over_dp],
         tolerance: vec![q.solver.tolerance],
         operators: vec![q.operators.gradient_correction],
+        wall_closure: vec![q.operators.wall_closure],
         scheme: vec![q.time.scheme],
         dt_factor: vec![q.time.dt_factor],
         backend: vec![backend],
@@ -380,6 +383,7 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
                 } else {
                     a.operators
                 },
+                wall_closure: or(a.wall_closures, p.operators.wall_closure),
                 scheme: or(a.schemes, p.time.scheme),
                 dt_factor: or(a.dt_factors, p.time.dt_factor),
                 backend: a.backend,

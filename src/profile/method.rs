@@ -47,9 +47,19 @@ pub const WALL_LINE_POINTS: usize = 4;
 
 /// `operators.wall_closure`.
 #[derive(
-    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+    Debug,
+    Clone,
+    Copy,
+    Serialize,
+    Deserialize,
+    PartialEq,
+    Eq,
+    Default,
+    schemars::JsonSchema,
+    clap::ValueEnum,
 )]
 #[serde(rename_all = "snake_case")]
+#[value(rename_all = "snake_case")]
 pub enum WallClosure {
     /// Eq. 11–12 of the paper: linear mirror extrapolation.
     #[default]

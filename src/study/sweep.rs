@@ -14,7 +14,7 @@ use super::launch::{self, Launch};
 use crate::error::RunError;
 use crate::output::rundir::{write_atomic, write_json_atomic};
 use crate::plot::{self as chart, Chart};
-use crate::profile::{GradientCorrection, Profile, TimeScheme, Tolerance};
+use crate::profile::{GradientCorrection, Profile, TimeScheme, Tolerance, WallClosure};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -28,6 +28,8 @@ pub struct Grid {
     pub tolerance: Vec<Tolerance>,
     /// `operators.gradient_correction` of the runs.
     pub operators: Vec<GradientCorrection>,
+    /// `operators.wall_closure` of the runs.
+    pub wall_closure: Vec<WallClosure>,
     /// `time.scheme` of the runs.
     pub scheme: Vec<TimeScheme>,
     /// `time.dt_factor` C of the runs.
@@ -50,6 +52,9 @@ pub struct Point {
     /// `operators.gradient_correction`: "none" (the paper's operators) or "lattice".
     #[serde(default = "paper_operators")]
     pub operators: String,
+    /// `operators.wall_closure` (older sweeps: absent, the profile's).
+    #[serde(default)]
+    pub wall_closure: Option<String>,
     /// `time.scheme` (older sweeps: absent, "euler").
     #[serde(default = "euler")]
     pub scheme: String,
@@ -99,6 +104,14 @@ pub struct Sweep {
 }
 
 impl Point {
+    /// The operator set, with the wall closure where it is not the mirror.
+    pub fn operators_label(&self) -> String {
+        match self.wall_closure.as_deref() {
+            None | Some("mirror") => self.operators.clone(),
+            Some(w) => format!("{}, {w} walls", self.operators),
+        }
+    }
+
     /// The partitions the point ran on.
     pub fn partitions_in(&self, s: &Sweep) -> usize {
         self.partitions.unwrap_or(s.partitions)
@@ -149,12 +162,14 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         .flat_map(|b| g.partitions.iter().map(move |n| (b, n)))
     {
         for &ops in &g.operators {
-            for &scheme in &g.scheme {
-                for &c in &g.dt_factor {
-                    for &tol in &g.tolerance {
-                        for &h in &g.h_over_dp {
-                            for &dp in &g.dp {
-                                combos.push((*b, n, ops, scheme, c, tol, h, dp));
+            for &wc in &g.wall_closure {
+                for &scheme in &g.scheme {
+                    for &c in &g.dt_factor {
+                        for &tol in &g.tolerance {
+                            for &h in &g.h_over_dp {
+                                for &dp in &g.dp {
+                                    combos.push((*b, n, ops, wc, scheme, c, tol, h, dp));
+                                }
                             }
                         }
                     }
@@ -176,13 +191,16 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         points: Vec::new(),
     };
     write_tables(&s, out)?;
-    for (backend, n, ops, scheme, c, tol, h, dp) in combos {
+    for (backend, n, ops, wc, scheme, c, tol, h, dp) in combos {
         let mut q = p.clone();
         let mut tag = if ops == p.operators.gradient_correction {
             String::new()
         } else {
             format!("-{}", ops.name())
         };
+        if wc != p.operators.wall_closure {
+            tag.push_str(&format!("-{}", wc.name()));
+        }
         if scheme != p.time.scheme {
             tag.push_str(&format!("-{}", scheme.name()));
         }
@@ -196,6 +214,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
         q.time.dt_factor = c;
         q.name = format!("{}-dp{dp}-h{h:.4}-tol{tol}{tag}-{}", p.name, backend.name());
         q.operators.gradient_correction = ops;
+        q.operators.wall_closure = wc;
         q.particles.dp = dp;
         q.particles.h_over_dp = h;
         q.solver.tolerance = tol;
@@ -227,6 +246,7 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
             tolerance: tol,
             tolerance_used: done.and_then(|m| m.solver_tolerance),
             operators: ops.name().into(),
+            wall_closure: Some(wc.name().into()),
             scheme: scheme.name().into(),
             dt_factor: Some(c),
             status: if f.success { "completed" } else { "failed" }.into(),
@@ -342,7 +362,7 @@ pub fn csv(s: &Sweep) -> String {
         "dp,h_over_dp,tolerance,backend,status,particles,steps,wall_seconds,main_loop_seconds,\
          mean_iterations,peak_host_bytes,peak_device_bytes,peak_memory_bytes,velocity_error,\
          pressure_error,front_time,front_memory,operators,tolerance_used,scheme,dt_factor,\
-         partitions\n",
+         partitions,wall_closure\n",
     );
     for p in &s.points {
         let row = [
@@ -368,6 +388,7 @@ pub fn csv(s: &Sweep) -> String {
             p.scheme.clone(),
             opt(&p.dt_factor),
             p.partitions_in(s).to_string(),
+            p.wall_closure.clone().unwrap_or_default(),
         ];
         o.push_str(&row.join(","));
         o.push('\n');
@@ -430,7 +451,7 @@ pub fn markdown(s: &Sweep) -> String {
                 (Tolerance::Auto, Some(t)) => format!("auto ({t:.1e})"),
                 (t, _) => t.to_string(),
             },
-            p.operators.clone(),
+            p.operators_label(),
             p.scheme.clone(),
             p.dt_factor.map_or("–".into(), |c| c.to_string()),
             if s.mixed_partitions() {
@@ -486,10 +507,11 @@ impl Sweep {
                 } else {
                     String::new()
                 },
-                if p.operators == "none" {
+                if p.operators == "none" && p.wall_closure.as_deref().is_none_or(|w| w == "mirror")
+                {
                     String::new()
                 } else {
-                    format!(", {}", p.operators)
+                    format!(", {}", p.operators_label())
                 },
                 if p.scheme == "euler" {
                     String::new()
@@ -673,6 +695,7 @@ mod tests {
             tolerance: Tolerance::Relative(1e-6),
             tolerance_used: Some(1e-6),
             operators: "none".into(),
+            wall_closure: None,
             scheme: "euler".into(),
             dt_factor: None,
             outputs: Default::default(),

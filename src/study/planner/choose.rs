@@ -61,6 +61,9 @@ impl std::str::FromStr for Target {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Candidate {
     pub operators: String,
+    /// `operators.wall_closure` (None: the profile's).
+    #[serde(default)]
+    pub wall_closure: Option<String>,
     pub scheme: String,
     /// `time.dt_factor` C (None: the profile's).
     pub dt_factor: Option<f64>,
@@ -133,6 +136,7 @@ fn groups(s: &Sweep) -> Vec<Vec<&Point>> {
     for p in s.points.iter().filter(|p| p.status == "completed") {
         let same = |q: &&Point| {
             q.operators == p.operators
+                && q.wall_closure == p.wall_closure
                 && q.scheme == p.scheme
                 && q.dt_factor == p.dt_factor
                 && q.tolerance == p.tolerance
@@ -221,6 +225,7 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
             .filter(|q| {
                 q.status == "completed"
                     && q.operators == first.operators
+                    && q.wall_closure == first.wall_closure
                     && q.scheme == first.scheme
                     && q.tolerance == first.tolerance
                     && q.h_over_dp == first.h_over_dp
@@ -231,6 +236,7 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
         let cost = Cost::fit(&g, &pool, p.dimensions as u32);
         let mut c = Candidate {
             operators: first.operators.clone(),
+            wall_closure: first.wall_closure.clone(),
             scheme: first.scheme.clone(),
             dt_factor: first.dt_factor,
             tolerance: first.tolerance.to_string(),
@@ -427,6 +433,9 @@ pub fn profile_of(p: &Profile, c: &Candidate) -> Result<Profile, RunError> {
     q.particles.dp = c.dp;
     q.particles.h_over_dp = c.h_over_dp;
     q.operators.gradient_correction = parse_name::<GradientCorrection>(&c.operators)?;
+    if let Some(w) = &c.wall_closure {
+        q.operators.wall_closure = parse_name::<crate::profile::WallClosure>(w)?;
+    }
     q.time.scheme = parse_name::<TimeScheme>(&c.scheme)?;
     if let Some(f) = c.dt_factor {
         q.time.dt_factor = f;

@@ -73,7 +73,10 @@ pub fn markdown(plan: &Plan, error_kind: &str, written: Option<&Path>) -> String
             } else {
                 "–".into()
             },
-            c.operators.clone(),
+            match c.wall_closure.as_deref() {
+                None | Some("mirror") => c.operators.clone(),
+                Some(w) => format!("{}, {w} walls", c.operators),
+            },
             c.scheme.clone(),
             c.dt_factor.map_or("–".into(), |v| v.to_string()),
             c.tolerance.clone(),
