@@ -421,10 +421,11 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
         pl = planner::plan(&p, &s, &a.target, &limits);
     }
     // --run: the chosen setting, and on a miss the next plan's, three at most.
-    let mut ran = None;
+    let (mut ran, mut attempts) = (None, 0);
     if a.run {
         for attempt in 1..=3 {
             let Some(k) = pl.chosen else { break };
+            attempts = attempt;
             let c = pl.candidates[k].clone();
             let q = planner::profile_of(&p, &c)?;
             let grid = one_point(&q, c.dp, c.backend_choice(), c.partitions);
@@ -464,7 +465,9 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
             chosen.as_ref().map(|_| written.as_path())
         )
     );
-    if a.run && ran.is_none() {
+    // Runs were made and none met the target: a result, not the user's input (exit 1).
+    // No run made: nothing could be chosen, refused below as without --run (exit 2).
+    if a.run && ran.is_none() && attempts > 0 {
         return Err(RunError::Internal(format!(
             "--run: no run met {} (plan.md and the runs in {})",
             planner::describe(&pl.target, &sweep.error_kind),

@@ -85,6 +85,10 @@ pub struct Candidate {
     pub predicted_memory_bytes: Option<f64>,
     /// Why the group cannot meet the target, if it cannot.
     pub refused: Option<String>,
+    /// Refused only because its spacing lies more than [`MAX_EXTRAPOLATION`] times below
+    /// the group's finest run: a run nearer it may bring it within reach.
+    #[serde(default)]
+    pub too_far: bool,
 }
 
 fn one() -> usize {
@@ -251,6 +255,7 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
             predicted_wall_seconds: f64::NAN,
             predicted_memory_bytes: None,
             refused: None,
+            too_far: false,
         };
         let Some(cost) = cost.filter(|_| g.len() >= 2) else {
             c.refused = Some("fewer than two completed spacings".into());
@@ -346,6 +351,7 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
                 "needs dp {dp:.3e}, more than {MAX_EXTRAPOLATION}× finer than its finest swept \
                  spacing {finest}"
             ));
+            c.too_far = true;
         } else if c.predicted_wall_seconds > limits.wall_seconds {
             c.refused = Some(format!(
                 "predicted wall time {:.0} s exceeds the limit {:.0} s",
@@ -391,19 +397,34 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
 
 /// The calibration runs an accuracy target's plan asks for: for each of the three
 /// cheapest candidates (the chosen one and the next two) whose spacing lies more than 2.5
-/// times finer than its group's finest swept one, a run at twice its spacing (rounded to the lattice) — an eighth of
-/// the chosen run's cost in 2D, a sixteenth in 3D — so that the final fit extrapolates
-/// by 2 at most. Returns (candidate, spacing).
+/// times finer than its group's finest swept one, a run at twice its spacing (rounded to
+/// the lattice) — an eighth of the chosen run's cost in 2D, a sixteenth in 3D — so that
+/// the final fit extrapolates by 2 at most. Where no candidate is left and some were
+/// refused only as too far (coarse runs short of the asymptotic range understate the
+/// order), the three cheapest of those within [`MAX_EXTRAPOLATION`]² of their finest run
+/// (a target far past that is out of reach, not short of a run) get a run at half their
+/// finest swept spacing, and the next round fits through it. Returns (candidate, spacing).
 pub fn calibrations(p: &Profile, plan: &Plan) -> Vec<(usize, f64)> {
     if matches!(plan.target, Target::WallSeconds(_) | Target::MemoryGib(_)) {
         return Vec::new();
     }
-    plan.candidates
+    let near: Vec<(usize, f64)> = plan
+        .candidates
         .iter()
         .enumerate()
         .take(3)
         .filter(|(_, c)| c.refused.is_none() && c.finest_swept_dp / c.dp > 2.5)
         .map(|(k, c)| (k, lattice_dp(p, 2.0 * c.dp)))
+        .collect();
+    if plan.chosen.is_some() {
+        return near;
+    }
+    plan.candidates
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.too_far && c.finest_swept_dp / c.dp <= MAX_EXTRAPOLATION.powi(2))
+        .take(3)
+        .map(|(k, c)| (k, lattice_dp(p, 0.5 * c.finest_swept_dp)))
         .collect()
 }
 
@@ -476,5 +497,58 @@ mod tests {
         ] {
             assert!(bad.parse::<Target>().is_err(), "{bad}");
         }
+    }
+
+    fn candidate(dp: f64, finest: f64, too_far: bool) -> Candidate {
+        Candidate {
+            operators: "fourth_order".into(),
+            wall_closure: None,
+            scheme: "euler".into(),
+            dt_factor: None,
+            tolerance: "1e-8".into(),
+            h_over_dp: 1.5,
+            backend: "cpu".into(),
+            partitions: 1,
+            error_fit: (1.0, 1.0),
+            cost: None,
+            finest_swept_dp: finest,
+            dp,
+            predicted_error: 0.0,
+            predicted_wall_seconds: 1.0,
+            predicted_memory_bytes: None,
+            refused: too_far.then(|| "too far".to_string()),
+            too_far,
+        }
+    }
+
+    /// Coarse runs short of the asymptotic range: a group refused only as too far gets a
+    /// run at half its finest spacing when nothing else is left, unless the target lies
+    /// past 64 times its finest run; a chosen candidate gets its usual run at twice its
+    /// spacing.
+    #[test]
+    fn a_group_refused_as_too_far_gets_a_nearer_run_first() {
+        let p = crate::profile::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("profiles/tgv2d.json"),
+        )
+        .unwrap();
+        let l0 = p.domain.length[0];
+        let mut plan = Plan {
+            profile: p.name.clone(),
+            target: Target::Error(1e-3),
+            candidates: vec![
+                candidate(l0 / 337.0, l0 / 32.0, true),
+                candidate(l0 / 32.0 / 100.0, l0 / 32.0, true),
+            ],
+            chosen: None,
+        };
+        let cal = calibrations(&p, &plan);
+        assert_eq!(cal.len(), 1, "{cal:?}");
+        assert_eq!(cal[0].0, 0);
+        assert!((cal[0].1 - l0 / 64.0).abs() < 1e-12, "{cal:?}");
+        plan.candidates = vec![candidate(l0 / 100.0, l0 / 32.0, false)];
+        plan.chosen = Some(0);
+        let cal = calibrations(&p, &plan);
+        assert_eq!(cal.len(), 1);
+        assert!((cal[0].1 - l0 / 50.0).abs() < 1e-12, "{cal:?}");
     }
 }
