@@ -286,6 +286,25 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
+  cavity-converged)  # the Re 100 cavity at the 1e-4 level: the fourth-order set with mirror
+    # walls steady to 1e-6 (the profile's 1e-4 leaves a time error of that size), dp 1/32 ...
+    # 1/128, and the mirror and quadratic closures with a regularised lid (no singular corner)
+    local d=runs/validation/cavity-converged
+    mkdir -p $d docs/validation/cavity-references
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-steady"
+v["operators"] = {"gradient_correction": "fourth_order"}
+v["time"]["steady_tolerance"] = 1e-6; v["time"]["end_time"] = 300.0; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+      profiles/validation/ldc2d-re100.json $d/ldc2d-re100-steady.json
+    $E sweep $d/ldc2d-re100-steady.json --dp 0.03125,0.015625,0.0078125 --out $d/steady
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-regularised"
+v["case"]["lid"] = "regularised"; v["operators"] = {"gradient_correction": "fourth_order"}
+json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.json $d/ldc2d-re100-regularised.json
+    $E sweep $d/ldc2d-re100-regularised.json --dp 0.03125,0.015625 --wall-closures mirror,quadratic \
+      --out $d/regularised
+    python3 scripts/run-tables.py cavity $d/steady/*/ > docs/validation/cavity-references/re100-steady.md
+    $E report $d/steady/*/ --out $d/steady-report > /dev/null
+    cp $d/steady-report/report.md docs/validation/cavity-references/re100-steady-estimates.md
+    python3 scripts/run-tables.py cavity $d/regularised/*/ > docs/validation/cavity-references/re100-regularised.md ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
     # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
     # on a miss, re-planned and run again), and a reference sweep over the same settings for
@@ -306,8 +325,8 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       python3 scripts/plan-table.py $d/tgv2d-sweep $d/tgv2d-1e-*/; echo
       echo "Cavity, Re 100, against Marchi et al. (2009) (\`$C\`):"; echo
       python3 scripts/plan-table.py $d/ldc2d-re100-sweep $d/ldc2d-re100-*e-3/; } > docs/validation/plan-table.md ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references stability-closure plan all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references stability-closure plan)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references cavity-converged stability-closure plan)
 for c in "${cases[@]}"; do run_case "$c"; done

@@ -10,16 +10,48 @@ fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
+/// A shipped profile renamed `name`, run to t = 0.05 (and `edit`ed), written into `tmp`.
+fn short_profile(
+    tmp: &Path,
+    shipped: &str,
+    name: &str,
+    edit: impl FnOnce(&mut serde_json::Value),
+) -> String {
+    let mut v = json(&common::repo().join(shipped));
+    v["name"] = name.into();
+    v["time"]["end_time"] = 0.05.into();
+    edit(&mut v);
+    let p = tmp.join(format!("{name}.json"));
+    std::fs::write(&p, v.to_string()).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+/// `eisph plan PROFILE --target TARGET [extra…] --out OUT`, which must succeed: its plan.json.
+fn plan_ok(
+    tmp: &Path,
+    profile: &str,
+    target: &str,
+    extra: &[&str],
+    out: &Path,
+) -> serde_json::Value {
+    let mut args = vec!["plan", profile, "--target", target];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    let o = common::run(&args, tmp);
+    assert!(o.status.success(), "{}", common::text(&o));
+    json(&out.join("plan.json"))
+}
+
 #[test]
 fn the_plan_meets_its_target_and_says_when_none_can() {
     let tmp = tempfile::tempdir().unwrap();
-    let profile = common::repo().join("profiles/validation/tgv2d-plan.json");
-    let mut v = json(&profile);
-    v["name"] = "plan-tg".into();
-    v["time"]["end_time"] = 0.05.into();
-    let p = tmp.path().join("plan-tg.json");
-    std::fs::write(&p, v.to_string()).unwrap();
-    let p = p.to_str().unwrap();
+    let p = short_profile(
+        tmp.path(),
+        "profiles/validation/tgv2d-plan.json",
+        "plan-tg",
+        |_| (),
+    );
+    let p = p.as_str();
     let out = tmp.path().join("plan");
     let target = 2e-3;
     let o = common::run(
@@ -143,19 +175,19 @@ fn the_plan_meets_its_target_and_says_when_none_can() {
 #[test]
 fn the_plan_chooses_among_partition_counts() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut v = json(&common::repo().join("profiles/validation/tgv2d-plan.json"));
-    v["name"] = "plan-np".into();
-    v["time"]["end_time"] = 0.05.into();
-    let p = tmp.path().join("plan-np.json");
-    std::fs::write(&p, v.to_string()).unwrap();
-    let p = p.to_str().unwrap();
+    let p = short_profile(
+        tmp.path(),
+        "profiles/validation/tgv2d-plan.json",
+        "plan-np",
+        |_| (),
+    );
+    let p = p.as_str();
     let out = tmp.path().join("plan");
-    let o = common::run(
+    let plan = plan_ok(
+        tmp.path(),
+        p,
+        "error=2e-3",
         &[
-            "plan",
-            p,
-            "--target",
-            "error=2e-3",
             "--dp",
             "0.1,0.0625,0.05",
             "--operators",
@@ -163,13 +195,9 @@ fn the_plan_chooses_among_partition_counts() {
             "--partitions",
             "1,2",
             "--run",
-            "--out",
-            out.to_str().unwrap(),
         ],
-        tmp.path(),
+        &out,
     );
-    assert!(o.status.success(), "{}", common::text(&o));
-    let plan = json(&out.join("plan.json"));
     let counts: Vec<u64> = plan["candidates"]
         .as_array()
         .unwrap()
@@ -212,32 +240,30 @@ fn the_plan_chooses_among_partition_counts() {
 #[test]
 fn the_plan_chooses_the_wall_closure() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut v = json(&common::repo().join("profiles/validation/mms2d-incremental.json"));
-    v["name"] = "plan-wc".into();
-    v["time"]["end_time"] = 0.1.into();
-    v["time"]["scheme"] = "ssp_rk3".into();
-    let p = tmp.path().join("plan-wc.json");
-    std::fs::write(&p, v.to_string()).unwrap();
+    let p = short_profile(
+        tmp.path(),
+        "profiles/validation/mms2d-incremental.json",
+        "plan-wc",
+        |v| {
+            v["time"]["end_time"] = 0.1.into();
+            v["time"]["scheme"] = "ssp_rk3".into();
+        },
+    );
     let out = tmp.path().join("plan");
-    let o = common::run(
+    let plan = plan_ok(
+        tmp.path(),
+        &p,
+        "error=2e-3",
         &[
-            "plan",
-            p.to_str().unwrap(),
-            "--target",
-            "error=2e-3",
             "--dp",
             "0.0625,0.05,0.04",
             "--operators",
             "fourth_order",
             "--wall-closures",
             "mirror,quadratic",
-            "--out",
-            out.to_str().unwrap(),
         ],
-        tmp.path(),
+        &out,
     );
-    assert!(o.status.success(), "{}", common::text(&o));
-    let plan = json(&out.join("plan.json"));
     let closures: Vec<&str> = plan["candidates"]
         .as_array()
         .unwrap()
