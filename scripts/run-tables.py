@@ -41,15 +41,22 @@ def spacing(dp):
 
 def cavity_row(m):
     its = m["solver_iterations"]
-    r = m["reference"]
+    # A run of another problem (a regularised lid) has no reference, only tables beside
+    # it, marked: its differences from them are not its errors.
+    r = m["reference"] or next(iter(m.get("references_beside", [])), None)
+    if r is None:
+        return "| | | | |", {}
+    other = " (beside: another problem)" if r.get("differs") else ""
     lines = ", ".join(f"{k} {v:.4f}" for k, v in r["max_abs_error"].items())
     ext = ", ".join(f"{k} {v['error']:+.4f}" for k, v in r.get("extrema", {}).items())
     beside = "; ".join(
         b["source"].split(",")[0] + ": "
         + ", ".join(f"{k} {v:.4f}" for k, v in b["max_abs_error"].items())
-        for b in m.get("references_beside", []))
+        for b in m.get("references_beside", []) if b is not r)
     cells = (f"{m['steps']} | {m['wall_seconds']:.0f} | {sum(its) / len(its):.1f} "
-             f"| {r['source'].split(',')[0]} | {lines} | {ext} | {beside}")
+             f"| {r['source'].split(',')[0]}{other} | {lines} | {ext} | {beside}")
+    if other:
+        return cells, {}
     figures = {**r["max_abs_error"], **{k: abs(v["error"]) for k, v in r.get("extrema", {}).items()}}
     return cells, figures
 

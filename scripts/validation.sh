@@ -302,8 +302,7 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.
     $E sweep $d/ldc2d-re100-regularised.json --dp 0.03125,0.015625 --wall-closures mirror,quadratic \
       --out $d/regularised
     python3 scripts/run-tables.py cavity $d/steady/*/ > docs/validation/cavity-references/re100-steady.md
-    $E report $d/steady/*/ --out $d/steady-report > /dev/null
-    cp $d/steady-report/report.md docs/validation/cavity-references/re100-steady-estimates.md
+    $E report $d/steady/*/ --out docs/validation/cavity-references/re100-steady > /dev/null
     python3 scripts/run-tables.py cavity $d/regularised/*/ > docs/validation/cavity-references/re100-regularised.md ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
     # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
@@ -321,10 +320,21 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.
     for t in 3e-3 1e-3; do
       $E plan $C --target error=$t --operators lattice,fourth_order --run --out $d/ldc2d-re100-$t
     done
+    # Re 1000 against Botella & Peyret: the lattice set blows up at the coarse spacings, so
+    # the reference sweep is the fourth-order set's alone
+    local R=profiles/validation/ldc2d-re1000.json
+    $E sweep $R --dp 0.015625,0.0125,0.010416666666666666 --operators fourth_order \
+      --out $d/ldc2d-re1000-sweep
+    for t in 5e-2 2.5e-2; do
+      $E plan $R --target error=$t --operators lattice,fourth_order --run --out $d/ldc2d-re1000-$t
+    done
     { echo "Taylor-Green flow, Re 1000, t = 0.2, exact-state walls (\`$T\`):"; echo
       python3 scripts/plan-table.py $d/tgv2d-sweep $d/tgv2d-1e-*/; echo
       echo "Cavity, Re 100, against Marchi et al. (2009) (\`$C\`):"; echo
-      python3 scripts/plan-table.py $d/ldc2d-re100-sweep $d/ldc2d-re100-*e-3/; } > docs/validation/plan-table.md ;;
+      python3 scripts/plan-table.py $d/ldc2d-re100-sweep $d/ldc2d-re100-*e-3/; echo
+      echo "Cavity, Re 1000, against Botella & Peyret (1998) (\`$R\`):"; echo
+      python3 scripts/plan-table.py $d/ldc2d-re1000-sweep $d/ldc2d-re1000-*e-2/; } \
+      > docs/validation/plan-table.md ;;
   *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
   esac
 }
