@@ -114,6 +114,35 @@ fn cavity_2d_matches_marchi_and_ghia_at_re_100() {
     assert_eq!(csv.lines().count(), 4, "three extrema and a header");
 }
 
+/// 2D cavity, Re = 1000, dp = 1/32, the fourth-order set with quadratic walls, to t = 60:
+/// within a recorded distance of Botella & Peyret (1998), the spectral solution (measured
+/// on the dev machine, 2026-12-20: lines 0.083 (u) and 0.140 (v), extrema −0.050, +0.044,
+/// −0.075). The bounds are 1.2 times those: a change that makes the walls or the
+/// comparison worse fails here.
+#[test]
+fn cavity_2d_at_re_1000_stays_within_its_recorded_distance_of_botella_and_peyret() {
+    let tmp = tempfile::tempdir().unwrap();
+    let v = common::profile_with("validation/ldc2d-re1000", |v| {
+        v["name"] = "ldc2d-re1000-coarse".into();
+        v["particles"]["dp"] = (1.0 / 32.0).into();
+        v["operators"] = serde_json::json!({
+            "gradient_correction": "fourth_order", "wall_closure": "quadratic"
+        });
+    });
+    let m = common::run_profile(tmp.path(), &v);
+    let bp = &m["reference"];
+    assert!(bp["source"].as_str().unwrap().contains("Botella"), "{bp}");
+    eprintln!("cavity Re 1000, dp 1/32, vs Botella & Peyret: {bp}");
+    for (line, bound) in [("u_x0.5", 1.2 * 0.083), ("v_y0.5", 1.2 * 0.140)] {
+        let e = bp["max_abs_error"][line].as_f64().unwrap();
+        assert!(e < bound, "{line}: max |u − BP| = {e} ≥ {bound}");
+    }
+    for (q, bound) in [("u_min", 0.050), ("v_max", 0.044), ("v_min", 0.075)] {
+        let e = bp["extrema"][q]["error"].as_f64().unwrap();
+        assert!(e.abs() < 1.2 * bound, "{q}: computed − BP = {e}");
+    }
+}
+
 /// The cavity starts impulsively: its first pressure is the start's impulse, O(1/Δt) at
 /// the lid corners, and the incremental boundary data leave it out; and the pressure is
 /// singular where the uniform lid meets the walls, so the walls within one spacing of
