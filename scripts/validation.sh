@@ -286,6 +286,20 @@ json.dump(v, open("runs/validation/stab-ldc2d.json", "w"), indent=2)'
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
+  manufactured-times)  # the quadratic closure (fourth-order set, SSP-RK3, incremental data)
+    # at t = 1 and 2, where the amplitude changes fastest (da/dt = π), beside t = 0.25
+    # (da/dt = 0), dp 0.04 and 0.02
+    local d=runs/validation/manufactured-times
+    mkdir -p $d docs/validation/mms2d
+    for T in 0.25 1 2; do
+      python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "mms2d-t" + sys.argv[3]
+v["operators"] = {"gradient_correction": "fourth_order", "wall_closure": "quadratic"}
+v["time"]["scheme"] = "ssp_rk3"; v["time"]["end_time"] = float(sys.argv[3]); json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+        profiles/validation/mms2d-incremental.json $d/mms2d-t$T.json $T
+      $E sweep $d/mms2d-t$T.json --dp 0.04,0.02 --out $d/t$T
+    done
+    for T in 0.25 1 2; do echo "t = $T:"; echo; python3 scripts/run-tables.py norms $d/t$T/*/; echo
+    done > docs/validation/mms2d/times.md ;;
   cavity-converged)  # the Re 100 cavity at the 1e-4 level: the fourth-order set with mirror
     # walls steady to 1e-6 (the profile's 1e-4 leaves a time error of that size), dp 1/32 ...
     # 1/128, and the mirror and quadratic closures with a regularised lid (no singular corner)
@@ -335,8 +349,8 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.
       echo "Cavity, Re 1000, against Botella & Peyret (1998) (\`$R\`):"; echo
       python3 scripts/plan-table.py $d/ldc2d-re1000-sweep $d/ldc2d-re1000-*e-2/; } \
       > docs/validation/plan-table.md ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms cavity-references cavity-converged stability-closure plan)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times cavity-references cavity-converged stability-closure plan)
 for c in "${cases[@]}"; do run_case "$c"; done
