@@ -5,6 +5,7 @@ pub mod last_word;
 pub mod lines;
 pub mod norms;
 pub mod outputs;
+pub mod references;
 pub mod rundir;
 pub mod vtk;
 
@@ -107,7 +108,7 @@ impl Errors {
     }
 }
 
-/// Comparison with one tabulated reference (the cavity's: [`lines::cavity_references`]).
+/// Comparison with one tabulated reference (the cavity's: [`references::cavity_references`]).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct ReferenceComparison {
     /// The reference's citation.
@@ -142,7 +143,7 @@ impl ReferenceComparison {
     /// From a comparison made at the end of a run or from saved lines.
     pub fn from_compared(c: &lines::Compared) -> Self {
         Self {
-            source: lines::citation(c.source).into(),
+            source: references::citation(c.source).into(),
             differs: c.differs.map(String::from),
             max_abs_error: c.lines.clone(),
             extrema: c

@@ -191,7 +191,7 @@ impl<const D: usize> Coordinator<'_, D> {
         let mut references = Vec::new();
         let files = match p.case {
             Case::LidDrivenCavity { .. } => {
-                let problem = output::lines::CavityProblem::of(p)
+                let problem = output::references::CavityProblem::of(p)
                     .ok_or_else(|| RunError::Internal("a cavity without its problem".into()))?;
                 let (files, compared) = output::lines::cavity_lines(self.lat, u, &problem);
                 references = compared

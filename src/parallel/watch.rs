@@ -225,7 +225,8 @@ impl Watch {
                 format!(
                     "a signal stopped the run after step {step}, and the process ended \
                      before the run's final record was written: checkpoint.bin holds step \
-                     {k}; that is the signal's own checkpoint: continue with `eisph run --resume {}`",
+                     {k}; that is the signal's own checkpoint: continue with \
+                     `eisph run --resume {}`",
                     dir.display()
                 ),
                 None,

@@ -51,7 +51,7 @@ fn load(dir: &Path) -> Result<Run, RunError> {
         && metrics
             .finished()
             .is_none_or(|m| m.references_beside.is_empty());
-    let from_lines = match crate::output::lines::CavityProblem::of_json(&profile) {
+    let from_lines = match crate::output::references::CavityProblem::of_json(&profile) {
         Some(c) if no_reference => crate::output::lines::compare_saved(&dir.join("lines"), &c)?,
         _ => Vec::new(),
     };
@@ -271,7 +271,7 @@ fn run_outputs(r: &Run) -> Option<estimate::RunOutputs> {
         if has("computed") && header.len() == 3 {
             // <line>_<source>.csv: the truth only for the most accurate reference.
             let key = &header[2];
-            if best.is_some_and(|b| b.source == crate::output::lines::citation(key)) {
+            if best.is_some_and(|b| b.source == crate::output::references::citation(key)) {
                 lines.push(estimate::LineSource {
                     file: f,
                     value: "computed".into(),
