@@ -85,10 +85,6 @@ pub struct Candidate {
     pub predicted_memory_bytes: Option<f64>,
     /// Why the group cannot meet the target, if it cannot.
     pub refused: Option<String>,
-    /// Refused only because its spacing lies more than [`MAX_EXTRAPOLATION`] times below
-    /// the group's finest run: a run nearer it may bring it within reach.
-    #[serde(default)]
-    pub too_far: bool,
 }
 
 fn one() -> usize {
@@ -104,7 +100,19 @@ pub struct Plan {
     pub chosen: Option<usize>,
 }
 
+/// Whether spacing `dp` lies more than [`MAX_EXTRAPOLATION`] times below `finest`.
+fn past_extrapolation(dp: f64, finest: f64) -> bool {
+    dp < finest / MAX_EXTRAPOLATION * (1.0 - 1e-9)
+}
+
 impl Candidate {
+    /// Refused only because its spacing lies more than [`MAX_EXTRAPOLATION`] times below
+    /// the group's finest run (the first refusal [`plan`] checks once it has a spacing):
+    /// a run nearer it may bring it within reach.
+    pub fn too_far(&self) -> bool {
+        self.refused.is_some() && past_extrapolation(self.dp, self.finest_swept_dp)
+    }
+
     /// The backend to launch it on: what its group's runs ran on.
     pub fn backend_choice(&self) -> crate::backend::BackendChoice {
         if self.backend.starts_with("cuda") {
@@ -133,21 +141,23 @@ fn lattice_dp(p: &Profile, dp: f64) -> f64 {
     l0 / n
 }
 
-/// The points of one group: same operators, scheme, C, tolerance, h/dp, backend and
-/// partitions.
+/// Whether two points share every setting but the spacing and C: operators, wall
+/// closure, scheme, tolerance, h/dp, backend and partitions (the cost fit's pool).
+fn same_but_c(s: &Sweep, a: &Point, b: &Point) -> bool {
+    a.operators == b.operators
+        && a.wall_closure == b.wall_closure
+        && a.scheme == b.scheme
+        && a.tolerance == b.tolerance
+        && a.h_over_dp == b.h_over_dp
+        && a.backend == b.backend
+        && a.partitions_in(s) == b.partitions_in(s)
+}
+
+/// The points of one group: same settings as [`same_but_c`], and the same C.
 fn groups(s: &Sweep) -> Vec<Vec<&Point>> {
     let mut g: Vec<Vec<&Point>> = Vec::new();
     for p in s.points.iter().filter(|p| p.status == "completed") {
-        let same = |q: &&Point| {
-            q.operators == p.operators
-                && q.wall_closure == p.wall_closure
-                && q.scheme == p.scheme
-                && q.dt_factor == p.dt_factor
-                && q.tolerance == p.tolerance
-                && q.h_over_dp == p.h_over_dp
-                && q.backend == p.backend
-                && q.partitions_in(s) == p.partitions_in(s)
-        };
+        let same = |q: &&Point| same_but_c(s, q, p) && q.dt_factor == p.dt_factor;
         match g.iter_mut().find(|v| same(&v[0])) {
             Some(v) => v.push(p),
             None => g.push(vec![p]),
@@ -226,16 +236,7 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
         let pool: Vec<&Point> = s
             .points
             .iter()
-            .filter(|q| {
-                q.status == "completed"
-                    && q.operators == first.operators
-                    && q.wall_closure == first.wall_closure
-                    && q.scheme == first.scheme
-                    && q.tolerance == first.tolerance
-                    && q.h_over_dp == first.h_over_dp
-                    && q.backend == first.backend
-                    && q.partitions_in(s) == first.partitions_in(s)
-            })
+            .filter(|q| q.status == "completed" && same_but_c(s, q, first))
             .collect();
         let cost = Cost::fit(&g, &pool, p.dimensions as u32);
         let mut c = Candidate {
@@ -255,7 +256,6 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
             predicted_wall_seconds: f64::NAN,
             predicted_memory_bytes: None,
             refused: None,
-            too_far: false,
         };
         let Some(cost) = cost.filter(|_| g.len() >= 2) else {
             c.refused = Some("fewer than two completed spacings".into());
@@ -346,12 +346,11 @@ pub fn plan(p: &Profile, s: &Sweep, target: &Target, limits: &Limits) -> Plan {
         c.predicted_error = ce * dp.powf(pe);
         c.predicted_wall_seconds = wall(dp);
         c.predicted_memory_bytes = mem(dp);
-        if dp < finest_allowed * (1.0 - 1e-9) {
+        if past_extrapolation(dp, finest) {
             c.refused = Some(format!(
                 "needs dp {dp:.3e}, more than {MAX_EXTRAPOLATION}× finer than its finest swept \
                  spacing {finest}"
             ));
-            c.too_far = true;
         } else if c.predicted_wall_seconds > limits.wall_seconds {
             c.refused = Some(format!(
                 "predicted wall time {:.0} s exceeds the limit {:.0} s",
@@ -422,7 +421,7 @@ pub fn calibrations(p: &Profile, plan: &Plan) -> Vec<(usize, f64)> {
     plan.candidates
         .iter()
         .enumerate()
-        .filter(|(_, c)| c.too_far && c.finest_swept_dp / c.dp <= MAX_EXTRAPOLATION.powi(2))
+        .filter(|(_, c)| c.too_far() && c.finest_swept_dp / c.dp <= MAX_EXTRAPOLATION.powi(2))
         .take(3)
         .map(|(k, c)| (k, lattice_dp(p, 0.5 * c.finest_swept_dp)))
         .collect()
@@ -517,7 +516,6 @@ mod tests {
             predicted_wall_seconds: 1.0,
             predicted_memory_bytes: None,
             refused: too_far.then(|| "too far".to_string()),
-            too_far,
         }
     }
 
