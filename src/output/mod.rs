@@ -352,6 +352,11 @@ impl MetricsFile {
 }
 
 impl Metrics {
+    /// Whether the run compared itself with any reference table (its own or one beside).
+    pub fn compared(&self) -> bool {
+        self.reference.is_some() || !self.references_beside.is_empty()
+    }
+
     /// Mean GMRES iterations a step (None before the first step).
     pub fn mean_iterations(&self) -> Option<f64> {
         let v = &self.solver_iterations;

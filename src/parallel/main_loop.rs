@@ -122,9 +122,7 @@ impl<const D: usize> Coordinator<'_, D> {
                 self.write_vtk(h.step, h.t, &mut series)?;
             }
             if self.signalled() {
-                self.save_periodic(h)?;
-                solve.watch.checkpointed(h.step);
-                solve.watch.record_signal(h.step);
+                self.checkpoint_now(solve, h, true)?;
                 terminated = true;
                 break;
             }
@@ -134,8 +132,7 @@ impl<const D: usize> Coordinator<'_, D> {
                 .is_some_and(|k| h.step.is_multiple_of(k))
                 || (every > 0.0 && last_checkpoint.elapsed().as_secs_f64() >= every)
             {
-                self.save_periodic(h)?;
-                solve.watch.checkpointed(h.step);
+                self.checkpoint_now(solve, h, false)?;
                 last_checkpoint = Instant::now();
             }
             if let Some(tol) = p.time.steady_tolerance
@@ -148,9 +145,7 @@ impl<const D: usize> Coordinator<'_, D> {
         // A signal that came in the last step: the job stops as for any signal (mpirun ends
         // it with exit 1 whatever this rank does), with its checkpoint, not "completed".
         if !terminated && self.signalled() {
-            self.save_periodic(h)?;
-            solve.watch.checkpointed(h.step);
-            solve.watch.record_signal(h.step);
+            self.checkpoint_now(solve, h, true)?;
             terminated = true;
         }
         drop(main_loop);
@@ -165,6 +160,18 @@ impl<const D: usize> Coordinator<'_, D> {
             terminated,
             main_loop_seconds: loop_start.elapsed().as_secs_f64(),
         })
+    }
+
+    /// The periodic checkpoint, told to the watch; after a signal (`signal`) also recorded
+    /// in metrics.json as the signal's own, in case the process is killed before the
+    /// run's final record.
+    fn checkpoint_now(&self, solve: &Solve0, h: &History, signal: bool) -> Result<(), RunError> {
+        self.save_periodic(h)?;
+        solve.watch.checkpointed(h.step);
+        if signal {
+            solve.watch.record_signal(h.step);
+        }
+        Ok(())
     }
 
     /// Whether a signal asked the run to stop.

@@ -46,11 +46,7 @@ fn load(dir: &Path) -> Result<Run, RunError> {
             mpath.display()
         ))
     })?;
-    let no_reference = metrics.finished().is_none_or(|m| m.reference.is_none());
-    let no_reference = no_reference
-        && metrics
-            .finished()
-            .is_none_or(|m| m.references_beside.is_empty());
+    let no_reference = metrics.finished().is_none_or(|m| !m.compared());
     let from_lines = match crate::output::references::CavityProblem::of_json(&profile) {
         Some(c) if no_reference => crate::output::lines::compare_saved(&dir.join("lines"), &c)?,
         _ => Vec::new(),
@@ -167,7 +163,7 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, RunError> {
     for (k, r) in runs.iter().enumerate() {
         let _ = writeln!(s, "\n## {} (`{}`)\n", r.name, r.dir.display());
         let (recorded, from_lines) = match r.metrics.finished() {
-            Some(m) if m.reference.is_some() || !m.references_beside.is_empty() => (
+            Some(m) if m.compared() => (
                 m.reference
                     .iter()
                     .chain(&m.references_beside)
