@@ -351,18 +351,7 @@ fn plan(a: args::PlanArgs) -> Result<ExitCode, RunError> {
     };
     let out = default_out(a.out, "plan-", &p);
     let sweep = match &a.from {
-        Some(dir) => {
-            let s = study::sweep::read(dir)?;
-            if s.profile != p.name {
-                return Err(RunError::Usage(format!(
-                    "--from {}: a sweep of profile {:?}, not of {:?}",
-                    dir.display(),
-                    s.profile,
-                    p.name
-                )));
-            }
-            s
-        }
+        Some(dir) => study::sweep::read_of(dir, &p.name, "--from")?,
         None => {
             let l0 = p.domain.length.iter().copied().fold(f64::MAX, f64::min);
             let dp = if a.dp.is_empty() {

@@ -171,19 +171,24 @@ pub fn run(p: &Profile, g: &Grid, out: &Path) -> Result<Sweep, RunError> {
 pub fn redraw(dir: &Path, merge: &[std::path::PathBuf]) -> Result<Sweep, RunError> {
     let mut s = read(dir)?;
     for m in merge {
-        let o = read(m)?;
-        if o.profile != s.profile {
-            return Err(RunError::Usage(format!(
-                "--merge {}: a sweep of {}, not of {}",
-                m.display(),
-                o.profile,
-                s.profile
-            )));
-        }
+        let o = read_of(m, &s.profile, "--merge")?;
         s.merge(o);
     }
     mark_fronts(&mut s.points);
     write_all(&s, dir)?;
+    Ok(s)
+}
+
+/// [`read`], refused (naming `option`) where the sweep is not of profile `profile`.
+pub fn read_of(dir: &Path, profile: &str, option: &str) -> Result<Sweep, RunError> {
+    let s = read(dir)?;
+    if s.profile != profile {
+        return Err(RunError::Usage(format!(
+            "{option} {}: a sweep of {}, not of {profile}",
+            dir.display(),
+            s.profile
+        )));
+    }
     Ok(s)
 }
 
