@@ -73,10 +73,7 @@ pub fn markdown(plan: &Plan, error_kind: &str, written: Option<&Path>) -> String
             } else {
                 "–".into()
             },
-            match c.wall_closure.as_deref() {
-                None | Some("mirror") => c.operators.clone(),
-                Some(w) => format!("{}, {w} walls", c.operators),
-            },
+            crate::study::sweep::operators_label(&c.operators, c.wall_closure.as_deref()),
             c.scheme.clone(),
             c.dt_factor.map_or("–".into(), |v| v.to_string()),
             c.tolerance.clone(),

@@ -86,13 +86,19 @@ pub struct Sweep {
     pub points: Vec<Point>,
 }
 
+/// An operator set with its wall closure where that is not the mirror (None: the
+/// profile's, the mirror by default), as the sweep's and the plan's tables name them.
+pub fn operators_label(operators: &str, wall_closure: Option<&str>) -> String {
+    match wall_closure {
+        None | Some("mirror") => operators.to_string(),
+        Some(w) => format!("{operators}, {w} walls"),
+    }
+}
+
 impl Point {
     /// The operator set, with the wall closure where it is not the mirror.
     pub fn operators_label(&self) -> String {
-        match self.wall_closure.as_deref() {
-            None | Some("mirror") => self.operators.clone(),
-            Some(w) => format!("{}, {w} walls", self.operators),
-        }
+        operators_label(&self.operators, self.wall_closure.as_deref())
     }
 
     /// The partitions the point ran on.

@@ -14,7 +14,7 @@ mod data;
 mod draw;
 mod table;
 
-pub use data::{Grid, Point, Sweep, pareto};
+pub use data::{Grid, Point, Sweep, operators_label, pareto};
 pub use table::{csv, fixed_cell, markdown, sci_cell};
 
 use super::launch::{self, Launch};

@@ -57,7 +57,8 @@ pub fn sci_cell(x: Option<f64>) -> String {
 }
 
 pub fn markdown(s: &Sweep) -> String {
-    let ranks = if s.mixed_partitions() {
+    let mixed = s.mixed_partitions();
+    let ranks = if mixed {
         "N: partitions".to_string()
     } else {
         format!(
@@ -104,7 +105,7 @@ pub fn markdown(s: &Sweep) -> String {
             p.operators_label(),
             p.scheme.clone(),
             p.dt_factor.map_or("–".into(), |c| c.to_string()),
-            if s.mixed_partitions() {
+            if mixed {
                 format!("{}, N = {}", p.backend, p.partitions_in(s))
             } else {
                 p.backend.clone()
