@@ -26,20 +26,21 @@ fn short_profile(
     p.to_str().unwrap().to_string()
 }
 
-/// `eisph plan PROFILE --target TARGET [extra…] --out OUT`, which must succeed: its plan.json.
+/// `eisph plan PROFILE --target TARGET [extra…] --out OUT`, which must succeed: what it
+/// printed, and its plan.json.
 fn plan_ok(
     tmp: &Path,
     profile: &str,
     target: &str,
     extra: &[&str],
     out: &Path,
-) -> serde_json::Value {
+) -> (String, serde_json::Value) {
     let mut args = vec!["plan", profile, "--target", target];
     args.extend_from_slice(extra);
     args.extend_from_slice(&["--out", out.to_str().unwrap()]);
     let o = common::run(&args, tmp);
     assert!(o.status.success(), "{}", common::text(&o));
-    json(&out.join("plan.json"))
+    (common::text(&o), json(&out.join("plan.json")))
 }
 
 #[test]
@@ -54,12 +55,11 @@ fn the_plan_meets_its_target_and_says_when_none_can() {
     let p = p.as_str();
     let out = tmp.path().join("plan");
     let target = 2e-3;
-    let o = common::run(
+    let (text, plan) = plan_ok(
+        tmp.path(),
+        p,
+        &format!("error={target}"),
         &[
-            "plan",
-            p,
-            "--target",
-            &format!("error={target}"),
             "--dp",
             "0.1,0.0625,0.05",
             "--operators",
@@ -67,13 +67,9 @@ fn the_plan_meets_its_target_and_says_when_none_can() {
             "--tolerance",
             "1e-10,auto",
             "--run",
-            "--out",
-            out.to_str().unwrap(),
         ],
-        tmp.path(),
+        &out,
     );
-    assert!(o.status.success(), "{}", common::text(&o));
-    let text = common::text(&o);
     assert!(
         text.contains("# Plan for plan-tg: relative L2 error ≤ 2e-3"),
         "{text}"
@@ -83,7 +79,6 @@ fn the_plan_meets_its_target_and_says_when_none_can() {
     let ran = json(&out.join("run-1/sweep.json"));
     let e = ran["points"][0]["velocity_error"].as_f64().unwrap();
     assert!(e <= target, "run-1: {e}");
-    let plan = json(&out.join("plan.json"));
     let k = plan["chosen"].as_u64().expect("a setting is chosen") as usize;
     let chosen = &plan["candidates"][k];
     let predicted = chosen["predicted_error"].as_f64().unwrap();
@@ -183,7 +178,7 @@ fn the_plan_chooses_among_partition_counts() {
     );
     let p = p.as_str();
     let out = tmp.path().join("plan");
-    let plan = plan_ok(
+    let (_, plan) = plan_ok(
         tmp.path(),
         p,
         "error=2e-3",
@@ -250,7 +245,7 @@ fn the_plan_chooses_the_wall_closure() {
         },
     );
     let out = tmp.path().join("plan");
-    let plan = plan_ok(
+    let (_, plan) = plan_ok(
         tmp.path(),
         &p,
         "error=2e-3",
