@@ -53,6 +53,16 @@ json.dump(v, open("runs/validation/" + sys.argv[2] + ".json", "w"), indent=2)' \
       runs/validation/mms2d-{paper,incremental}{,-polynomial}/*/ \
       runs/validation/mms2d-incremental-rk3/*/ \
       runs/validation/mms2d-incremental-quadratic-*/*/ > docs/validation/mms2d/norms.md ;;
+  manufactured-cubic)  # the cubic closure (the incremental data's pressure increment at
+    # degree 2) with the fourth-order set and SSP-RK3, dp 0.04 ... 0.005, t = 0.25
+    local d=runs/validation/manufactured-cubic
+    mkdir -p $d docs/validation/mms2d
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "mms2d-cubic"
+v["operators"] = {"gradient_correction": "fourth_order", "wall_closure": "cubic"}
+v["time"]["scheme"] = "ssp_rk3"; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+      profiles/validation/mms2d-incremental.json $d/mms2d-cubic.json
+    $E sweep $d/mms2d-cubic.json --dp 0.04,0.02,0.01,0.005 --out $d/sweep
+    python3 scripts/run-tables.py norms $d/sweep/*/ > docs/validation/mms2d/cubic.md ;;
   cavity-references)  # the 2D cavity against Botella & Peyret (Re 1000, dp 1/64: every
     # closure, operator set and boundary data) and Marchi et al. (Re 100, dp 1/32 ... 1/128)
     mkdir -p docs/validation/cavity-references
@@ -115,26 +125,27 @@ json.dump(v, open("runs/validation/ldc2d-re100-quadratic-incremental.json", "w")
   stability-closure)  # the stability maps of the polynomial wall closures beside the mirror's:
     # the cavity (dp 1/32, as in stability) and the manufactured flow (dp 0.04)
     python3 -c 'import json
-for c in ["polynomial", "quadratic"]:
+for c in ["polynomial", "quadratic", "cubic"]:
     v = json.load(open("profiles/ldc2d.json")); v["name"] = "ldc2d-" + c
     v["particles"]["dp"] = 0.03125; v["time"]["viscous_dt_factor"] = 10.0; v["time"].pop("steady_tolerance")
     v["operators"] = {"wall_closure": c}
     json.dump(v, open(f"runs/validation/stab-ldc2d-{c}.json", "w"), indent=2)
-for c in ["mirror", "polynomial", "quadratic"]:
+for c in ["mirror", "polynomial", "quadratic", "cubic"]:
     v = json.load(open("profiles/validation/mms2d-incremental.json")); v["name"] = "mms2d-" + c
     v["particles"]["dp"] = 0.04; v["operators"]["wall_closure"] = c
     json.dump(v, open(f"runs/validation/stab-mms2d-{c}.json", "w"), indent=2)'
-    for c in polynomial quadratic; do
+    for c in polynomial quadratic cubic; do
       $E stability runs/validation/stab-ldc2d-$c.json --dt-factors 20,10,5,2,1 \
         --reynolds 10,100,1000,10000 --flow-times 5 --operators none,lattice,fourth_order \
         --out runs/validation/stability-ldc2d-$c
     done
-    for c in mirror polynomial quadratic; do
+    for c in mirror polynomial quadratic cubic; do
       $E stability runs/validation/stab-mms2d-$c.json --dt-factors 40,20,10,5,2 \
         --reynolds 10,100,1000 --flow-times 1 --operators lattice,fourth_order \
         --out runs/validation/stability-mms2d-$c
     done
-    for m in ldc2d-polynomial ldc2d-quadratic mms2d-mirror mms2d-polynomial mms2d-quadratic; do
+    for m in ldc2d-polynomial ldc2d-quadratic ldc2d-cubic mms2d-mirror mms2d-polynomial \
+        mms2d-quadratic mms2d-cubic; do
       cp runs/validation/stability-$m/stability.svg docs/validation/stability-$m.svg
       cp runs/validation/stability-$m/stability.md docs/validation/stability-$m.md
     done ;;
@@ -369,8 +380,8 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.
       echo "Cavity, Re 1000, against Botella & Peyret (1998) (\`$R\`):"; echo
       python3 scripts/plan-table.py $d/ldc2d-re1000-sweep $d/ldc2d-re1000-*e-2/; } \
       > docs/validation/plan-table.md ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled cavity-references cavity-converged stability-closure plan)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-references cavity-converged stability-closure plan)
 for c in "${cases[@]}"; do run_case "$c"; done

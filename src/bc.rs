@@ -20,7 +20,20 @@
 //! [`NEUMANN_WEIGHTS`] for why not a higher degree), with ∇p_W = ρ(g + ν∇²u_W), the
 //! momentum balance at a wall at rest (uniform tangential motion included: u·∇u = 0
 //! there), ν∇²u_W the SPH Laplacian at the wall; eq. 12 keeps only ρg. Corners take the
-//! same rows along their line through the corner particle.
+//! same rows along their line through the corner particle. The `quadratic` (e = (3, −3,
+//! 1)) and `cubic` (4, −6, 4, −1) closures read the same lines.
+//!
+//! With the incremental boundary data (u*_W = u_bc + (Δt/ρ)∇pⁿ_W) a closure of degree
+//! above 2 extrapolates the pressure increment (Δt/ρ)∇pⁿ at degree 2 only
+//! ([`increment_weights`], [`correct_increment`]): u*_D = Σ_j e_j u*_j − (Δt/ρ) Σ_j
+//! (e_j − q_j) ∇pⁿ_j, q the quadratic weights. The increment is O(Δt), so its degree-2
+//! error O(Δt dp³) is below the velocity's; extrapolated at degree 3 or 4 it feeds back
+//! through the next solve and grows by a fixed factor each step, whatever Δt (the cubic
+//! closure blows up by t = 0.25 at C = 20 and at the same step at C = 60 on the
+//! manufactured flow, dp = 0.04; with the increment at degree 2 it is stable and of
+//! fourth order). Dummies whose wall lies within one spacing of a jump in the wall
+//! velocity (the uniform lid's corners, [`near_velocity_jump`]) take at most the quadratic
+//! weights: no polynomial holds across the jump, and the cubic one amplifies it.
 //!
 //! n is the outward unit normal (x_D − x_W)/Δξ and Δξ = |x_D − x_W|. The Neumann value is
 //! ∂p/∂n = ρ g·n, the wall-normal momentum balance at a wall at rest (zero without body
@@ -68,6 +81,28 @@ pub fn closure_weights(closure: WallClosure) -> [f64; 5] {
         WallClosure::Polynomial => POLYNOMIAL_WEIGHTS,
     }
 }
+/// The weights a closure's dummies use: its own, or at most the quadratic ones where the
+/// dummy's wall lies by a jump in the wall velocity (module doc).
+pub fn dummy_weights(closure: WallClosure, near_jump: bool) -> [f64; 5] {
+    match (closure, near_jump) {
+        (WallClosure::Cubic | WallClosure::Polynomial, true) => {
+            closure_weights(WallClosure::Quadratic)
+        }
+        (_, _) => closure_weights(closure),
+    }
+}
+
+/// e − q: what the incremental data's pressure increment loses of a dummy's weights e so
+/// that it is extrapolated at degree 2 (q the quadratic weights; zero for the mirror and
+/// the quadratic closure, whose degree is at most 2).
+pub fn increment_weights(weights: [f64; 5]) -> [f64; 5] {
+    let q = closure_weights(WallClosure::Quadratic);
+    if weights[3] == 0.0 && weights[4] == 0.0 {
+        return [0.0; 5];
+    }
+    std::array::from_fn(|j| weights[j] - q[j])
+}
+
 /// The polynomial closure's Neumann rows: weights m_j on p_0, p_1 and on the slope v·∇p_W,
 /// p_D = p_I + 2 v·∇p_W, the mirror's form with the momentum balance's slope. The
 /// degree-4 rows (m = (−10/3, 6, −2, 1/3), slope weight 4) and the degree-3 ones
@@ -235,6 +270,9 @@ pub struct Boundaries {
     pub walls: Vec<(u32, Boundary)>,
     /// Boundary of each entry of `lattice.dummies` (that of its wall particle).
     pub dummies: Vec<Boundary>,
+    /// Whether each dummy's wall lies by a jump in the wall velocity
+    /// ([`near_velocity_jump`]).
+    pub near_jump: Vec<bool>,
 }
 
 impl Boundaries {
@@ -248,7 +286,16 @@ impl Boundaries {
             .iter()
             .map(|d| boundary_of(flow, lat, d.wall as usize))
             .collect();
-        Boundaries { walls, dummies }
+        let near_jump = lat
+            .dummies
+            .iter()
+            .map(|d| near_velocity_jump(flow, lat, d.wall as usize))
+            .collect();
+        Boundaries {
+            walls,
+            dummies,
+            near_jump,
+        }
     }
 
     /// Whether every wall is Neumann for the pressure (then it needs a pin).
@@ -332,7 +379,7 @@ pub fn set_dummies<const D: usize>(
             }
             DummyVelocity::Polynomial => {
                 let line = &lat.lines[k];
-                let e = closure_weights(flow.closure);
+                let e = dummy_weights(flow.closure, bnd.near_jump[k]);
                 for ua in u.iter_mut() {
                     let mut v = e[0] * ua[w];
                     for (ej, &j) in e[1..].iter().zip(line) {
@@ -349,6 +396,51 @@ pub fn set_dummies<const D: usize>(
                     u[a][i] = v[a] + add[a];
                 }
             }
+        }
+    }
+}
+
+/// The incremental data's correction of the dummies of u* (module doc): u*_D −=
+/// scale Σ_j (e_j − q_j) g_j along each dummy's line, g_j = `grad(j)` (∇pⁿ) and scale
+/// = Δt/ρ; the wall's g is zero where the wall keeps u_bc (`increment(w)` false). Nothing
+/// for the mirror and the quadratic closure.
+pub fn correct_increment<const D: usize>(
+    lat: &Lattice<D>,
+    bnd: &Boundaries,
+    flow: &Flow,
+    u: &mut [Vec<f64>; D],
+    scale: f64,
+    grad: impl Fn(usize) -> [f64; D],
+    increment: impl Fn(usize) -> bool,
+) {
+    if !flow.closure.uses_lines() {
+        return;
+    }
+    for (k, (d, b)) in lat.dummies.iter().zip(&bnd.dummies).enumerate() {
+        if rule(*b).dummy_velocity != DummyVelocity::Polynomial {
+            continue;
+        }
+        let c = increment_weights(dummy_weights(flow.closure, bnd.near_jump[k]));
+        if c == [0.0; 5] {
+            continue;
+        }
+        let (i, w) = (d.dummy as usize, d.wall as usize);
+        let mut sum = [0.0; D];
+        let mut add = |cj: f64, g: [f64; D]| {
+            for a in 0..D {
+                sum[a] += cj * g[a];
+            }
+        };
+        if increment(w) {
+            add(c[0], grad(w));
+        }
+        for (&cj, &j) in c[1..].iter().zip(&lat.lines[k]) {
+            if cj != 0.0 {
+                add(cj, grad(j as usize));
+            }
+        }
+        for a in 0..D {
+            u[a][i] -= scale * sum[a];
         }
     }
 }
@@ -464,6 +556,7 @@ mod tests {
                 let p = poly(d);
                 let flow = Flow {
                     closure,
+                    case: FlowKind::Manufactured { period: 1.0 },
                     ..crate::test_support::cavity_flow()
                 };
                 let bnd = Boundaries::new(&flow, &lat);
@@ -500,6 +593,67 @@ mod tests {
         // Too coarse a lattice for the lines is an error, not a panic.
         let mut coarse = Lattice::<2>::new(0.1, [10, 10], 3);
         assert!(coarse.build_lines().unwrap_err().contains("at least 12"));
+    }
+
+    /// The cubic closure extrapolates the incremental data's pressure increment at degree
+    /// 2: the correction removes what the cubic weights add past the quadratic ones (for
+    /// a cubic field g exactly g(x_D) − Σ q_j g_j, for a quadratic one nothing); the
+    /// quadratic closure is left alone, and so are the dummies by the uniform lid's
+    /// corners, which take the quadratic weights.
+    #[test]
+    fn the_pressure_increment_is_extrapolated_at_degree_two() {
+        let mut lat = Lattice::<2>::new(0.05, [20, 20], 3);
+        lat.build_lines().unwrap();
+        let g = |x: &[f64; 2], d: i32| [(x[0] - 0.3).powi(d) + x[1].powi(d), 0.5 * x[1].powi(d)];
+        let q = closure_weights(WallClosure::Quadratic);
+        let mms = FlowKind::Manufactured { period: 1.0 };
+        for (closure, case) in [
+            (WallClosure::Cubic, mms),
+            (WallClosure::Quadratic, mms),
+            (WallClosure::Cubic, cavity_flow().case),
+        ] {
+            let flow = Flow {
+                closure,
+                case,
+                ..cavity_flow()
+            };
+            let bnd = Boundaries::new(&flow, &lat);
+            for d in [2, 3] {
+                let mut u = [vec![0.0; lat.len()], vec![0.0; lat.len()]];
+                let grad = |j: usize| g(&lat.x(j), d);
+                correct_increment(&lat, &bnd, &flow, &mut u, 1.0, grad, |_| true);
+                for (k, dm) in lat.dummies.iter().enumerate() {
+                    let i = dm.dummy as usize;
+                    let cubic = closure == WallClosure::Cubic && !bnd.near_jump[k];
+                    let want = |a: usize| {
+                        if !cubic || d == 2 {
+                            return 0.0;
+                        }
+                        let mut quad = q[0] * grad(dm.wall as usize)[a];
+                        for (qj, &j) in q[1..].iter().zip(&lat.lines[k]) {
+                            quad += qj * grad(j as usize)[a];
+                        }
+                        -(grad(i)[a] - quad)
+                    };
+                    for a in 0..2 {
+                        let (got, want) = (u[a][i], want(a));
+                        assert!(
+                            (got - want).abs() < 1e-11,
+                            "{closure:?} d {d}: {got} vs {want}"
+                        );
+                    }
+                    if cubic && d == 3 && k == 0 {
+                        assert!(u[0][i].abs() > 1e-6, "a cubic field is corrected");
+                    }
+                }
+            }
+            let near = bnd.near_jump.iter().filter(|&&n| n).count();
+            assert_eq!(
+                near > 0,
+                matches!(case, FlowKind::Cavity { .. }),
+                "{closure:?}"
+            );
+        }
     }
 
     #[test]

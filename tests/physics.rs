@@ -197,6 +197,36 @@ fn the_quadratic_closure_lifts_the_walls_past_second_order() {
     assert!(f.0 < 1e-4 && f.1 < 1e-4, "{errs:?}");
 }
 
+/// The cubic wall closure with the fourth-order set, the incremental boundary data (their
+/// pressure increment extrapolated at degree 2) and SSP-RK3 on the manufactured flow: it
+/// is stable, and fourth order between dp = 0.04 and 0.02 (measured: velocity L2 7.41e-4
+/// → 4.17e-5, order 4.15; pressure 4.50e-4 → 2.86e-5, 3.98), where the quadratic
+/// closure's is third (2.87 and 3.42). With the increment at degree 3 the same run blows
+/// up by t = 0.25 at dp = 0.04.
+#[test]
+fn the_cubic_closure_is_fourth_order_with_the_incremental_data() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut errs = Vec::new();
+    for dp in [0.04, 0.02] {
+        let v = common::profile_with("mms2d", |v| {
+            v["name"] = format!("mms-cubic-{dp}").into();
+            v["particles"]["dp"] = dp.into();
+            v["operators"]["gradient_correction"] = "fourth_order".into();
+            v["operators"]["wall_closure"] = "cubic".into();
+            v["time"]["boundary_data"] = "incremental".into();
+            v["time"]["scheme"] = "ssp_rk3".into();
+        });
+        let m = common::run_profile(tmp.path(), &v);
+        assert_eq!(m["status"], "completed", "{m}");
+        errs.push((l2(&m, "velocity_l2"), l2(&m, "pressure_l2")));
+    }
+    eprintln!("cubic closure errors: {errs:?}");
+    let (c, f) = (errs[0], errs[1]);
+    assert!(order(c.0, f.0) >= 3.7, "velocity order: {errs:?}");
+    assert!(order(c.1, f.1) >= 3.5, "pressure order: {errs:?}");
+    assert!(f.0 < 5e-5 && f.1 < 4e-5, "{errs:?}");
+}
+
 /// The pressure settled at the end time (`output.settle_pressure`) on the manufactured
 /// flow at t = 1, where the amplitude changes fastest and the last stage's pressure is
 /// first order (its error the time step's): 10 settling solves give it the spacing's

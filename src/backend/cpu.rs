@@ -161,6 +161,16 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
                 t,
                 pressure,
             );
+            let (sph, p, flow) = (self.sph, &self.p, &self.flow);
+            bc::correct_increment(
+                lat,
+                self.bnd,
+                flow,
+                &mut self.ustar,
+                self.last_dt / flow.rho,
+                |j| sph.gradient(j, p),
+                |w| !bc::near_velocity_jump(flow, lat, w),
+            );
         }
         Ok(())
     }

@@ -35,8 +35,11 @@ pub struct Operators {
     /// p_D − p_I = 2Δξ ρ g·n), or `quadratic`, `cubic` or `polynomial` (degree 4): dummy
     /// velocities extrapolated along the line through the wall particle by a polynomial
     /// of that degree, Dirichlet pressures too, the Neumann slope of the pressure from
-    /// the wall's momentum balance ∇p = ρ(g + ν∇²u); CPU backend. `quadratic` is the one
-    /// that is stable with the incremental boundary data (docs/validation/mms2d).
+    /// the wall's momentum balance ∇p = ρ(g + ν∇²u); CPU backend. With the incremental
+    /// boundary data `quadratic` and `cubic` are stable (`cubic` extrapolates the data's
+    /// pressure increment at degree 2) and `polynomial` is not; on the manufactured flow
+    /// `cubic` converges at fourth order in velocity (docs/validation/mms2d). By the
+    /// uniform lid's corners `cubic` and `polynomial` take the quadratic weights.
     #[serde(default)]
     pub wall_closure: WallClosure,
 }
@@ -67,7 +70,8 @@ pub enum WallClosure {
     /// Degree-2 extrapolation along each dummy's line (u_D = 3u_W − 3u_1 + u_2), the
     /// Neumann slope from the wall's momentum balance.
     Quadratic,
-    /// Degree 3 (u_D = 4u_W − 6u_1 + 4u_2 − u_3), the Neumann slope as `quadratic`'s.
+    /// Degree 3 (u_D = 4u_W − 6u_1 + 4u_2 − u_3), the Neumann slope as `quadratic`'s;
+    /// the incremental data's pressure increment (Δt/ρ)∇pⁿ extrapolated at degree 2.
     Cubic,
     /// Degree 4 (u_D = 5u_W − 10u_1 + 10u_2 − 5u_3 + u_4), the Neumann slope as
     /// `quadratic`'s.
