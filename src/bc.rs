@@ -9,19 +9,19 @@
 //! | AnalyticExactState | u_exact(x_W, t) | u_D = u_exact(x_D, t)   | p_W = p_exact(x_W, t)     | p_D = p_exact(x_D, t) (exact)                 |
 //! | NoSlip    | 0                    | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
 //! | Lid       | (lid(x_W), 0, 0)     | u_D = 2u_W − u_I (eq. 11)  | PPE row (wall is solved)  | p_D − p_I = 2Δξ ρ g·n (eq. 12, Neumann)       |
-//! | AnalyticPolynomial | u_exact(x_W, t) | u_D = Σ_j e_j u_j (degree 4) | p_W = p_exact(x_W, t) | p_D = Σ_j e_j p_j (degree 4, Dirichlet)     |
-//! | NoSlipPolynomial | 0             | u_D = Σ_j e_j u_j (degree 4) | PPE row (wall is solved) | p_D = p_I + 2 v·∇p_W, ∇p_W from momentum   |
-//! | LidPolynomial | (lid(x_W), 0, 0) | u_D = Σ_j e_j u_j (degree 4) | PPE row (wall is solved) | p_D = p_I + 2 v·∇p_W, ∇p_W from momentum   |
+//! | AnalyticPolynomial | u_exact(x_W, t) | u_D = Σ_j e_j u_j (degree k) | p_W = p_exact(x_W, t) | p_D = Σ_j e_j p_j (degree k, Dirichlet)     |
+//! | NoSlipPolynomial | 0             | u_D = Σ_j e_j u_j (degree k) | PPE row (wall is solved) | p_D = p_I + 2 v·∇p_W, ∇p_W from momentum   |
+//! | LidPolynomial | (lid(x_W), 0, 0) | u_D = Σ_j e_j u_j (degree k) | PPE row (wall is solved) | p_D = p_I + 2 v·∇p_W, ∇p_W from momentum   |
 //!
-//! The polynomial rows (`operators.wall_closure = "polynomial"`) read the dummy's line
-//! u_j = u(x_W − j v), v = x_D − x_W, j = 0 … 4 (j = 0 the wall, j = 1 I), and take the
-//! value at x_W + v of the degree-4 polynomial through them: e = (5, −10, 10, −5, 1).
+//! The polynomial rows (`operators.wall_closure` = `quadratic`, `cubic` or `polynomial`,
+//! degree k = 2, 3 or 4) read the dummy's line u_j = u(x_W − j v), v = x_D − x_W, j = 0 …
+//! k (j = 0 the wall, j = 1 I), and take the value at x_W + v of the degree-k polynomial
+//! through them: e = (3, −3, 1), (4, −6, 4, −1) or (5, −10, 10, −5, 1).
 //! The Neumann rows keep the mirror's form, p_D = p_I + 2 v·∇p_W (m = (0, 1), see
 //! [`NEUMANN_WEIGHTS`] for why not a higher degree), with ∇p_W = ρ(g + ν∇²u_W), the
 //! momentum balance at a wall at rest (uniform tangential motion included: u·∇u = 0
 //! there), ν∇²u_W the SPH Laplacian at the wall; eq. 12 keeps only ρg. Corners take the
-//! same rows along their line through the corner particle. The `quadratic` (e = (3, −3,
-//! 1)) and `cubic` (4, −6, 4, −1) closures read the same lines.
+//! same rows along their line through the corner particle.
 //!
 //! With the incremental boundary data (u*_W = u_bc + (Δt/ρ)∇pⁿ_W) a closure of degree
 //! above 2 extrapolates the pressure increment (Δt/ρ)∇pⁿ at degree 2 only
