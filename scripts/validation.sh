@@ -63,6 +63,20 @@ v["time"]["scheme"] = "ssp_rk3"; json.dump(v, open(sys.argv[2], "w"), indent=2)'
       profiles/validation/mms2d-incremental.json $d/mms2d-cubic.json
     $E sweep $d/mms2d-cubic.json --dp 0.04,0.02,0.01,0.005 --out $d/sweep
     python3 scripts/run-tables.py norms $d/sweep/*/ > docs/validation/mms2d/cubic.md ;;
+  cavity-cubic)  # the Re 1000 cavity with the quadratic and cubic closures (fourth-order
+    # set, incremental data), dp 1/32 and 1/64, with the uniform lid and a regularised one
+    local d=runs/validation/cavity-cubic
+    mkdir -p $d docs/validation/cavity-references
+    for lid in uniform regularised; do
+      python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-" + sys.argv[3]
+v["case"]["lid"] = sys.argv[3]; v["operators"] = {"gradient_correction": "fourth_order"}
+v["time"]["boundary_data"] = "incremental"; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+        profiles/validation/ldc2d-re1000.json $d/ldc2d-re1000-$lid.json $lid
+      $E sweep $d/ldc2d-re1000-$lid.json --dp 0.03125,0.015625 --wall-closures quadratic,cubic \
+        --out $d/$lid
+    done
+    python3 scripts/run-tables.py cavity $d/uniform/*/ $d/regularised/*/ \
+      > docs/validation/cavity-references/re1000-cubic.md ;;
   cavity-references)  # the 2D cavity against Botella & Peyret (Re 1000, dp 1/64: every
     # closure, operator set and boundary data) and Marchi et al. (Re 100, dp 1/32 ... 1/128)
     mkdir -p docs/validation/cavity-references
@@ -380,8 +394,8 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.
       echo "Cavity, Re 1000, against Botella & Peyret (1998) (\`$R\`):"; echo
       python3 scripts/plan-table.py $d/ldc2d-re1000-sweep $d/ldc2d-re1000-*e-2/; } \
       > docs/validation/plan-table.md ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-references cavity-converged stability-closure plan)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure plan)
 for c in "${cases[@]}"; do run_case "$c"; done
