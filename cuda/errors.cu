@@ -1,7 +1,7 @@
 // The error norms against the analytic flows (src/cases.rs Flow::exact, eq. 13–19), as
 // partial sums over a partition's owned fluid particles; rank 0 adds the partitions' sums
-// (src/driver/mod.rs, ErrorSums): Σ|u − u_e|², Σ|u_e|², Σ(p − p_e)², Σp_e², Σ(p − p_e),
-// Σp_e, count.
+// (src/backend/mod.rs, ErrorSums): Σ|u − u_e|², Σ|u_e|², Σd², Σe², Σd, Σe, count, with
+// d = p − p_e − cd and e = p_e − ce for the shifts (cd, ce) rank 0 gives every partition.
 #include "common.cuh"
 
 #define FLOW_TAYLOR_GREEN 0
@@ -55,7 +55,7 @@ __device__ __forceinline__ void block_sum(double* v, double* out) {
 
 template <int D>
 __device__ void sums(Sph s, const unsigned char* kind, CVec3 u, const double* p, Exact f,
-                     double t, long n, double* out) {
+                     double t, double cd, double ce, long n, double* out) {
     long i = blockIdx.x * (long)blockDim.x + threadIdx.x;
     double v[NS] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     if (i < n && kind[i] == KIND_FLUID) {
@@ -67,23 +67,23 @@ __device__ void sums(Sph s, const unsigned char* kind, CVec3 u, const double* p,
             v[0] += d * d;
             v[1] += ue[a] * ue[a];
         }
-        double d = p[i] - pe;
+        double d = p[i] - pe - cd, e = pe - ce;
         v[2] = d * d;
-        v[3] = pe * pe;
+        v[3] = e * e;
         v[4] = d;
-        v[5] = pe;
+        v[5] = e;
         v[6] = 1.0;
     }
     block_sum(v, out);
 }
 
 extern "C" __global__ void error_sums_2d(Sph s, const unsigned char* kind, CVec3 u,
-                                         const double* p, Exact f, double t, long n,
-                                         double* out) {
-    sums<2>(s, kind, u, p, f, t, n, out);
+                                         const double* p, Exact f, double t, double cd,
+                                         double ce, long n, double* out) {
+    sums<2>(s, kind, u, p, f, t, cd, ce, n, out);
 }
 extern "C" __global__ void error_sums_3d(Sph s, const unsigned char* kind, CVec3 u,
-                                         const double* p, Exact f, double t, long n,
-                                         double* out) {
-    sums<3>(s, kind, u, p, f, t, n, out);
+                                         const double* p, Exact f, double t, double cd,
+                                         double ce, long n, double* out) {
+    sums<3>(s, kind, u, p, f, t, cd, ce, n, out);
 }

@@ -99,7 +99,7 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
         "cpu"
     }
 
-    fn error_sums(&mut self, t: f64) -> BackendResult<super::ErrorSums> {
+    fn error_sums(&mut self, t: f64, shift: [f64; 2]) -> BackendResult<super::ErrorSums> {
         // The formula of cuda/errors.cu.
         let lat = self.sph.lat;
         let mut v = [0.0; 7];
@@ -115,11 +115,11 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
                 v[0] += d * d;
                 v[1] += ue[a] * ue[a];
             }
-            let d = self.p[i] - pe;
+            let (d, e) = (self.p[i] - pe - shift[0], pe - shift[1]);
             v[2] += d * d;
-            v[3] += pe * pe;
+            v[3] += e * e;
             v[4] += d;
-            v[5] += pe;
+            v[5] += e;
             v[6] += 1.0;
         }
         Ok(v)

@@ -125,8 +125,12 @@ pub struct HaloCopies {
 }
 
 /// Partial sums of the error norms over a partition's owned fluid particles against the
-/// analytic flow at t: Σ|u − u_e|², Σ|u_e|², Σ(p − p_e)², Σp_e², Σ(p − p_e), Σp_e, count.
-/// Rank 0 adds the partitions' sums (`output::errors_from_sums`).
+/// analytic flow at t, with d = p − p_e − c_d and e = p_e − c_e for shifts (c_d, c_e)
+/// that every partition is given: Σ|u − u_e|², Σ|u_e|², Σd², Σe², Σd, Σe, count. Rank 0
+/// adds the partitions' sums (`output::errors_from_sums`). The shifts are the means of a
+/// first pass: Σ(d − d̄)² taken as Σd² − m d̄² loses every digit where the pressure's free
+/// constant is far from the exact one's and its error is small (a settled pressure at
+/// dp = 0.005 read 0.0).
 pub type ErrorSums = [f64; 7];
 
 /// A backend operation that failed: the device's error, with what was being done.
@@ -259,8 +263,9 @@ pub trait Backend<const D: usize> {
     fn rhs_ready(&mut self) -> BackendResult<()> {
         Ok(())
     }
-    /// The error sums over the owned fluid ([`ErrorSums`]) at time t (analytic flows).
-    fn error_sums(&mut self, t: f64) -> BackendResult<ErrorSums>;
+    /// The error sums over the owned fluid ([`ErrorSums`]) at time t (analytic flows),
+    /// shifted by (c_d, c_e).
+    fn error_sums(&mut self, t: f64, shift: [f64; 2]) -> BackendResult<ErrorSums>;
     /// Append the values of `f` at local particles `rows` to `out`, component by component.
     fn pack(&self, f: HaloField, rows: Range<usize>, out: &mut Vec<f64>) -> BackendResult<()>;
     /// Write values packed as by [`Backend::pack`] into local particles `rows`.

@@ -402,17 +402,24 @@ pub fn peak_rss_bytes() -> Option<u64> {
 }
 
 /// Relative L2 errors from the partitions' [`ErrorSums`](crate::backend::ErrorSums)
-/// (added over the partitions): the pressure's with the means of p and p_exact removed
-/// (Σ(d − d̄)² = Σd² − m d̄², d = p − p_exact), and, where the pressure is absolute, also
-/// with them kept.
-pub fn errors_from_sums(s: &crate::backend::ErrorSums, pressure_is_absolute: bool) -> Errors {
+/// (added over the partitions, taken about the shifts c): the pressure's with the means
+/// of p and p_exact removed (Σ(d − d̄)² = Σd² − m d̄², d = p − p_exact − c_d, exact in
+/// floating point only where c_d is near the mean, as the caller's first pass makes it),
+/// and, where the pressure is absolute, also with them kept (Σ(d + c)² = Σd² + 2cΣd + mc²).
+pub fn errors_from_sums(
+    s: &crate::backend::ErrorSums,
+    shift: [f64; 2],
+    pressure_is_absolute: bool,
+) -> Errors {
     let m = s[6].max(1.0);
     let (dm, pm) = (s[4] / m, s[5] / m);
     let (ep, np) = (s[2] - m * dm * dm, s[3] - m * pm * pm);
+    let about_zero = |sq: f64, sum: f64, c: f64| sq + 2.0 * c * sum + m * c * c;
     Errors {
         velocity_l2: (s[0] / s[1]).sqrt(),
         pressure_l2: (ep.max(0.0) / np).sqrt(),
-        pressure_l2_absolute: pressure_is_absolute.then(|| (s[2] / s[3]).sqrt()),
+        pressure_l2_absolute: pressure_is_absolute
+            .then(|| (about_zero(s[2], s[4], shift[0]) / about_zero(s[3], s[5], shift[1])).sqrt()),
         velocity_linf: None,
         pressure_linf: None,
         velocity_linf_near_wall: None,

@@ -649,10 +649,24 @@ mod tests {
             }
             let t = 0.05;
             let host = errors(lat, &flow, &u, &p, t).unwrap();
-            let mut be =
-                CpuBackend::new(sph, &bnd, flow, &ppe, [0.0; 2], u, p, vec![0.0; lat.len()]);
-            let s = be.error_sums(t).unwrap();
-            let e = output::errors_from_sums(&s, flow.pressure_is_absolute());
+            // Two passes, as the coordinator takes them: the means, then the sums about them.
+            let two_pass = |be: &mut CpuBackend<'_, 2, Vec<f64>>| {
+                let s = be.error_sums(t, [0.0; 2]).unwrap();
+                let shift = [s[4] / s[6], s[5] / s[6]];
+                let s = be.error_sums(t, shift).unwrap();
+                output::errors_from_sums(&s, shift, flow.pressure_is_absolute())
+            };
+            let mut be = CpuBackend::new(
+                sph,
+                &bnd,
+                flow,
+                &ppe,
+                [0.0; 2],
+                u.clone(),
+                p.clone(),
+                vec![0.0; lat.len()],
+            );
+            let e = two_pass(&mut be);
             assert!(host.velocity_l2 > 1e-4 && host.pressure_l2 > 1e-4);
             assert!((e.velocity_l2 - host.velocity_l2).abs() < 1e-12 * host.velocity_l2);
             assert!((e.pressure_l2 - host.pressure_l2).abs() < 1e-12 * host.pressure_l2);
@@ -661,6 +675,37 @@ mod tests {
                 host.pressure_l2_absolute.unwrap(),
             );
             assert!((a - b).abs() < 1e-12 * b && a != e.pressure_l2);
+            // A pressure 1e3 above the exact one's constant, its error 1e-8: about zero the
+            // sums lose every digit (Σd² − m d̄² is rounding), about the means they do not.
+            let exact_p: Vec<f64> = (0..lat.len())
+                .map(|i| flow.exact::<2>(&lat.x(i), t).map_or(0.0, |e| e.1))
+                .collect();
+            let near: Vec<f64> = (0..lat.len())
+                .map(|i| exact_p[i] + 1e3 + 1e-8 * ((i % 5) as f64 - 2.0))
+                .collect();
+            let host = errors(lat, &flow, &u, &near, t).unwrap();
+            let mut be = CpuBackend::new(
+                sph,
+                &bnd,
+                flow,
+                &ppe,
+                [0.0; 2],
+                u,
+                near,
+                vec![0.0; lat.len()],
+            );
+            let one = be.error_sums(t, [0.0; 2]).unwrap();
+            let one = output::errors_from_sums(&one, [0.0; 2], false).pressure_l2;
+            let two = two_pass(&mut be).pressure_l2;
+            assert!(host.pressure_l2 > 1e-9, "{}", host.pressure_l2);
+            assert!(
+                (two - host.pressure_l2).abs() < 1e-3 * host.pressure_l2,
+                "{two}"
+            );
+            assert!(
+                (one - host.pressure_l2).abs() > 0.1 * host.pressure_l2,
+                "{one}"
+            );
         });
     }
 }

@@ -51,20 +51,30 @@ impl<const D: usize> Coordinator<'_, D> {
         let flow = self.plan.flow;
         let errors = if flow.has_exact() {
             let t = h.t;
-            self.broadcast(Command::ErrorSums { t })?;
-            let parts = self.gather("the error sums", |_, r| match r {
-                Report::ErrorSums(s) => Some(s),
-                _ => None,
-            })?;
+            // Two passes: the first gives the means, the second the sums about them.
+            let mut shift = [0.0; 2];
             let mut total = [0.0; 7];
-            for s in &parts {
-                for (a, v) in total.iter_mut().zip(s) {
-                    *a += v;
+            for pass in 0..2 {
+                self.broadcast(Command::ErrorSums { t, shift })?;
+                let parts = self.gather("the error sums", |_, r| match r {
+                    Report::ErrorSums(s) => Some(s),
+                    _ => None,
+                })?;
+                total = [0.0; 7];
+                for s in &parts {
+                    for (a, v) in total.iter_mut().zip(s) {
+                        *a += v;
+                    }
+                }
+                if pass == 0 {
+                    let m = total[6].max(1.0);
+                    shift = [total[4] / m, total[5] / m];
                 }
             }
             let support = 2.0 * p.particles.h_over_dp * lat.dp;
             let max = output::norms::max_norms(lat, &flow, &u, &pr, h.t, support);
-            Some(output::errors_from_sums(&total, flow.pressure_is_absolute()).with_max_norms(max))
+            let absolute = flow.pressure_is_absolute();
+            Some(output::errors_from_sums(&total, shift, absolute).with_max_norms(max))
         } else {
             None
         };

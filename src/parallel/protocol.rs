@@ -29,8 +29,9 @@ pub enum Command {
     /// Send the core's velocity and pressure: as they are, or (`good`) the state kept at
     /// the start of the last step (the last good state).
     Gather { good: bool },
-    /// Send the error sums against the analytic flow at t ([`crate::backend::ErrorSums`]).
-    ErrorSums { t: f64 },
+    /// Send the error sums against the analytic flow at t, shifted by `shift`
+    /// ([`crate::backend::ErrorSums`]).
+    ErrorSums { t: f64, shift: [f64; 2] },
     /// Write this partition's VTK piece of step `step`.
     Vtk { step: u64 },
     /// Leave.

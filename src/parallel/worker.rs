@@ -505,7 +505,7 @@ fn drive<const D: usize, B: Backend<D>>(
                 })?;
             }
             Command::Gather { good } => send_fields(&mut be, part, good, send)?,
-            Command::ErrorSums { t } => send(Report::ErrorSums(be.error_sums(t)?))?,
+            Command::ErrorSums { t, shift } => send(Report::ErrorSums(be.error_sums(t, shift)?))?,
             Command::Vtk { step } => {
                 let (u, pr) = be.fields()?;
                 let piece = crate::output::vtk::Piece::of(lat, u, pr, k as i32);

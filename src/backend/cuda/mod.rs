@@ -499,8 +499,8 @@ impl<const D: usize> Backend<D> for CudaBackend<'_, D> {
         unsafe { self.rhs_event.record(self.s.raw()) }.map_err(|e| BackendError(e.to_string()))
     }
 
-    fn error_sums(&mut self, t: f64) -> BackendResult<ErrorSums> {
-        Ok(self.try_error_sums(t)?)
+    fn error_sums(&mut self, t: f64, shift: [f64; 2]) -> BackendResult<ErrorSums> {
+        Ok(self.try_error_sums(t, shift)?)
     }
 
     fn max_speed(&self) -> BackendResult<f64> {

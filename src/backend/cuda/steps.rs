@@ -249,7 +249,11 @@ impl<const D: usize> CudaBackend<'_, D> {
         p.copy_from(&self.p)
     }
 
-    pub(super) fn try_error_sums(&mut self, t: f64) -> Result<ErrorSums, CudaError> {
+    pub(super) fn try_error_sums(
+        &mut self,
+        t: f64,
+        shift: [f64; 2],
+    ) -> Result<ErrorSums, CudaError> {
         let (kind, k, theta, phi, psi) = match self.flow.case {
             FlowKind::TaylorGreen { k } => (FLOW_TAYLOR_GREEN, k, 0.0, 0.0, 0.0),
             FlowKind::Antuono { k, theta, phi, psi } => (FLOW_ANTUONO, k, theta, phi, psi),
@@ -279,6 +283,8 @@ impl<const D: usize> CudaBackend<'_, D> {
             .buf(&self.p)
             .val(f)
             .val(t)
+            .val(shift[0])
+            .val(shift[1])
             .val(self.lat.owned as i64)
             .buf(&self.sums);
         // SAFETY: kind, u and p span the owned particles; sums holds seven doubles.
