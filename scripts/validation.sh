@@ -54,7 +54,8 @@ json.dump(v, open("runs/validation/" + sys.argv[2] + ".json", "w"), indent=2)' \
       runs/validation/mms2d-incremental-rk3/*/ \
       runs/validation/mms2d-incremental-quadratic-*/*/ > docs/validation/mms2d/norms.md ;;
   manufactured-cubic)  # the cubic closure (the incremental data's pressure increment at
-    # degree 2) with the fourth-order set and SSP-RK3, dp 0.04 ... 0.005, t = 0.25
+    # degree 2) with the fourth-order set and SSP-RK3, dp 0.04 ... 0.005, t = 0.25, with
+    # the last stage's pressure and with the pressure settled
     local d=runs/validation/manufactured-cubic
     mkdir -p $d docs/validation/mms2d
     python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "mms2d-cubic"
@@ -62,9 +63,17 @@ v["operators"] = {"gradient_correction": "fourth_order", "wall_closure": "cubic"
 v["time"]["scheme"] = "ssp_rk3"; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
       profiles/validation/mms2d-incremental.json $d/mms2d-cubic.json
     $E sweep $d/mms2d-cubic.json --dp 0.04,0.02,0.01,0.005 --out $d/sweep
-    python3 scripts/run-tables.py norms $d/sweep/*/ > docs/validation/mms2d/cubic.md ;;
-  cavity-cubic)  # the Re 1000 cavity with the quadratic and cubic closures (fourth-order
-    # set, incremental data), dp 1/32 and 1/64, with the uniform lid and a regularised one
+    python3 scripts/run-tables.py norms $d/sweep/*/ > docs/validation/mms2d/cubic.md
+    # the same with the pressure settled at the end time (output.settle_pressure = 10)
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "mms2d-cubic-settled"
+v["output"]["settle_pressure"] = 10; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+      $d/mms2d-cubic.json $d/mms2d-cubic-settled.json
+    $E sweep $d/mms2d-cubic-settled.json --dp 0.04,0.02,0.01,0.005 --out $d/settled
+    python3 scripts/run-tables.py norms $d/settled/*/ > docs/validation/mms2d/cubic-settled.md ;;
+  cavity-cubic)  # the Re 1000 cavity with the mirror, quadratic and cubic closures
+    # (fourth-order set, incremental data), dp 1/32 and 1/64, with the uniform lid (its
+    # sweep's chart: error against wall time per closure) and the quadratic and cubic ones
+    # with a regularised lid
     local d=runs/validation/cavity-cubic
     mkdir -p $d docs/validation/cavity-references
     for lid in uniform regularised; do
@@ -72,11 +81,14 @@ v["time"]["scheme"] = "ssp_rk3"; json.dump(v, open(sys.argv[2], "w"), indent=2)'
 v["case"]["lid"] = sys.argv[3]; v["operators"] = {"gradient_correction": "fourth_order"}
 v["time"]["boundary_data"] = "incremental"; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
         profiles/validation/ldc2d-re1000.json $d/ldc2d-re1000-$lid.json $lid
-      $E sweep $d/ldc2d-re1000-$lid.json --dp 0.03125,0.015625 --wall-closures quadratic,cubic \
+      closures=quadratic,cubic; [ $lid = uniform ] && closures=mirror,quadratic,cubic
+      $E sweep $d/ldc2d-re1000-$lid.json --dp 0.03125,0.015625 --wall-closures $closures \
         --out $d/$lid
     done
     python3 scripts/run-tables.py cavity $d/uniform/*/ $d/regularised/*/ \
-      > docs/validation/cavity-references/re1000-cubic.md ;;
+      > docs/validation/cavity-references/re1000-cubic.md
+    cp $d/uniform/sweep.md docs/validation/cavity-references/re1000-closures.md
+    cp $d/uniform/sweep.svg docs/validation/cavity-references/re1000-closures.svg ;;
   cavity-references)  # the 2D cavity against Botella & Peyret (Re 1000, dp 1/64: every
     # closure, operator set and boundary data) and Marchi et al. (Re 100, dp 1/32 ... 1/128)
     mkdir -p docs/validation/cavity-references
