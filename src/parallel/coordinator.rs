@@ -656,16 +656,10 @@ mod tests {
                 let s = be.error_sums(t, shift).unwrap();
                 output::errors_from_sums(&s, shift, flow.pressure_is_absolute())
             };
-            let mut be = CpuBackend::new(
-                sph,
-                &bnd,
-                flow,
-                &ppe,
-                [0.0; 2],
-                u.clone(),
-                p.clone(),
-                vec![0.0; lat.len()],
-            );
+            let backend = |u: [Vec<f64>; 2], p: Vec<f64>| {
+                CpuBackend::new(sph, &bnd, flow, &ppe, [0.0; 2], u, p, vec![0.0; lat.len()])
+            };
+            let mut be = backend(u.clone(), p.clone());
             let e = two_pass(&mut be);
             assert!(host.velocity_l2 > 1e-4 && host.pressure_l2 > 1e-4);
             assert!((e.velocity_l2 - host.velocity_l2).abs() < 1e-12 * host.velocity_l2);
@@ -684,16 +678,7 @@ mod tests {
                 .map(|i| exact_p[i] + 1e3 + 1e-8 * ((i % 5) as f64 - 2.0))
                 .collect();
             let host = errors(lat, &flow, &u, &near, t).unwrap();
-            let mut be = CpuBackend::new(
-                sph,
-                &bnd,
-                flow,
-                &ppe,
-                [0.0; 2],
-                u,
-                near,
-                vec![0.0; lat.len()],
-            );
+            let mut be = backend(u, near);
             let one = be.error_sums(t, [0.0; 2]).unwrap();
             let one = output::errors_from_sums(&one, [0.0; 2], false).pressure_l2;
             let two = two_pass(&mut be).pressure_l2;
