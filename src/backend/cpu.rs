@@ -269,15 +269,10 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
 
     fn set_rhs_settle(&mut self, dt: f64, t: f64, rows: Range<usize>) -> BackendResult<()> {
         self.set_rhs(dt, t, rows.clone())?;
-        let two_over_rho = 2.0 / self.flow.rho;
         for i in rows {
             if self.ppe.kind[i] == crate::ppe::RowKind::Laplace {
-                // The row's product with the pressure kept: the formula of the assembled
-                // Laplace row (crate::ppe), term by term.
-                let p = &self.settled;
-                let mut lp = 0.0;
-                self.sph
-                    .for_each_pair(i, |j, _, vg| lp += two_over_rho * vg * (p[i] - p[j]));
+                // The assembled row's product with the pressure kept.
+                let lp = crate::ppe::laplace_product(self.sph, self.flow.rho, i, &self.settled);
                 self.rhs[i] += self.ppe.value[i] * lp;
             }
         }

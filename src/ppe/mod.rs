@@ -110,7 +110,7 @@ impl Ppe {
                     lrow.clear();
                     let mut diag = 0.0;
                     sph.for_each_pair(i, |j, _, vg| {
-                        let c = two_over_rho * vg;
+                        let c = laplace_coefficient(two_over_rho, vg);
                         diag += c;
                         lrow.push((gl(j), -c));
                     });
@@ -256,6 +256,24 @@ enum Row<'r> {
 /// Walk the owned rows in order, telling each one's form (one place for the BC table's
 /// pressure rows, shared by the host and the device assembly); returns the rows whose
 /// right-hand side the flow rebuilds each step.
+/// The Laplace row's coefficient of neighbour j, (2/ρ) V_j G_ij p_ij, before the row is
+/// scaled by its diagonal (the formula of cuda/ppe.cu's Laplace rows).
+#[inline(always)]
+pub fn laplace_coefficient(two_over_rho: f64, vg: f64) -> f64 {
+    two_over_rho * vg
+}
+
+/// The unscaled Laplace row of particle i applied to p: Σ_j c_ij (p_i − p_j), with the
+/// coefficients of [`laplace_coefficient`] (the assembled row times its diagonal).
+pub fn laplace_product<const D: usize>(sph: &Sph<'_, D>, rho: f64, i: usize, p: &[f64]) -> f64 {
+    let two_over_rho = 2.0 / rho;
+    let mut s = 0.0;
+    sph.for_each_pair(i, |j, _, vg| {
+        s += laplace_coefficient(two_over_rho, vg) * (p[i] - p[j])
+    });
+    s
+}
+
 fn rows<const D: usize>(
     sph: &Sph<'_, D>,
     bnd: &Boundaries,
@@ -455,6 +473,35 @@ mod tests {
                     }
                 }
             }
+        });
+    }
+
+    /// [`laplace_product`] is the assembled Laplace row's product with p, unscaled: (A p)_i
+    /// = value_i · laplace_product(i, p) on every Laplace row.
+    #[test]
+    fn the_laplace_product_is_the_assembled_rows() {
+        with_grid_sph(0.1, 2f64.sqrt(), |lat, sph| {
+            let flow = cavity_flow();
+            let bnd = Boundaries::new(&flow, lat);
+            let ppe = Ppe::assemble(sph, &bnd, &flow, None, None);
+            let p: Vec<f64> = (0..lat.len())
+                .map(|i| (3.0 * lat.pos[0][i]).sin() + lat.pos[1][i].powi(3))
+                .collect();
+            let mut rows = 0;
+            for i in 0..ppe.rows() {
+                if ppe.kind[i] != RowKind::Laplace {
+                    continue;
+                }
+                let (a, b) = (ppe.row_start[i], ppe.row_start[i + 1]);
+                let ap: f64 = (a..b).map(|k| ppe.val[k] * p[ppe.col[k] as usize]).sum();
+                let want = ppe.value[i] * laplace_product(sph, flow.rho, i, &p);
+                assert!(
+                    (ap - want).abs() < 1e-12 * (1.0 + ap.abs()),
+                    "row {i}: {ap} vs {want}"
+                );
+                rows += 1;
+            }
+            assert!(rows > 50, "{rows} Laplace rows");
         });
     }
 
