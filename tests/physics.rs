@@ -176,25 +176,34 @@ fn the_cavity_starts_calmly_with_incremental_boundary_data() {
 /// the mirror's 4.3e-4 and 6.0e-4).
 #[test]
 fn the_quadratic_closure_lifts_the_walls_past_second_order() {
-    let tmp = tempfile::tempdir().unwrap();
-    let mut errs = Vec::new();
-    for dp in [0.04, 0.02] {
-        let v = common::profile_with("mms2d", |v| {
-            v["name"] = format!("mms-quadratic-{dp}").into();
-            v["particles"]["dp"] = dp.into();
-            v["operators"]["gradient_correction"] = "fourth_order".into();
-            v["operators"]["wall_closure"] = "quadratic".into();
-            v["time"]["boundary_data"] = "incremental".into();
-            v["time"]["scheme"] = "ssp_rk3".into();
-        });
-        let m = common::run_profile(tmp.path(), &v);
-        errs.push((l2(&m, "velocity_l2"), l2(&m, "pressure_l2")));
-    }
-    eprintln!("quadratic closure errors: {errs:?}");
+    let errs = closure_errors("quadratic");
     let (c, f) = (errs[0], errs[1]);
     assert!(order(c.0, f.0) >= 2.5, "velocity order: {errs:?}");
     assert!(order(c.1, f.1) >= 2.5, "pressure order: {errs:?}");
     assert!(f.0 < 1e-4 && f.1 < 1e-4, "{errs:?}");
+}
+
+/// The velocity's and the pressure's relative L2 errors of a wall closure with the
+/// fourth-order set, the incremental boundary data and SSP-RK3 on the manufactured flow
+/// at t = 0.25, dp = 0.04 and 0.02.
+fn closure_errors(closure: &str) -> Vec<(f64, f64)> {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut errs = Vec::new();
+    for dp in [0.04, 0.02] {
+        let v = common::profile_with("mms2d", |v| {
+            v["name"] = format!("mms-{closure}-{dp}").into();
+            v["particles"]["dp"] = dp.into();
+            v["operators"]["gradient_correction"] = "fourth_order".into();
+            v["operators"]["wall_closure"] = closure.into();
+            v["time"]["boundary_data"] = "incremental".into();
+            v["time"]["scheme"] = "ssp_rk3".into();
+        });
+        let m = common::run_profile(tmp.path(), &v);
+        assert_eq!(m["status"], "completed", "{m}");
+        errs.push((l2(&m, "velocity_l2"), l2(&m, "pressure_l2")));
+    }
+    eprintln!("{closure} closure errors: {errs:?}");
+    errs
 }
 
 /// The cubic wall closure with the fourth-order set, the incremental boundary data (their
@@ -205,22 +214,7 @@ fn the_quadratic_closure_lifts_the_walls_past_second_order() {
 /// up by t = 0.25 at dp = 0.04.
 #[test]
 fn the_cubic_closure_is_fourth_order_with_the_incremental_data() {
-    let tmp = tempfile::tempdir().unwrap();
-    let mut errs = Vec::new();
-    for dp in [0.04, 0.02] {
-        let v = common::profile_with("mms2d", |v| {
-            v["name"] = format!("mms-cubic-{dp}").into();
-            v["particles"]["dp"] = dp.into();
-            v["operators"]["gradient_correction"] = "fourth_order".into();
-            v["operators"]["wall_closure"] = "cubic".into();
-            v["time"]["boundary_data"] = "incremental".into();
-            v["time"]["scheme"] = "ssp_rk3".into();
-        });
-        let m = common::run_profile(tmp.path(), &v);
-        assert_eq!(m["status"], "completed", "{m}");
-        errs.push((l2(&m, "velocity_l2"), l2(&m, "pressure_l2")));
-    }
-    eprintln!("cubic closure errors: {errs:?}");
+    let errs = closure_errors("cubic");
     let (c, f) = (errs[0], errs[1]);
     assert!(order(c.0, f.0) >= 3.7, "velocity order: {errs:?}");
     assert!(order(c.1, f.1) >= 3.5, "pressure order: {errs:?}");
