@@ -36,10 +36,11 @@ pub struct Operators {
     /// velocities extrapolated along the line through the wall particle by a polynomial
     /// of that degree, Dirichlet pressures too, the Neumann slope of the pressure from
     /// the wall's momentum balance ∇p = ρ(g + ν∇²u); CPU backend. With the incremental
-    /// boundary data `quadratic` and `cubic` are stable (`cubic` extrapolates the data's
-    /// pressure increment at degree 2) and `polynomial` is not; on the manufactured flow
-    /// `cubic` converges at fourth order in velocity (docs/validation/mms2d). By the
-    /// uniform lid's corners `cubic` and `polynomial` take the quadratic weights.
+    /// boundary data `quadratic` is stable, `cubic` (which extrapolates the data's pressure
+    /// increment at degree 2) with the fourth-order operators, and `polynomial` is not; on
+    /// the manufactured flow `cubic` converges at fourth order in velocity, on the uniform
+    /// lid's cavity it is less accurate than `quadratic` (docs/validation). By the uniform
+    /// lid's corners `cubic` and `polynomial` take the quadratic weights.
     #[serde(default)]
     pub wall_closure: WallClosure,
 }
