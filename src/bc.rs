@@ -402,8 +402,8 @@ pub fn set_dummies<const D: usize>(
 
 /// The incremental data's correction of the dummies of u* (module doc): u*_D −=
 /// scale Σ_j (e_j − q_j) g_j along each dummy's line, g_j = `grad(j)` (∇pⁿ) and scale
-/// = Δt/ρ; the wall's g is zero where the wall keeps u_bc (`increment(w)` false). Nothing
-/// for the mirror and the quadratic closure.
+/// = Δt/ρ. Nothing for the mirror and the quadratic closure, nor by a velocity jump,
+/// where the dummies take the quadratic weights (and the walls keep u_bc).
 pub fn correct_increment<const D: usize>(
     lat: &Lattice<D>,
     bnd: &Boundaries,
@@ -411,7 +411,6 @@ pub fn correct_increment<const D: usize>(
     u: &mut [Vec<f64>; D],
     scale: f64,
     grad: impl Fn(usize) -> [f64; D],
-    increment: impl Fn(usize) -> bool,
 ) {
     if !flow.closure.uses_lines() {
         return;
@@ -431,9 +430,7 @@ pub fn correct_increment<const D: usize>(
                 sum[a] += cj * g[a];
             }
         };
-        if increment(w) {
-            add(c[0], grad(w));
-        }
+        add(c[0], grad(w));
         for (&cj, &j) in c[1..].iter().zip(&lat.lines[k]) {
             if cj != 0.0 {
                 add(cj, grad(j as usize));
@@ -621,7 +618,7 @@ mod tests {
             for d in [2, 3] {
                 let mut u = [vec![0.0; lat.len()], vec![0.0; lat.len()]];
                 let grad = |j: usize| g(&lat.x(j), d);
-                correct_increment(&lat, &bnd, &flow, &mut u, 1.0, grad, |_| true);
+                correct_increment(&lat, &bnd, &flow, &mut u, 1.0, grad);
                 for (k, dm) in lat.dummies.iter().enumerate() {
                     let i = dm.dummy as usize;
                     let cubic = closure == WallClosure::Cubic && !bnd.near_jump[k];

@@ -169,7 +169,6 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
                 &mut self.ustar,
                 self.last_dt / flow.rho,
                 |j| sph.gradient(j, p),
-                |w| !bc::near_velocity_jump(flow, lat, w),
             );
         }
         Ok(())

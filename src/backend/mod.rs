@@ -133,6 +133,13 @@ pub struct HaloCopies {
 /// dp = 0.005 read 0.0).
 pub type ErrorSums = [f64; 7];
 
+/// The error of a backend without the settling solve (`output.settle_pressure`).
+fn settle_unsupported(backend: &str) -> BackendError {
+    BackendError(format!(
+        "output.settle_pressure runs on the CPU backend only, not on {backend}"
+    ))
+}
+
 /// A backend operation that failed: the device's error, with what was being done.
 #[derive(Debug, Clone, thiserror::Error)]
 #[error("{0}")]
@@ -184,26 +191,17 @@ pub trait Backend<const D: usize> {
     /// dummies from the wall closure; the pressure now is kept for
     /// [`Backend::settle_change`].
     fn settle_velocity(&mut self, _dt: f64, _t: f64) -> BackendResult<()> {
-        Err(BackendError(format!(
-            "output.settle_pressure runs on the CPU backend only, not on {}",
-            self.name()
-        )))
+        Err(settle_unsupported(self.name()))
     }
     /// The settling solve's right-hand side on `rows`: the Laplace rows' (1/Δt)∇·w plus
     /// the row's own product with the pressure kept (a defect correction of it); the
     /// boundary rows as [`Backend::set_rhs`] at t.
     fn set_rhs_settle(&mut self, _dt: f64, _t: f64, _rows: Range<usize>) -> BackendResult<()> {
-        Err(BackendError(format!(
-            "output.settle_pressure runs on the CPU backend only, not on {}",
-            self.name()
-        )))
+        Err(settle_unsupported(self.name()))
     }
     /// After a settling solve: max |p − p_kept| / max |p| over the owned rows.
     fn settle_change(&mut self) -> BackendResult<f64> {
-        Err(BackendError(format!(
-            "output.settle_pressure runs on the CPU backend only, not on {}",
-            self.name()
-        )))
+        Err(settle_unsupported(self.name()))
     }
     /// Keep a copy of the velocity as it is now, the start of a step whose Runge–Kutta
     /// stages blend with it ([`Backend::blend_step_start`]; `time.scheme`). Costs D

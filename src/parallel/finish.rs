@@ -51,26 +51,26 @@ impl<const D: usize> Coordinator<'_, D> {
         let flow = self.plan.flow;
         let errors = if flow.has_exact() {
             let t = h.t;
-            // Two passes: the first gives the means, the second the sums about them.
-            let mut shift = [0.0; 2];
-            let mut total = [0.0; 7];
-            for pass in 0..2 {
+            // The partitions' sums about `shift`, added.
+            let sums = |shift: [f64; 2]| -> Result<[f64; 7], RunError> {
                 self.broadcast(Command::ErrorSums { t, shift })?;
                 let parts = self.gather("the error sums", |_, r| match r {
                     Report::ErrorSums(s) => Some(s),
                     _ => None,
                 })?;
-                total = [0.0; 7];
+                let mut total = [0.0; 7];
                 for s in &parts {
                     for (a, v) in total.iter_mut().zip(s) {
                         *a += v;
                     }
                 }
-                if pass == 0 {
-                    let m = total[6].max(1.0);
-                    shift = [total[4] / m, total[5] / m];
-                }
-            }
+                Ok(total)
+            };
+            // Two passes: the first gives the means, the second the sums about them.
+            let first = sums([0.0; 2])?;
+            let m = first[6].max(1.0);
+            let shift = [first[4] / m, first[5] / m];
+            let total = sums(shift)?;
             let support = 2.0 * p.particles.h_over_dp * lat.dp;
             let max = output::norms::max_norms(lat, &flow, &u, &pr, h.t, support);
             let absolute = flow.pressure_is_absolute();
