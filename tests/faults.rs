@@ -32,7 +32,8 @@ mod signals;
 #[path = "faults/stall.rs"]
 mod stall;
 
-use disk::{rank_pid, signalled};
+use common::rank_pid;
+use disk::signalled;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};

@@ -141,41 +141,6 @@ fn a_partition_count_other_than_the_ranks_is_refused() {
     assert!(common::text(&o).contains("the profile asks for 2 partitions but 3 MPI ranks"));
 }
 
-/// A job whose ranks span nodes is refused before anything is written, the nodes and
-/// their ranks named (pretend nodes here: `EISPH_PRETEND_NODES`); one node runs.
-#[test]
-fn a_job_on_several_nodes_is_refused_with_its_nodes_named() {
-    let tmp = tempfile::tempdir().unwrap();
-    let v = common::profile_with("tgv2d", |v| {
-        v["name"] = "tgv2d-nodes".into();
-        v["particles"]["dp"] = 0.05.into();
-        v["time"]["end_time"] = 0.01.into();
-    });
-    let pretend = |k: &'static str| {
-        move |c: &mut std::process::Command| {
-            c.env("EISPH_PRETEND_NODES", k);
-        }
-    };
-    for (n, k, said) in [
-        (4, "2", "4 ranks are on 2 nodes (node 0: ranks 0–1 on "),
-        (3, "3", "; node 2: rank 2 on "),
-        (
-            2,
-            "x",
-            "EISPH_PRETEND_NODES: a count of pretend nodes from 1 to the job's 2",
-        ),
-    ] {
-        let (o, dir) = common::run_profile_with(tmp.path(), &v, n, &[], pretend(k));
-        let t = common::text(&o);
-        assert_eq!(o.status.code(), Some(2), "{t}");
-        assert!(t.contains(said), "{t}");
-        assert!(!dir.join("metrics.json").exists(), "{t}");
-    }
-    let (o, dir) = common::run_profile_with(tmp.path(), &v, 2, &[], pretend("1"));
-    assert_eq!(o.status.code(), Some(0), "{}", common::text(&o));
-    assert!(dir.join("metrics.json").exists());
-}
-
 /// The exported PPE freed before the AMG set-up (the paper's Fig. 13 order, the default)
 /// or after it: the same fields to the bit, N = 1 and 3; in the default order every rank's
 /// "Set Up Solver" reading comes after the workers' "Free Original PPE".

@@ -80,7 +80,7 @@ pub enum Velocity {
 }
 
 /// A field that crosses a partition boundary (the three transfers of a step, Fig. 5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum HaloField {
     /// uⁿ, read by step 1.
     Velocity,

@@ -143,6 +143,10 @@ pub enum Command {
         /// Partition counts, e.g. 1,2,4 (the first is the reference).
         #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
         partitions: Vec<usize>,
+        /// Node counts to split each run into, e.g. 1,2 (pretend nodes on this host, by
+        /// EISPH_PRETEND_NODES; counts above N are skipped for that N).
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        nodes: Vec<usize>,
         /// Run exactly this many GMRES iterations every step (else the profile's tolerance).
         #[arg(long)]
         fixed_iterations: Option<u32>,

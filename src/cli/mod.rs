@@ -249,6 +249,7 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
             kind,
             profile,
             partitions,
+            nodes,
             fixed_iterations,
             backend,
             oversubscribe,
@@ -260,12 +261,18 @@ pub fn execute(command: Command) -> Result<ExitCode, RunError> {
                     "--partitions: a list of counts ≥ 1, e.g. 1,2,4".into(),
                 ));
             }
+            if nodes.is_empty() || nodes.contains(&0) {
+                return Err(RunError::Usage(
+                    "--nodes: a list of node counts ≥ 1, e.g. 1,2".into(),
+                ));
+            }
             let prefix = format!("scale-{kind:?}-").to_lowercase();
             let out = default_out(out, &prefix, &p);
             let s = study::scale::run(
                 &p,
                 kind,
                 &partitions,
+                &nodes,
                 fixed_iterations,
                 backend,
                 oversubscribe,

@@ -133,7 +133,9 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         (None, Some(p)) => p.clone(),
         (None, None) => return Err(RunError::Usage("run: a PROFILE or --resume".into())),
     };
-    let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)
+    // Several threads call MPI in a job on several nodes (parallel::bridge); on one node
+    // only the main threads do, whatever level MPI gives.
+    let (universe, threading) = mpi::initialize_with_threading(mpi::Threading::Multiple)
         .ok_or_else(|| RunError::Internal("MPI was already initialised".into()))?;
     let world = universe.world();
     let (rank, size) = (world.rank(), world.size() as usize);
@@ -141,12 +143,22 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
     // disk), not a death by SIGXFSZ (whose handler Open MPI installs).
     // SAFETY: setting a signal's disposition to "ignore" has no preconditions.
     unsafe { libc::signal(libc::SIGXFSZ, libc::SIG_IGN) };
-    // Which ranks share a node (collective): a job on several is refused.
+    // Which ranks share a node (collective); a job on several gets the communicator of
+    // what crosses between them (collective too, on every rank alike).
     let nodes = parallel::nodes::Nodes::of(&world);
+    let job = match &nodes {
+        Ok(n) if n.count() > 1 && threading == mpi::Threading::Multiple => {
+            Some(Arc::new(parallel::nodes::Job {
+                nodes: n.clone(),
+                comm: parallel::bridge::Comm::of(&world),
+            }))
+        }
+        _ => None,
+    };
     // The profile as this machine runs it: the backend, then where the solve goes and with
     // which AMG options (an error naming the field where it cannot be).
     let checked = load_for_run(&profile, size).and_then(|p| {
-        if let Some(e) = nodes?.refuse_several() {
+        if let Some(e) = nodes?.refuse_several(threading) {
             return Err(e);
         }
         let kind = a.backend.resolve()?;
@@ -176,8 +188,36 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         }
     };
     if rank > 0 {
-        if let Err(e) = parallel::solver_rank::run(&p, &world, a.inject_failure, &terminate) {
-            say_error(&format!("rank {rank}: {e}"));
+        let r = rank as usize;
+        let name = match &job {
+            Some(j) => format!("rank {rank} (node {})", j.nodes.node_of[r]),
+            None => format!("rank {rank}"),
+        };
+        let served = match &job {
+            Some(j) if j.nodes.is_leader(r) => {
+                let o = parallel::leader::LeaderOptions {
+                    backend: a.backend,
+                    poison_halo: a.poison_halo,
+                    inject: a.inject_failure,
+                    rank_timeout: a.rank_timeout,
+                };
+                parallel::leader::run(&p, &world, j, o, &terminate)
+            }
+            Some(j) => parallel::solver_rank::run(
+                &p,
+                &world,
+                a.inject_failure,
+                &terminate,
+                j.nodes.leader_of(r),
+                Some(j.comm.clone()),
+                &name,
+            ),
+            None => {
+                parallel::solver_rank::run(&p, &world, a.inject_failure, &terminate, 0, None, &name)
+            }
+        };
+        if let Err(e) = served {
+            say_error(&format!("{name}: {e}"));
             world.abort(e.exit_code());
         }
         return Ok(ExitCode::SUCCESS);
@@ -219,6 +259,13 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         }
     };
     let dir = dir.map_err(|e| fail(&world, e))?;
+    if let Some(j) = &job {
+        let m = parallel::leader::LeaderStart {
+            dir: dir.path.clone(),
+            resume: start.as_ref().map(|c| c.to_bytes()),
+        };
+        parallel::leader::send_starts(j, &world, &m);
+    }
     let mut record = Progress {
         status: Status::Running,
         profile: p.name.clone(),
@@ -246,6 +293,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         terminate: Some(terminate),
         trace: a.trace.clone(),
         rank_timeout: a.rank_timeout,
+        nodes: job.clone(),
     };
     match parallel::run(&p, &dir, &world, &opts) {
         Ok(o) if o.metrics.status == Status::Terminated => {

@@ -189,8 +189,12 @@ pub fn snapshot() -> BTreeMap<String, ThreadTimes> {
 /// One column of Table 2.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Column {
-    /// "Process 0 MT", "Process 0 ST1", "Process 2 MT", …
+    /// "Process 0 MT", "Process 0 ST1", "Process 2 MT", …; on several nodes each led by
+    /// its node: "Node 1: Process 2 MT".
     pub thread: String,
+    /// The node of the column's process, in a job on several nodes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub node: Option<usize>,
     pub main_loop_seconds: f64,
     /// Stage → % of this thread's main-loop time; "Other" included.
     pub percent: BTreeMap<String, f64>,
@@ -215,10 +219,12 @@ fn thread_order(name: &str) -> (u8, usize) {
     }
 }
 
-/// Build the table from each process's records (index = rank).
-pub fn table(per_rank: &[BTreeMap<String, ThreadTimes>]) -> Table {
+/// Build the table from each process's records (index = rank); `node_of` (each rank's
+/// node, in a job on several) groups the columns by node.
+pub fn table(per_rank: &[BTreeMap<String, ThreadTimes>], node_of: Option<&[usize]>) -> Table {
     let mut columns = Vec::new();
     for (rank, threads) in per_rank.iter().enumerate() {
+        let node = node_of.and_then(|n| n.get(rank).copied());
         let mut names: Vec<&String> = threads
             .keys()
             .filter(|t| threads[*t].contains_key(MAIN_LOOP))
@@ -244,7 +250,11 @@ pub fn table(per_rank: &[BTreeMap<String, ThreadTimes>]) -> Table {
                 .map(|(k, v)| (k.clone(), if total > 0.0 { 100.0 * v / total } else { 0.0 }))
                 .collect();
             columns.push(Column {
-                thread: format!("Process {rank} {name}"),
+                thread: match node {
+                    Some(n) => format!("Node {n}: Process {rank} {name}"),
+                    None => format!("Process {rank} {name}"),
+                },
+                node,
                 main_loop_seconds: total,
                 percent,
                 seconds,
@@ -352,7 +362,7 @@ mod tests {
         let mut only = BTreeMap::new();
         only.insert("ST7".to_string(), a.clone());
         only.insert("ST8".to_string(), b.clone());
-        let t = table(&[only]);
+        let t = table(&[only], None);
         assert_eq!(t.columns.len(), 2);
         for c in &t.columns {
             let total: f64 = c.percent.values().sum();
@@ -389,7 +399,7 @@ mod tests {
         assert!(a["Project Velocity (host)"] >= 0.03);
         let mut only = BTreeMap::new();
         only.insert("ST9".to_string(), a.clone());
-        let t = table(&[only]);
+        let t = table(&[only], None);
         let c = &t.columns[0];
         assert!(c.host_seconds["Project Velocity"] >= 0.03);
         assert!(

@@ -282,6 +282,14 @@ pub struct Metrics {
     /// Per worker (device backends): its device-to-device halo copies, with their GPU time
     /// from CUDA events and the bandwidth that gives (bytes / seconds).
     pub halo_copies: Option<Vec<HaloCopyFigures>>,
+    /// The nodes the job ran on: 1, or more (real ones, or `EISPH_PRETEND_NODES`' pretend
+    /// ones) (older: absent, read as 1).
+    #[serde(default = "one")]
+    pub nodes: usize,
+    /// Per worker with a neighbour on another node: the halos that crossed between nodes
+    /// over MPI (empty on one node).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub between_nodes: Vec<BetweenNodesFigures>,
     pub steady_state_reached: bool,
     pub dt: Vec<f64>,
     pub solver_iterations: Vec<u32>,
@@ -311,6 +319,23 @@ pub struct Metrics {
     /// to max |p| (empty where the pressure is the last stage's own).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub pressure_settle_changes: Vec<f64>,
+}
+
+fn one() -> usize {
+    1
+}
+
+/// What one worker's halos to and from other nodes' partitions moved over MPI.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BetweenNodesFigures {
+    pub partition: usize,
+    /// Halo messages sent to another node, and their data (bytes), in all and per step.
+    pub messages_sent: u64,
+    pub bytes_sent: u64,
+    pub bytes_sent_per_step: f64,
+    /// Seconds waited for halos from another node, in all and per step (s).
+    pub wait_seconds: f64,
+    pub wait_seconds_per_step: f64,
 }
 
 /// `metrics.json` read back: a finished run's [`Metrics`] (completed, or terminated with a

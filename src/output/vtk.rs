@@ -161,6 +161,11 @@ pub fn read_vtu(b: &[u8]) -> Result<Piece, String> {
     })
 }
 
+/// The file name (in `vtk/`) of partition `k`'s piece of step `step`.
+pub fn piece_name(step: u64, k: usize) -> String {
+    format!("step{step:07}_p{k}.vtu")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -12,9 +12,10 @@
 //! checkpoint) and [`Coordinator::finish`] (the ranks' records and every output file).
 
 use super::blowup::advice;
+use super::bridge;
 use super::exports::{self, StepIo};
-use super::plan::RunPlan;
-use super::protocol::{Command, Injection, Report, StartUp, control};
+use super::plan::{RunPlan, backend_of, layout};
+use super::protocol::{Command, Injection, Report, SignalTo, StartUp, control};
 use super::uses::Uses;
 use super::worker::{self, WorkerInput};
 use crate::backend::cuda::device::Gpu;
@@ -27,7 +28,7 @@ use crate::output::checkpoint::{self, Checkpoint};
 use crate::output::{self, Metrics, RunDir};
 use crate::parallel::halo;
 use crate::parallel::partition::Decomposition;
-use crate::profile::{Profile, ProfileError};
+use crate::profile::Profile;
 use crate::solver::{HypreLibrary, PpeSolver};
 
 use crossbeam_channel::{Receiver, Sender, unbounded};
@@ -59,6 +60,8 @@ pub struct RunOptions {
     /// The rank timeout's floor (s; `--rank-timeout`, default
     /// [`super::watch::DEFAULT_SECONDS`]).
     pub rank_timeout: Option<f64>,
+    /// The job's nodes and the communicator between them, where it has several.
+    pub nodes: Option<Arc<super::nodes::Job>>,
 }
 
 /// What a finished run returns.
@@ -82,19 +85,12 @@ pub fn run(
     }
 }
 
-/// Why a profile runs on the CPU backend only, if it does: what the CUDA kernels lack.
-fn cpu_only(p: &Profile) -> Option<&'static str> {
-    if matches!(p.case, crate::profile::Case::Manufactured { .. }) {
-        Some("the manufactured flow's body-force field runs on the CPU backend only")
-    } else if p.operators.wall_closure.uses_lines() {
-        Some("operators.wall_closure other than \"mirror\" runs on the CPU backend only")
-    } else if p.time.boundary_data == crate::profile::BoundaryData::Incremental {
-        Some("time.boundary_data = \"incremental\" runs on the CPU backend only")
-    } else if p.output.settle_pressure > 0 {
-        Some("output.settle_pressure runs on the CPU backend only")
-    } else {
-        None
-    }
+/// Where MT's commands to a worker go.
+pub(super) enum Recipient {
+    /// Its queue, in this process.
+    Queue(Sender<Command>),
+    /// Over MPI to its node's leader (`rank`).
+    Node { out: bridge::Out, rank: usize },
 }
 
 fn run_dim<const D: usize>(
@@ -105,23 +101,49 @@ fn run_dim<const D: usize>(
 ) -> Result<RunOutcome, RunError> {
     let t0 = Instant::now();
     let n = world.size() as usize;
-    let backend = match (opts.backend, cpu_only(p)) {
-        (BackendChoice::Cuda, Some(why)) => {
-            return Err(RunError::Usage(format!(
-                "--backend cuda: {why}; use --backend cpu"
-            )));
-        }
-        (BackendChoice::Auto, Some(_)) => BackendKind::Cpu,
-        _ => opts.backend.resolve()?,
-    };
+    let backend = backend_of(p, opts.backend)?;
     let plan = RunPlan::<D>::new(p, backend);
-    let lat = super::plan::lattice::<D>(p)?;
-    memory::checkpoint(stage::CREATE_PARTICLES, None);
-    let dec = Decomposition::new(&lat, 2.0 * p.h(), n)
-        .map_err(|e| RunError::Profile(ProfileError::new("partitions", e.0)))?;
-    let (cmd_tx, cmd_rx): (Vec<_>, Vec<_>) = (0..n).map(|_| unbounded::<Command>()).unzip();
+    let (lat, dec) = layout::<D>(p, n)?;
+    // This node's partitions; the others' are reached over MPI.
+    let job = opts.nodes.as_deref();
+    let mine = job.map_or(0..n, |j| j.nodes.ranks(0));
+    let (out, pending) = bridge::channel();
+    let leader_of = |k: usize| job.map_or(0, |j| j.nodes.leader_of(k));
+    let others = job.map(|_| halo::OtherNodes {
+        out: out.clone(),
+        leader_of: &leader_of,
+    });
+    let (links, halos) = halo::node_links(&dec, mine.clone(), opts.poison_halo, others);
+    let (cmd_tx, cmd_rx): (Vec<_>, Vec<_>) = mine.clone().map(|_| unbounded::<Command>()).unzip();
     let (rep_tx, rep_rx) = unbounded::<(usize, Report<D>)>();
-    let links = halo::links(&dec, opts.poison_halo);
+    let bridge = match job {
+        Some(j) => {
+            let routes = bridge::Routes::<D> {
+                reports: Some(rep_tx.clone()),
+                halos,
+                signals: true,
+                ..Default::default()
+            };
+            Some(bridge::Bridge::start(
+                j.comm.clone(),
+                (out.clone(), pending),
+                routes,
+            )?)
+        }
+        None => None,
+    };
+    let cmd: Vec<Recipient> = (0..n)
+        .map(
+            |k| match k.checked_sub(mine.start).and_then(|i| cmd_tx.get(i)) {
+                Some(tx) => Recipient::Queue(tx.clone()),
+                None => Recipient::Node {
+                    out: out.clone(),
+                    rank: leader_of(k),
+                },
+            },
+        )
+        .collect();
+    drop(cmd_tx);
     // Device memory sampled between the checkpoints (GPU 0, every process on it).
     let _sampler = match backend {
         BackendKind::Cuda => Gpu::context(0)
@@ -130,7 +152,12 @@ fn run_dim<const D: usize>(
         BackendKind::Cpu => None,
     };
     std::thread::scope(|s| -> Result<RunOutcome, RunError> {
-        for ((part, links), commands) in dec.parts.iter().cloned().zip(links).zip(cmd_rx) {
+        for ((part, links), commands) in dec.parts[mine.clone()]
+            .iter()
+            .cloned()
+            .zip(links)
+            .zip(cmd_rx)
+        {
             let input = WorkerInput {
                 profile: p,
                 plan,
@@ -160,8 +187,11 @@ fn run_dim<const D: usize>(
             opts,
             lat: &lat,
             dec: &dec,
-            cmd: cmd_tx,
+            cmd,
             reports: rep_rx,
+            mine: mine.clone(),
+            leaders: job.map_or(Vec::new(), |j| j.nodes.leaders()[1..].to_vec()),
+            out: out.clone(),
             t0,
             wall_before: opts.resume.as_ref().map_or(0.0, |c| c.wall_seconds),
             fixed: checkpoint::fixed_fields(p).to_string(),
@@ -170,7 +200,11 @@ fn run_dim<const D: usize>(
         let mut h = History::start(opts.resume.as_deref());
         let ready = std::mem::take(&mut started.ready);
         let end = c.main_loop(&mut solve, &mut h, ready)?;
-        c.finish(solve, h, started, end)
+        let done = c.finish(solve, h, started, end);
+        if let Some(b) = bridge {
+            b.close();
+        }
+        done
     })
 }
 
@@ -258,8 +292,14 @@ pub(super) struct Coordinator<'a, const D: usize> {
     pub(super) opts: &'a RunOptions,
     pub(super) lat: &'a Lattice<D>,
     pub(super) dec: &'a Decomposition,
-    pub(super) cmd: Vec<Sender<Command>>,
+    pub(super) cmd: Vec<Recipient>,
     pub(super) reports: Receiver<(usize, Report<D>)>,
+    /// This node's partitions (and solver ranks).
+    pub(super) mine: std::ops::Range<usize>,
+    /// The other nodes' leaders (world ranks).
+    pub(super) leaders: Vec<usize>,
+    /// The uplink to the other nodes (unused on one).
+    pub(super) out: bridge::Out,
     pub(super) t0: Instant,
     /// Wall time of the segments before this one (a resumed run's), for the checkpoints.
     pub(super) wall_before: f64,
@@ -273,11 +313,31 @@ impl<const D: usize> Coordinator<'_, D> {
     }
 
     pub(super) fn broadcast(&self, c: Command) -> Result<(), RunError> {
-        for (k, tx) in self.cmd.iter().enumerate() {
-            tx.send(c).map_err(|_| RunError::Worker {
-                partition: Some(k),
-                message: "stopped before the main thread's command".into(),
-            })?;
+        for (k, to) in self.cmd.iter().enumerate() {
+            let sent = match to {
+                Recipient::Queue(tx) => tx.send(c).is_ok(),
+                Recipient::Node { out, rank } => {
+                    let m = bridge::ToWorker {
+                        part: k,
+                        command: c,
+                    };
+                    out.send(*rank, bridge::tag::COMMAND, &m).is_ok()
+                }
+            };
+            if !sent {
+                return Err(RunError::Worker {
+                    partition: Some(k),
+                    message: "stopped before the main thread's command".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Send the other nodes' leaders an order.
+    pub(super) fn order_nodes(&self, c: bridge::NodeCommand) -> Result<(), RunError> {
+        for &rank in &self.leaders {
+            self.out.send(rank, bridge::tag::NODE, &c)?;
         }
         Ok(())
     }
@@ -287,7 +347,7 @@ impl<const D: usize> Coordinator<'_, D> {
         what: &str,
         take: impl FnMut(usize, Report<D>) -> Option<T>,
     ) -> Result<Vec<T>, RunError> {
-        gather(&self.reports, self.n(), what, take)
+        super::reports::gather(&self.reports, self.n(), what, take)
     }
 
     /// Start-up (Fig. 4 c–f): exports from every worker, handles to the solver ranks, the
@@ -299,12 +359,13 @@ impl<const D: usize> Coordinator<'_, D> {
             _ => None,
         })?;
         let mut controls = Vec::with_capacity(n);
-        for (k, (e, _)) in exported.iter().enumerate().skip(1) {
+        // This node's solver ranks; the other nodes' leaders start theirs.
+        for (k, (e, _)) in exported.iter().enumerate().take(self.mine.end).skip(1) {
             let ctl = SharedBuf::<u32>::new(control::LEN)?;
             let msg = StartUp {
                 exports: (**e).clone(),
                 control: ctl.export(),
-                leader_pid: std::process::id(),
+                signals: SignalTo::Process(std::process::id()),
                 metrics: self.dir.path.join("metrics.json"),
             };
             self.world
@@ -319,7 +380,8 @@ impl<const D: usize> Coordinator<'_, D> {
         let (lib, mut solver, io) =
             exports::open_solver(self.world, e0, gpu.as_deref(), &p.solver)?;
         // What this run uses, said once (and kept in metrics.json).
-        let uses = Uses::now(p, self.plan.backend, self.opts.backend, gpu.as_deref(), n);
+        let uses = Uses::now(p, self.plan.backend, self.opts.backend, gpu.as_deref(), n)
+            .on_nodes(self.opts.nodes.as_deref().map(|j| &j.nodes));
         eprintln!("eisph: {}", uses.line());
         // The AMG set-up comes after the workers free their exported rows (the paper's
         // Fig. 13 order), or before (`solver.free_exported = after_setup`). MT reads
@@ -374,6 +436,7 @@ impl<const D: usize> Coordinator<'_, D> {
                 owned,
                 watch: super::watch::Watch::new(
                     controls.clone(),
+                    1,
                     self.opts.terminate.clone(),
                     self.opts.rank_timeout,
                     Some(self.dir.path.join("metrics.json")),
@@ -482,6 +545,14 @@ impl<const D: usize> Coordinator<'_, D> {
         if self.p.output.vtk_interval_steps.is_none() || series.last().is_some_and(|e| e.0 == t) {
             return Ok(());
         }
+        // The other nodes' workers write their pieces through handles without the lock:
+        // listed in the manifest here, before they are written.
+        if !self.leaders.is_empty() {
+            for k in (0..self.n()).filter(|k| !self.mine.contains(k)) {
+                self.dir
+                    .record(&format!("vtk/{}", output::vtk::piece_name(step, k)))?;
+            }
+        }
         self.broadcast(Command::Vtk { step })?;
         let pieces = self.gather("the VTK pieces", |_, r| match r {
             Report::VtkWritten(f) => Some(f),
@@ -498,73 +569,6 @@ impl<const D: usize> Coordinator<'_, D> {
     }
 }
 
-/// Wait for one report of each worker, failing on the first `Failed`.
-pub(super) fn gather<const D: usize, T>(
-    reports: &Receiver<(usize, Report<D>)>,
-    n: usize,
-    what: &str,
-    mut take: impl FnMut(usize, Report<D>) -> Option<T>,
-) -> Result<Vec<T>, RunError> {
-    let mut out: Vec<Option<T>> = (0..n).map(|_| None).collect();
-    let mut got = 0;
-    while got < n {
-        let (k, r) = reports.recv().map_err(|_| RunError::Worker {
-            partition: None,
-            message: format!("every worker stopped while MT waited for {what}"),
-        })?;
-        if let Report::Failed {
-            message,
-            neighbour_stopped,
-        } = r
-        {
-            return Err(root_failure(reports, k, message, neighbour_stopped));
-        }
-        let v = take(k, r).ok_or_else(|| RunError::Worker {
-            partition: Some(k),
-            message: format!("sent an unexpected report while MT waited for {what}"),
-        })?;
-        if out[k].replace(v).is_some() {
-            return Err(RunError::Worker {
-                partition: Some(k),
-                message: format!("reported twice while MT waited for {what}"),
-            });
-        }
-        got += 1;
-    }
-    Ok(out.into_iter().flatten().collect())
-}
-
-/// The failure that explains a job's end: a worker that stopped because its neighbour did
-/// is only a consequence, so wait briefly for the report of one that failed on its own.
-fn root_failure<const D: usize>(
-    reports: &Receiver<(usize, Report<D>)>,
-    k: usize,
-    message: String,
-    neighbour_stopped: bool,
-) -> RunError {
-    let first = RunError::Worker {
-        partition: Some(k),
-        message,
-    };
-    if !neighbour_stopped {
-        return first;
-    }
-    let deadline = Instant::now() + std::time::Duration::from_secs(2);
-    while let Ok((j, r)) = reports.recv_deadline(deadline) {
-        if let Report::Failed {
-            message,
-            neighbour_stopped: false,
-        } = r
-        {
-            return RunError::Worker {
-                partition: Some(j),
-                message,
-            };
-        }
-    }
-    first
-}
-
 /// Ring solver rank k's control block with a command.
 pub(super) fn ring(ctl: &SharedBuf<u32>, command: u32, step: u64) {
     use std::sync::atomic::Ordering::Release;
@@ -573,124 +577,4 @@ pub(super) fn ring(ctl: &SharedBuf<u32>, command: u32, step: u64) {
     ctl.word(control::STEP_HI)
         .store((step >> 32) as u32, Release);
     Doorbell::of_buf(ctl).ring();
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::flows::Flow;
-    use crate::output::Errors;
-
-    /// Relative L2 errors over the fluid at time t.
-    fn errors<const D: usize>(
-        lat: &Lattice<D>,
-        flow: &Flow,
-        u: &[Vec<f64>; D],
-        p: &[f64],
-        t: f64,
-    ) -> Option<Errors> {
-        if !flow.has_exact() {
-            return None;
-        }
-        let fluid: Vec<usize> = (0..lat.len())
-            .filter(|&i| lat.kind[i] == crate::lattice::Kind::Fluid)
-            .collect();
-        let exact: Vec<([f64; D], f64)> = fluid
-            .iter()
-            .map(|&i| flow.exact::<D>(&lat.x(i), t).expect("analytic case"))
-            .collect();
-        let (mut eu, mut nu) = (0.0, 0.0);
-        for (k, &i) in fluid.iter().enumerate() {
-            for a in 0..D {
-                eu += (u[a][i] - exact[k].0[a]).powi(2);
-                nu += exact[k].0[a].powi(2);
-            }
-        }
-        let m = fluid.len() as f64;
-        let (mp, me) = (
-            fluid.iter().map(|&i| p[i]).sum::<f64>() / m,
-            exact.iter().map(|e| e.1).sum::<f64>() / m,
-        );
-        let (mut ep, mut np, mut ea, mut na) = (0.0, 0.0, 0.0, 0.0);
-        for (k, &i) in fluid.iter().enumerate() {
-            ep += ((p[i] - mp) - (exact[k].1 - me)).powi(2);
-            np += (exact[k].1 - me).powi(2);
-            ea += (p[i] - exact[k].1).powi(2);
-            na += exact[k].1.powi(2);
-        }
-        Some(Errors {
-            velocity_l2: (eu / nu).sqrt(),
-            pressure_l2: (ep / np).sqrt(),
-            pressure_l2_absolute: flow.pressure_is_absolute().then(|| (ea / na).sqrt()),
-            velocity_linf: None,
-            pressure_linf: None,
-            velocity_linf_near_wall: None,
-            pressure_linf_near_wall: None,
-        })
-    }
-
-    /// The error norms from the backend's partial sums are the norms computed over the
-    /// lattice's fluid at once (the host formula, kept here as the oracle). Partitions'
-    /// sums add: tests/partitions.rs compares the errors of N = 1, 2, 4.
-    #[test]
-    fn error_sums_give_the_host_norms() {
-        use crate::backend::Backend;
-        use crate::backend::cpu::CpuBackend;
-        use crate::bc::Boundaries;
-        let flow = crate::test_support::tg_flow();
-        crate::test_support::with_grid_sph(0.05, 2f64.sqrt(), |lat, sph| {
-            let bnd = Boundaries::new(&flow, lat);
-            let ppe = crate::ppe::Ppe::assemble(sph, &bnd, &flow, None, None);
-            let (mut u, mut p) = flow.initial_fields(lat);
-            // A perturbed state, so that the errors are not zero.
-            for i in 0..lat.len() {
-                u[0][i] *= 1.0 + 0.01 * (i % 7) as f64;
-                p[i] += 1e-3 * (i % 5) as f64;
-            }
-            let t = 0.05;
-            let host = errors(lat, &flow, &u, &p, t).unwrap();
-            // Two passes, as the coordinator takes them: the means, then the sums about them.
-            let two_pass = |be: &mut CpuBackend<'_, 2, Vec<f64>>| {
-                let s = be.error_sums(t, [0.0; 2]).unwrap();
-                let shift = [s[4] / s[6], s[5] / s[6]];
-                let s = be.error_sums(t, shift).unwrap();
-                output::errors_from_sums(&s, shift, flow.pressure_is_absolute())
-            };
-            let backend = |u: [Vec<f64>; 2], p: Vec<f64>| {
-                CpuBackend::new(sph, &bnd, flow, &ppe, [0.0; 2], u, p, vec![0.0; lat.len()])
-            };
-            let mut be = backend(u.clone(), p.clone());
-            let e = two_pass(&mut be);
-            assert!(host.velocity_l2 > 1e-4 && host.pressure_l2 > 1e-4);
-            assert!((e.velocity_l2 - host.velocity_l2).abs() < 1e-12 * host.velocity_l2);
-            assert!((e.pressure_l2 - host.pressure_l2).abs() < 1e-12 * host.pressure_l2);
-            let (a, b) = (
-                e.pressure_l2_absolute.unwrap(),
-                host.pressure_l2_absolute.unwrap(),
-            );
-            assert!((a - b).abs() < 1e-12 * b && a != e.pressure_l2);
-            // A pressure 1e3 above the exact one's constant, its error 1e-8: about zero the
-            // sums lose every digit (Σd² − m d̄² is rounding), about the means they do not.
-            let exact_p: Vec<f64> = (0..lat.len())
-                .map(|i| flow.exact::<2>(&lat.x(i), t).map_or(0.0, |e| e.1))
-                .collect();
-            let near: Vec<f64> = (0..lat.len())
-                .map(|i| exact_p[i] + 1e3 + 1e-8 * ((i % 5) as f64 - 2.0))
-                .collect();
-            let host = errors(lat, &flow, &u, &near, t).unwrap();
-            let mut be = backend(u, near);
-            let one = be.error_sums(t, [0.0; 2]).unwrap();
-            let one = output::errors_from_sums(&one, [0.0; 2], false).pressure_l2;
-            let two = two_pass(&mut be).pressure_l2;
-            assert!(host.pressure_l2 > 1e-9, "{}", host.pressure_l2);
-            assert!(
-                (two - host.pressure_l2).abs() < 1e-3 * host.pressure_l2,
-                "{two}"
-            );
-            assert!(
-                (one - host.pressure_l2).abs() > 0.1 * host.pressure_l2,
-                "{one}"
-            );
-        });
-    }
 }

@@ -29,21 +29,32 @@ impl<const D: usize> Coordinator<'_, D> {
         for ctl in solve.controls.iter() {
             ring(ctl, control::STOP, h.step);
         }
+        self.order_nodes(super::bridge::NodeCommand::Stop { step: h.step })?;
         drop(solve.io.take());
-        // Table 2 and the memory checkpoints: this process's records, then every rank's.
+        // Table 2 and the memory checkpoints: this process's records, then every rank's
+        // (the other nodes' leaders send theirs once their workers have stopped).
         let mut per_rank = vec![BTreeMap::new(); n];
-        let mut mem = Vec::with_capacity(n);
+        let mut mem: Vec<_> = (0..n)
+            .map(|k| memory::RankMemory::now(k, Vec::new()))
+            .collect();
         let mut events = vec![Vec::new(); n];
-        mem.push(memory::RankMemory::now(0, Vec::new()));
-        for (k, slot) in per_rank.iter_mut().enumerate().skip(1) {
+        let receive = |k: usize,
+                       per_rank: &mut Vec<BTreeMap<_, _>>,
+                       mem: &mut Vec<memory::RankMemory>,
+                       events: &mut Vec<Vec<_>>|
+         -> Result<(), RunError> {
             let (bytes, _) = self.world.process_at_rank(k as i32).receive_vec::<u8>();
             let r: super::solver_rank::RankRecords =
                 serde_json::from_slice(&bytes).map_err(|e| {
                     RunError::Internal(format!("rank {k} sent unreadable records: {e}"))
                 })?;
-            *slot = r.timing;
-            mem.push(r.memory);
+            per_rank[k] = r.timing;
+            mem[k] = r.memory;
             events[k] = r.events;
+            Ok(())
+        };
+        for k in (1..n).filter(|k| !self.leaders.contains(k)) {
+            receive(k, &mut per_rank, &mut mem, &mut events)?;
         }
         // The fields, in global numbering: the cores in partition order.
         let (u, pr) = self.gather_fields(false)?;
@@ -83,9 +94,13 @@ impl<const D: usize> Coordinator<'_, D> {
             Report::Done {
                 halo_wait_seconds,
                 halo_copies,
-            } => Some((halo_wait_seconds, halo_copies)),
+                between_nodes,
+            } => Some((halo_wait_seconds, halo_copies, between_nodes)),
             _ => None,
         })?;
+        for &k in &self.leaders {
+            receive(k, &mut per_rank, &mut mem, &mut events)?;
+        }
         let halo_copies: Option<Vec<output::HaloCopyFigures>> = done
             .iter()
             .map(|d| {
@@ -111,7 +126,8 @@ impl<const D: usize> Coordinator<'_, D> {
         dir.write_json("memory.json", &mem)?;
         dir.write("memory.md", memory::markdown(&mem).as_bytes())?;
         dir.write("memory.svg", memory::svg(&mem).as_bytes())?;
-        let table = trace::table(&per_rank);
+        let nodes = self.opts.nodes.as_deref().map(|j| &j.nodes.node_of[..]);
+        let table = trace::table(&per_rank, nodes);
         dir.write_json("timing.json", &table)?;
         dir.write("timing.md", trace::markdown(&table).as_bytes())?;
         let cavity = matches!(p.case, Case::LidDrivenCavity { .. });
@@ -170,6 +186,24 @@ impl<const D: usize> Coordinator<'_, D> {
             main_loop_seconds: end.main_loop_seconds,
             halo_wait_seconds: done.iter().map(|d| d.0).collect(),
             halo_copies,
+            nodes: self.leaders.len() + 1,
+            between_nodes: done
+                .iter()
+                .enumerate()
+                .filter(|(_, d)| d.2.messages_sent > 0)
+                .map(|(k, d)| {
+                    let from = self.opts.resume.as_ref().map_or(0, |c| c.step);
+                    let per = |x: f64| x / h.step.saturating_sub(from).max(1) as f64;
+                    output::BetweenNodesFigures {
+                        partition: k,
+                        messages_sent: d.2.messages_sent,
+                        bytes_sent: d.2.bytes_sent,
+                        bytes_sent_per_step: per(d.2.bytes_sent as f64),
+                        wait_seconds: d.2.wait_seconds,
+                        wait_seconds_per_step: per(d.2.wait_seconds),
+                    }
+                })
+                .collect(),
             steady_state_reached: end.steady,
             dt: h.dts,
             solver_iterations: h.its,
@@ -221,5 +255,126 @@ impl<const D: usize> Coordinator<'_, D> {
                 .write(&format!("lines/{}", f.name), f.csv.as_bytes())?;
         }
         Ok(references)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flows::Flow;
+    use crate::lattice::Lattice;
+    use crate::output::Errors;
+
+    /// Relative L2 errors over the fluid at time t.
+    fn errors<const D: usize>(
+        lat: &Lattice<D>,
+        flow: &Flow,
+        u: &[Vec<f64>; D],
+        p: &[f64],
+        t: f64,
+    ) -> Option<Errors> {
+        if !flow.has_exact() {
+            return None;
+        }
+        let fluid: Vec<usize> = (0..lat.len())
+            .filter(|&i| lat.kind[i] == crate::lattice::Kind::Fluid)
+            .collect();
+        let exact: Vec<([f64; D], f64)> = fluid
+            .iter()
+            .map(|&i| flow.exact::<D>(&lat.x(i), t).expect("analytic case"))
+            .collect();
+        let (mut eu, mut nu) = (0.0, 0.0);
+        for (k, &i) in fluid.iter().enumerate() {
+            for a in 0..D {
+                eu += (u[a][i] - exact[k].0[a]).powi(2);
+                nu += exact[k].0[a].powi(2);
+            }
+        }
+        let m = fluid.len() as f64;
+        let (mp, me) = (
+            fluid.iter().map(|&i| p[i]).sum::<f64>() / m,
+            exact.iter().map(|e| e.1).sum::<f64>() / m,
+        );
+        let (mut ep, mut np, mut ea, mut na) = (0.0, 0.0, 0.0, 0.0);
+        for (k, &i) in fluid.iter().enumerate() {
+            ep += ((p[i] - mp) - (exact[k].1 - me)).powi(2);
+            np += (exact[k].1 - me).powi(2);
+            ea += (p[i] - exact[k].1).powi(2);
+            na += exact[k].1.powi(2);
+        }
+        Some(Errors {
+            velocity_l2: (eu / nu).sqrt(),
+            pressure_l2: (ep / np).sqrt(),
+            pressure_l2_absolute: flow.pressure_is_absolute().then(|| (ea / na).sqrt()),
+            velocity_linf: None,
+            pressure_linf: None,
+            velocity_linf_near_wall: None,
+            pressure_linf_near_wall: None,
+        })
+    }
+
+    /// The error norms from the backend's partial sums are the norms computed over the
+    /// lattice's fluid at once (the host formula, kept here as the oracle). Partitions'
+    /// sums add: tests/partitions.rs compares the errors of N = 1, 2, 4.
+    #[test]
+    fn error_sums_give_the_host_norms() {
+        use crate::backend::Backend;
+        use crate::backend::cpu::CpuBackend;
+        use crate::bc::Boundaries;
+        let flow = crate::test_support::tg_flow();
+        crate::test_support::with_grid_sph(0.05, 2f64.sqrt(), |lat, sph| {
+            let bnd = Boundaries::new(&flow, lat);
+            let ppe = crate::ppe::Ppe::assemble(sph, &bnd, &flow, None, None);
+            let (mut u, mut p) = flow.initial_fields(lat);
+            // A perturbed state, so that the errors are not zero.
+            for i in 0..lat.len() {
+                u[0][i] *= 1.0 + 0.01 * (i % 7) as f64;
+                p[i] += 1e-3 * (i % 5) as f64;
+            }
+            let t = 0.05;
+            let host = errors(lat, &flow, &u, &p, t).unwrap();
+            // Two passes, as the coordinator takes them: the means, then the sums about them.
+            let two_pass = |be: &mut CpuBackend<'_, 2, Vec<f64>>| {
+                let s = be.error_sums(t, [0.0; 2]).unwrap();
+                let shift = [s[4] / s[6], s[5] / s[6]];
+                let s = be.error_sums(t, shift).unwrap();
+                output::errors_from_sums(&s, shift, flow.pressure_is_absolute())
+            };
+            let backend = |u: [Vec<f64>; 2], p: Vec<f64>| {
+                CpuBackend::new(sph, &bnd, flow, &ppe, [0.0; 2], u, p, vec![0.0; lat.len()])
+            };
+            let mut be = backend(u.clone(), p.clone());
+            let e = two_pass(&mut be);
+            assert!(host.velocity_l2 > 1e-4 && host.pressure_l2 > 1e-4);
+            assert!((e.velocity_l2 - host.velocity_l2).abs() < 1e-12 * host.velocity_l2);
+            assert!((e.pressure_l2 - host.pressure_l2).abs() < 1e-12 * host.pressure_l2);
+            let (a, b) = (
+                e.pressure_l2_absolute.unwrap(),
+                host.pressure_l2_absolute.unwrap(),
+            );
+            assert!((a - b).abs() < 1e-12 * b && a != e.pressure_l2);
+            // A pressure 1e3 above the exact one's constant, its error 1e-8: about zero the
+            // sums lose every digit (Σd² − m d̄² is rounding), about the means they do not.
+            let exact_p: Vec<f64> = (0..lat.len())
+                .map(|i| flow.exact::<2>(&lat.x(i), t).map_or(0.0, |e| e.1))
+                .collect();
+            let near: Vec<f64> = (0..lat.len())
+                .map(|i| exact_p[i] + 1e3 + 1e-8 * ((i % 5) as f64 - 2.0))
+                .collect();
+            let host = errors(lat, &flow, &u, &near, t).unwrap();
+            let mut be = backend(u, near);
+            let one = be.error_sums(t, [0.0; 2]).unwrap();
+            let one = output::errors_from_sums(&one, [0.0; 2], false).pressure_l2;
+            let two = two_pass(&mut be).pressure_l2;
+            assert!(host.pressure_l2 > 1e-9, "{}", host.pressure_l2);
+            assert!(
+                (two - host.pressure_l2).abs() < 1e-3 * host.pressure_l2,
+                "{two}"
+            );
+            assert!(
+                (one - host.pressure_l2).abs() > 0.1 * host.pressure_l2,
+                "{one}"
+            );
+        });
     }
 }

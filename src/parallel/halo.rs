@@ -19,24 +19,20 @@
 //! Written with plain channels (one per direction and neighbour, bounded to two messages)
 //! rather than a shared-buffer scheme: the copy out is a few planes of particles per step,
 //! and it keeps the exchange free of `unsafe`.
+//!
+//! A neighbour on another node is reached over MPI ([`super::bridge`]): the message is
+//! packed on the host (a device backend's halo is staged through it) and sent by the
+//! node's uplink; the neighbour's downlink puts it into the receiver's queue, so that
+//! steps 1–4 are the same on either side.
 
 use crate::backend::{Backend, HaloField};
+use crate::parallel::bridge::{HaloWire, Out, tag};
 use crate::parallel::partition::{Decomposition, Part};
-use crossbeam_channel::{Receiver, Select, Sender, bounded};
+pub use crate::parallel::protocol::{BetweenNodes, HaloMsg};
+use crossbeam_channel::{Receiver, Select, Sender, bounded, unbounded};
+use std::collections::HashMap;
 use std::ops::Range;
 use std::time::{Duration, Instant};
-
-/// One halo message: a field's values at the rows the receiver's halo mirrors; `field`
-/// `None` is the start-up message with the positions.
-#[derive(Debug)]
-pub struct HaloMsg {
-    pub field: Option<HaloField>,
-    pub step: u64,
-    pub data: Vec<f64>,
-    /// On a device backend: where the values lie, for a device-to-device copy (`data`
-    /// is then empty).
-    pub device: Option<crate::backend::DeviceSource>,
-}
 
 /// Why an exchange failed.
 #[derive(Debug, thiserror::Error)]
@@ -62,9 +58,17 @@ pub enum HaloError {
     Backend(#[from] crate::backend::BackendError),
 }
 
+/// Where my halo of a neighbour goes.
+enum To {
+    /// Its queue, in this process.
+    Queue(Sender<HaloMsg>),
+    /// Its node's leader (`rank`), over MPI.
+    Node { out: Out, rank: usize },
+}
+
 struct Side {
     neighbour: usize,
-    to: Sender<HaloMsg>,
+    to: To,
     from: Receiver<HaloMsg>,
     /// My core rows that form the neighbour's halo.
     send: Range<usize>,
@@ -74,14 +78,39 @@ struct Side {
 
 /// A worker's two links (left, right).
 pub struct Links {
+    /// My partition.
+    index: usize,
     sides: Vec<Side>,
     pub poison: bool,
     /// Time spent waiting for a neighbour's message in [`Links::receive`].
     pub waited: Duration,
+    /// What crossed to and from other nodes.
+    pub between: BetweenNodes,
 }
 
-/// The links of every partition, in partition order.
+/// The partitions' neighbours on other nodes: how to reach them.
+pub struct OtherNodes<'a> {
+    pub out: Out,
+    /// The world rank of the leader holding partition k.
+    pub leader_of: &'a dyn Fn(usize) -> usize,
+}
+
+/// The queues of the halos that come from other nodes, by (to, from) partition.
+pub type FromOtherNodes = HashMap<(usize, usize), Sender<HaloMsg>>;
+
+/// The links of every partition, in partition order (one node).
 pub fn links(d: &Decomposition, poison: bool) -> Vec<Links> {
+    node_links(d, 0..d.parts.len(), poison, None).0
+}
+
+/// The links of this node's partitions `mine`, in partition order, and the queues the
+/// downlink fills with the halos of the neighbours on other nodes, by (to, from).
+pub fn node_links(
+    d: &Decomposition,
+    mine: Range<usize>,
+    poison: bool,
+    others: Option<OtherNodes<'_>>,
+) -> (Vec<Links>, FromOtherNodes) {
     let n = d.parts.len();
     // chan[k][0]: to k from its left neighbour; chan[k][1]: to k from its right neighbour.
     let mut tx: Vec<[Option<Sender<HaloMsg>>; 2]> = (0..n).map(|_| [None, None]).collect();
@@ -93,7 +122,7 @@ pub fn links(d: &Decomposition, poison: bool) -> Vec<Links> {
             rx[k][s] = Some(r);
         }
     }
-    let side = |me: &Part, other: &Part, to: Sender<HaloMsg>, from: Receiver<HaloMsg>| Side {
+    let side = |me: &Part, other: &Part, to: To, from: Receiver<HaloMsg>| Side {
         neighbour: other.index,
         to,
         from,
@@ -104,28 +133,53 @@ pub fn links(d: &Decomposition, poison: bool) -> Vec<Links> {
             me.right_local()
         },
     };
-    let mut out = Vec::with_capacity(n);
-    for k in 0..n {
+    let mut remote = HashMap::new();
+    // A neighbour j of k on another node: k sends to j's leader, and the downlink fills
+    // k's queue from j (unbounded: the downlink never waits for a worker).
+    let mut across = |k: usize, j: usize| -> (To, Receiver<HaloMsg>) {
+        let o = others
+            .as_ref()
+            .expect("a neighbour outside this node has a node");
+        let (t, r) = unbounded();
+        remote.insert((k, j), t);
+        let to = To::Node {
+            out: o.out.clone(),
+            rank: (o.leader_of)(j),
+        };
+        (to, r)
+    };
+    let mut out = Vec::with_capacity(mine.len());
+    for k in mine.clone() {
         let me = &d.parts[k];
         let mut sides = Vec::new();
         if k > 0 {
             // I send to k−1's "from right" queue and read my "from left" one.
-            let to = tx[k - 1][1].clone().expect("made above");
-            let from = rx[k][0].take().expect("made above");
+            let (to, from) = if mine.contains(&(k - 1)) {
+                let to = To::Queue(tx[k - 1][1].clone().expect("made above"));
+                (to, rx[k][0].take().expect("made above"))
+            } else {
+                across(k, k - 1)
+            };
             sides.push(side(me, &d.parts[k - 1], to, from));
         }
         if k + 1 < n {
-            let to = tx[k + 1][0].clone().expect("made above");
-            let from = rx[k][1].take().expect("made above");
+            let (to, from) = if mine.contains(&(k + 1)) {
+                let to = To::Queue(tx[k + 1][0].clone().expect("made above"));
+                (to, rx[k][1].take().expect("made above"))
+            } else {
+                across(k, k + 1)
+            };
             sides.push(side(me, &d.parts[k + 1], to, from));
         }
         out.push(Links {
+            index: k,
             sides,
             poison,
             waited: Duration::ZERO,
+            between: BetweenNodes::default(),
         });
     }
-    out
+    (out, remote)
 }
 
 impl Links {
@@ -148,13 +202,18 @@ impl Links {
     /// Post my halo of `f` to each neighbour ("my halo is ready"): on a device backend
     /// where it lies (the neighbour copies it device to device), else a packed copy.
     pub fn post<const D: usize, B: Backend<D>>(
-        &self,
+        &mut self,
         be: &mut B,
         f: HaloField,
         step: u64,
     ) -> Result<(), HaloError> {
-        self.post_with(Some(f), step, f.width(D), |r, out| {
-            let dev = be.post_device(f, r.clone())?;
+        self.post_with(Some(f), step, f.width(D), |r, out, host| {
+            // A halo for another node is packed on the host (staged, on a device).
+            let dev = if host {
+                None
+            } else {
+                be.post_device(f, r.clone())?
+            };
             if dev.is_none() {
                 be.pack(f, r, out)?;
             }
@@ -162,30 +221,52 @@ impl Links {
         })
     }
 
+    /// Post to each side what `pack` makes of my rows for it (`host`: the side is on
+    /// another node, so the data must be on the host).
     fn post_with(
-        &self,
+        &mut self,
         f: Option<HaloField>,
         step: u64,
         width: usize,
         mut pack: impl FnMut(
             Range<usize>,
             &mut Vec<f64>,
+            bool,
         ) -> Result<Option<crate::backend::DeviceSource>, HaloError>,
     ) -> Result<(), HaloError> {
+        let me = self.index;
         for s in &self.sides {
             let mut data = Vec::with_capacity(s.send.len() * width);
-            let device = pack(s.send.clone(), &mut data)?;
-            s.to.send(HaloMsg {
-                field: f,
-                step,
-                data,
-                device,
-            })
-            .map_err(|_| HaloError::Disconnected {
+            let gone = || HaloError::Disconnected {
                 from: s.neighbour,
                 field: f,
                 step,
-            })?;
+            };
+            match &s.to {
+                To::Queue(q) => {
+                    let device = pack(s.send.clone(), &mut data, false)?;
+                    q.send(HaloMsg {
+                        field: f,
+                        step,
+                        data,
+                        device,
+                    })
+                    .map_err(|_| gone())?;
+                }
+                To::Node { out, rank } => {
+                    pack(s.send.clone(), &mut data, true)?;
+                    self.between.messages_sent += 1;
+                    self.between.bytes_sent += 8 * data.len() as u64;
+                    let m = HaloWire {
+                        to: s.neighbour,
+                        from: me,
+                        field: f,
+                        step,
+                        data,
+                    };
+                    out.send(*rank, tag::HALO, &m).map_err(|_| gone())?;
+                }
+            }
         }
         Ok(())
     }
@@ -203,7 +284,7 @@ impl Links {
         }
         {
             let pos = &lat.pos;
-            self.post_with(None, 0, D, |r, out| {
+            self.post_with(None, 0, D, |r, out, _| {
                 for c in pos.iter() {
                     out.extend_from_slice(&c[r.clone()]);
                 }
@@ -250,9 +331,13 @@ impl Links {
             }
             let t0 = Instant::now();
             let op = sel.select();
-            self.waited += t0.elapsed();
+            let waited = t0.elapsed();
+            self.waited += waited;
             let i = pending[op.index()];
             let s = &self.sides[i];
+            if matches!(s.to, To::Node { .. }) {
+                self.between.wait_seconds += waited.as_secs_f64();
+            }
             let msg = op.recv(&s.from).map_err(|_| HaloError::Disconnected {
                 from: s.neighbour,
                 field: f,

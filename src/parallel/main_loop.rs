@@ -277,6 +277,8 @@ impl<const D: usize> Coordinator<'_, D> {
         }
         let info = {
             let _s = info_span!(stage::SOLVE_PPE).entered();
+            self.order_nodes(super::bridge::NodeCommand::Solve { step })
+                .map_err(plain)?;
             for ctl in solve.controls.iter() {
                 ring(ctl, control::SOLVE, step);
             }

@@ -4,17 +4,20 @@
 //! them.
 
 pub mod blowup;
+pub mod bridge;
 pub mod coordinator;
 pub mod exports;
 mod finish;
 pub mod guess;
 pub mod halo;
 mod handoff;
+pub mod leader;
 mod main_loop;
 pub mod nodes;
 pub mod partition;
 pub mod plan;
 pub mod protocol;
+mod reports;
 pub mod solver_rank;
 pub mod split;
 pub mod uses;

@@ -1,10 +1,11 @@
 //! Which ranks of the job share a node: `MPI_Comm_split_type(MPI_COMM_TYPE_SHARED)`, each
 //! node's lowest rank its leader, the nodes numbered in the order of their leaders.
 //!
-//! eisph runs on one node (rank 0's workers hold every partition; the solver ranks open
-//! rank 0's buffers through shared memory or CUDA IPC, and forward signals to rank 0 by
-//! its process id), so a job whose ranks span nodes is refused at start-up with the ranks
-//! and hosts named, instead of failing later on a mapping another host cannot open.
+//! Each node's leader holds the partitions of its node's ranks (a run of contiguous slabs
+//! of the global decomposition) on its worker threads and hands its node's solver ranks
+//! their handles; rank 0, the leader of node 0, keeps the time loop. What crosses between
+//! nodes goes over MPI ([`super::bridge`]), which needs `MPI_THREAD_MULTIPLE`: a job on
+//! several nodes whose MPI does not give it is refused at start-up, with the nodes named.
 //!
 //! [`PRETEND_NODES`] is a testing aid: `EISPH_PRETEND_NODES=k` splits the job's ranks into
 //! k pretend nodes of contiguous ranks (as a host file with k hosts would), so that what
@@ -13,6 +14,14 @@
 use crate::error::RunError;
 use mpi::collective::{CommunicatorCollectives, Root};
 use mpi::topology::{Communicator, SimpleCommunicator};
+use std::sync::Arc;
+
+/// A job on several nodes: its nodes, and the communicator of what crosses between them.
+#[derive(Debug)]
+pub struct Job {
+    pub nodes: Nodes,
+    pub comm: Arc<super::bridge::Comm>,
+}
 
 /// The environment variable that splits one host into pretend nodes (a testing aid).
 pub const PRETEND_NODES: &str = "EISPH_PRETEND_NODES";
@@ -118,11 +127,23 @@ impl Nodes {
         first..last + 1
     }
 
-    /// The refusal of a job on more than one node: eisph runs on one. None on one node.
-    pub fn refuse_several(&self) -> Option<RunError> {
-        if self.count() <= 1 {
-            return None;
-        }
+    /// The world rank of the leader of partition (rank) k's node.
+    pub fn leader_of(&self, k: usize) -> usize {
+        self.ranks(self.node_of[k]).start
+    }
+
+    /// Each node's leader, in node order.
+    pub fn leaders(&self) -> Vec<usize> {
+        (0..self.count()).map(|n| self.ranks(n).start).collect()
+    }
+
+    /// Whether `rank` leads its node.
+    pub fn is_leader(&self, rank: usize) -> bool {
+        self.leader_of(rank) == rank
+    }
+
+    /// The nodes, as the start-up line says them: "2 nodes (ranks 0–1 on a; 2–3 on b)".
+    pub fn describe(&self) -> String {
         let list = (0..self.count())
             .map(|n| {
                 let r = self.ranks(n);
@@ -139,17 +160,26 @@ impl Nodes {
             .collect::<Vec<_>>()
             .join("; ");
         let how = if self.pretend {
-            format!("; pretend nodes, as {PRETEND_NODES} asks")
+            format!(", pretend nodes as {PRETEND_NODES} asks")
         } else {
             String::new()
         };
+        format!("{} nodes ({list}{how})", self.count())
+    }
+
+    /// The refusal of a job on several nodes whose MPI does not let several threads call
+    /// it (`threading`: the level MPI gave); None on one node or where it does.
+    pub fn refuse_several(&self, threading: mpi::Threading) -> Option<RunError> {
+        if self.count() <= 1 || threading == mpi::Threading::Multiple {
+            return None;
+        }
         Some(RunError::Usage(format!(
-            "this job's {} ranks are on {} nodes ({list}{how}), and eisph runs on one node: \
-             its solver ranks open rank 0's buffers through shared memory or CUDA IPC \
-             (docs/architecture.md, Beyond one node); start every rank on one host, e.g. \
-             `mpirun --host HOST:{} …` or SLURM's `srun --nodes=1`",
+            "this job's {} ranks are on {}, and MPI gave the thread level {threading:?}: \
+             between nodes eisph's threads send and receive over MPI themselves, which needs \
+             MPI_THREAD_MULTIPLE (an Open MPI built with it, as Debian's and Ubuntu's are); \
+             or start every rank on one host, e.g. `mpirun --host HOST:{} …`",
             self.node_of.len(),
-            self.count(),
+            self.describe(),
             self.node_of.len()
         )))
     }
@@ -189,14 +219,20 @@ mod tests {
         let n = Nodes::from_leaders(&[0, 0, 2, 2, 0]);
         assert_eq!(n.node_of, vec![0, 0, 1, 1, 0]);
         assert_eq!(n.ranks(0), 0..5);
-        assert!(Nodes::from_leaders(&[0, 0, 0]).refuse_several().is_none());
+        let single = Nodes::from_leaders(&[0, 0, 0]);
+        assert!(single.refuse_several(mpi::Threading::Funneled).is_none());
+        let n = Nodes::pretend(5, 2);
+        assert_eq!(n.leaders(), vec![0, 3]);
+        assert_eq!((n.leader_of(2), n.leader_of(4)), (0, 3));
+        assert!(n.is_leader(3) && !n.is_leader(4));
     }
 
     #[test]
-    fn several_nodes_are_refused_with_the_ranks_and_hosts_named() {
+    fn several_nodes_without_thread_multiple_are_refused_with_the_nodes_named() {
         let mut n = Nodes::from_leaders(&[0, 0, 2, 2]);
         n.hosts = vec!["a".into(), "b".into()];
-        let e = n.refuse_several().unwrap();
+        assert!(n.refuse_several(mpi::Threading::Multiple).is_none());
+        let e = n.refuse_several(mpi::Threading::Serialized).unwrap();
         assert_eq!(e.exit_code(), 2);
         let t = e.to_string();
         assert!(t.contains("4 ranks are on 2 nodes"), "{t}");
@@ -204,7 +240,8 @@ mod tests {
             t.contains("node 0: ranks 0–1 on a; node 1: ranks 2–3 on b"),
             "{t}"
         );
-        let t = Nodes::pretend(3, 3).refuse_several().unwrap().to_string();
+        assert!(t.contains("MPI_THREAD_MULTIPLE"), "{t}");
+        let t = Nodes::pretend(3, 3).describe();
         assert!(
             t.contains("node 2: rank 2") && t.contains(PRETEND_NODES),
             "{t}"

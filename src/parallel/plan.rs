@@ -4,11 +4,11 @@
 //! workers and the coordinator take together (the SPH state parked, the matrix lent).
 //! The coordinator and the workers read it; neither asks the other.
 
-use crate::backend::BackendKind;
+use crate::backend::{BackendChoice, BackendKind};
 use crate::error::RunError;
 use crate::flows::Flow;
 use crate::lattice::Lattice;
-use crate::measure::stage;
+use crate::measure::{memory, stage};
 use crate::neighbours::Neighbours;
 use crate::operators::Sph;
 use crate::output::ParticleCounts;
@@ -246,4 +246,42 @@ pub fn resolve_profile(p: &Profile, backend: BackendKind) -> Result<Profile, Run
         q.solver.tolerance = crate::profile::Tolerance::Relative(a.tolerance);
     }
     Ok(q)
+}
+
+/// Why a profile runs on the CPU backend only, if it does: what the CUDA kernels lack.
+pub(super) fn cpu_only(p: &Profile) -> Option<&'static str> {
+    if matches!(p.case, crate::profile::Case::Manufactured { .. }) {
+        Some("the manufactured flow's body-force field runs on the CPU backend only")
+    } else if p.operators.wall_closure.uses_lines() {
+        Some("operators.wall_closure other than \"mirror\" runs on the CPU backend only")
+    } else if p.time.boundary_data == crate::profile::BoundaryData::Incremental {
+        Some("time.boundary_data = \"incremental\" runs on the CPU backend only")
+    } else if p.output.settle_pressure > 0 {
+        Some("output.settle_pressure runs on the CPU backend only")
+    } else {
+        None
+    }
+}
+
+/// The backend the workers run: the asked one, or the CPU where the profile needs it.
+pub(super) fn backend_of(p: &Profile, asked: BackendChoice) -> Result<BackendKind, RunError> {
+    match (asked, cpu_only(p)) {
+        (BackendChoice::Cuda, Some(why)) => Err(RunError::Usage(format!(
+            "--backend cuda: {why}; use --backend cpu"
+        ))),
+        (BackendChoice::Auto, Some(_)) => Ok(BackendKind::Cpu),
+        _ => asked.resolve(),
+    }
+}
+
+/// The particles and their partitions, the same on every node leader.
+pub(super) fn layout<const D: usize>(
+    p: &Profile,
+    n: usize,
+) -> Result<(Lattice<D>, Decomposition), RunError> {
+    let lat = super::plan::lattice::<D>(p)?;
+    memory::checkpoint(stage::CREATE_PARTICLES, None);
+    let dec = Decomposition::new(&lat, 2.0 * p.h(), n)
+        .map_err(|e| RunError::Profile(ProfileError::new("partitions", e.0)))?;
+    Ok((lat, dec))
 }

@@ -4,8 +4,8 @@
 
 use ipc::Handle;
 
-/// MT → worker.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// MT → worker (over MPI to a worker on another node: [`super::bridge`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Command {
     /// Every solver has set up AMG and closed the PPE rows: free them.
     FreePpe,
@@ -38,8 +38,8 @@ pub enum Command {
     Stop,
 }
 
-/// Worker → MT.
-#[derive(Debug)]
+/// Worker → MT (over MPI from a worker on another node: [`super::bridge`]).
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
 pub enum Report<const D: usize> {
     /// Local PPE built and exported; `pairs` neighbour pairs in the core's lists.
     Exported { exports: Box<Exports>, pairs: usize },
@@ -52,7 +52,11 @@ pub enum Report<const D: usize> {
     /// The RHS of the current step is in place (for Synchronise, pre-solve).
     RhsReady,
     /// The core's fields, answering [`Command::Gather`].
-    Fields { u: [Vec<f64>; D], p: Vec<f64> },
+    Fields {
+        #[serde(with = "components")]
+        u: [Vec<f64>; D],
+        p: Vec<f64>,
+    },
     /// The VTK piece is written (its file name in `vtk/`).
     VtkWritten(String),
     /// Answering [`Command::ErrorSums`].
@@ -62,6 +66,8 @@ pub enum Report<const D: usize> {
     Done {
         halo_wait_seconds: f64,
         halo_copies: Option<crate::backend::HaloCopies>,
+        /// What crossed to and from other nodes' partitions.
+        between_nodes: BetweenNodes,
     },
     /// The worker failed; it has stopped. `neighbour_stopped`: because a neighbour stopped
     /// first (that neighbour's own report explains the failure).
@@ -90,6 +96,50 @@ pub struct Exports {
     pub pressure: Handle,
     /// The inter-process event recorded after each step's RHS (CUDA IPC), or a placeholder.
     pub rhs_ready: Handle,
+}
+
+/// A field's D components as a sequence (serde has no impl for arrays of a generic
+/// length).
+mod components {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer, const D: usize>(
+        u: &[Vec<f64>; D],
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        u.as_slice().serialize(s)
+    }
+
+    pub fn deserialize<'de, De: Deserializer<'de>, const D: usize>(
+        d: De,
+    ) -> Result<[Vec<f64>; D], De::Error> {
+        let v = Vec::<Vec<f64>>::deserialize(d)?;
+        let n = v.len();
+        v.try_into()
+            .map_err(|_| serde::de::Error::custom(format!("{n} velocity components, expected {D}")))
+    }
+}
+
+/// One halo message: a field's values at the rows the receiver's halo mirrors; `field`
+/// `None` is the start-up message with the positions.
+#[derive(Debug)]
+pub struct HaloMsg {
+    pub field: Option<crate::backend::HaloField>,
+    pub step: u64,
+    pub data: Vec<f64>,
+    /// On a device backend: where the values lie, for a device-to-device copy (`data`
+    /// is then empty).
+    pub device: Option<crate::backend::DeviceSource>,
+}
+
+/// What crossed to and from partitions on other nodes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BetweenNodes {
+    /// Halo messages sent to another node's partition, and their data's bytes.
+    pub messages_sent: u64,
+    pub bytes_sent: u64,
+    /// Seconds waited for a halo that came from another node.
+    pub wait_seconds: f64,
 }
 
 /// Words of a solver rank's control block (a shared `u32` buffer).
@@ -123,12 +173,20 @@ pub mod control {
 pub struct StartUp {
     pub exports: Exports,
     pub control: Handle,
-    /// Rank 0's process, to which a solver rank forwards a signal it gets (SIGUSR1): the
-    /// ranks of a job share one node.
-    pub leader_pid: u32,
+    /// Where a solver rank forwards a signal it gets.
+    pub signals: SignalTo,
     /// The run's metrics.json, where a solver rank that fails records the failure before
     /// it ends the job (rank 0, ended by mpirun then, cannot).
     pub metrics: std::path::PathBuf,
+}
+
+/// Where a solver rank forwards a signal, so that rank 0 checkpoints and stops the job.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum SignalTo {
+    /// Rank 0's process, on this node: SIGUSR1.
+    Process(u32),
+    /// Rank 0 on another node: a message over MPI ([`super::bridge`]).
+    RankZero,
 }
 
 impl StartUp {
@@ -236,7 +294,7 @@ mod tests {
                 rhs_ready: h(0),
             },
             control: h(4),
-            leader_pid: 77,
+            signals: SignalTo::Process(77),
             metrics: "runs/x/metrics.json".into(),
         };
         let b = s.to_bytes();
@@ -246,7 +304,7 @@ mod tests {
         assert_eq!(r.exports.pressure, h(30));
         assert_eq!(r.exports.rhs_ready, h(0));
         assert_eq!(r.control, h(4));
-        assert_eq!(r.leader_pid, 77);
+        assert_eq!(r.signals, SignalTo::Process(77));
         assert!(StartUp::from_bytes(&b[..b.len() - 1]).is_err());
         assert_eq!(
             "worker:1:5".parse::<Injection>(),
@@ -257,7 +315,7 @@ mod tests {
 }
 
 /// A stage of a step, as the workers run it ([`crate::profile::Stage`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StageCommand {
     /// The step's first stage.
     pub first: bool,

@@ -5,7 +5,8 @@
 //! solves, writes the pressure through the handle and joins the post-solve barrier.
 
 use crate::measure::stage;
-use crate::parallel::protocol::{Injection, StartUp, control};
+use crate::parallel::bridge::{Comm, SignalWire, tag};
+use crate::parallel::protocol::{Injection, SignalTo, StartUp, control};
 
 use crate::error::RunError;
 use crate::profile::Profile;
@@ -19,20 +20,34 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use tracing::info_span;
 
-/// A thread that waits for `signalled` and then sends rank 0 (`leader`, on this node)
-/// SIGUSR1 once: the job stops at rank 0's next step end, with a checkpoint. (This rank
-/// sleeps on its doorbell or in hypre, so the handler only sets a flag; a second signal
-/// ends this rank at once, and mpirun the job.)
-fn forward_signals(signalled: Arc<AtomicBool>, leader: u32) {
+/// A thread that waits for `signalled` and then tells rank 0 once: by SIGUSR1 to its
+/// process on this node, or by a message over MPI from another node. The job stops at
+/// rank 0's next step end, with a checkpoint. (This rank sleeps on its doorbell or in
+/// hypre, so the handler only sets a flag; a second signal ends this rank at once, and
+/// mpirun the job.)
+pub fn forward_signals(
+    signalled: Arc<AtomicBool>,
+    to: SignalTo,
+    rank: usize,
+    bridge: Option<Arc<Comm>>,
+) {
     let spawned = std::thread::Builder::new()
         .name("signals".into())
         .spawn(move || {
             while !signalled.load(Ordering::Relaxed) {
                 std::thread::sleep(std::time::Duration::from_millis(20));
             }
-            // SAFETY: kill has no memory preconditions; the pid is rank 0's, which
-            // outlives this rank (it ends the job).
-            unsafe { libc::kill(leader as libc::pid_t, libc::SIGUSR1) };
+            match (to, bridge) {
+                (SignalTo::Process(pid), _) => {
+                    // SAFETY: kill has no memory preconditions; the pid is rank 0's, which
+                    // outlives this rank (it ends the job).
+                    unsafe { libc::kill(pid as libc::pid_t, libc::SIGUSR1) };
+                }
+                (SignalTo::RankZero, Some(c)) => c.send(0, tag::SIGNAL, &SignalWire { rank }),
+                (SignalTo::RankZero, None) => {
+                    tracing::warn!("rank {rank}: a signal, and no link to rank 0's node")
+                }
+            }
         });
     if let Err(e) = spawned {
         tracing::warn!("no signal forwarding to rank 0: {e}");
@@ -48,23 +63,28 @@ pub struct RankRecords {
     pub events: Vec<crate::measure::trace::TraceEvent>,
 }
 
-/// Serve rank 0 until it rings STOP. A signal this rank gets (`signalled`, set by the
-/// process's handlers) is forwarded to rank 0, which checkpoints and stops the job.
+/// Serve rank 0 until it rings STOP (through `leader`, this node's leader, which sends
+/// the start-up message); `name` names this rank in a failure's record. A signal this rank gets (`signalled`, set by the process's
+/// handlers) is forwarded to rank 0, which checkpoints and stops the job (over `bridge`
+/// from another node).
 pub fn run(
     p: &Profile,
     world: &SimpleCommunicator,
     inject: Option<Injection>,
     signalled: &Arc<AtomicBool>,
+    leader: usize,
+    bridge: Option<Arc<Comm>>,
+    name: &str,
 ) -> Result<(), RunError> {
     let rank = world.rank() as usize;
-    let (bytes, _) = world.process_at_rank(0).receive_vec::<u8>();
+    let (bytes, _) = world.process_at_rank(leader as i32).receive_vec::<u8>();
     let msg =
         StartUp::from_bytes(&bytes).map_err(|e| RunError::Internal(format!("rank {rank}: {e}")))?;
-    forward_signals(signalled.clone(), msg.leader_pid);
+    forward_signals(signalled.clone(), msg.signals, rank, bridge);
     serve(p, world, &msg, inject).inspect_err(|e| {
         // Recorded before the job is ended (by the caller's abort, which ends rank 0 too).
         if let Err(w) =
-            crate::output::record_failure(&msg.metrics, &format!("rank {rank}: {e}"), e.step())
+            crate::output::record_failure(&msg.metrics, &format!("{name}: {e}"), e.step())
         {
             tracing::warn!("rank {rank}: the failure could not be recorded: {w}");
         }

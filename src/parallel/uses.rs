@@ -41,6 +41,8 @@ pub struct Uses {
     /// GMRES's relative tolerance (resolved from "auto" where asked); None with fixed
     /// iterations.
     pub tolerance: Option<f64>,
+    /// The nodes, where the job has several ([`super::nodes::Nodes::describe`]).
+    pub nodes: Option<String>,
 }
 
 impl Uses {
@@ -71,6 +73,7 @@ impl Uses {
             hypre_version: api.version(),
             partitions,
             tolerance: p.solver.enforced_tolerance(),
+            nodes: None,
         }
     }
 
@@ -101,6 +104,17 @@ impl Uses {
                 .as_deref()
                 .unwrap_or("of unknown version"),
             self.hypre
-        )
+        ) + &self.nodes.as_ref().map_or(String::new(), |n| {
+            format!(
+                "; on {n}, the halos between nodes packed on the host and sent over MPI \
+                 (no CUDA-aware MPI used)"
+            )
+        })
+    }
+
+    /// The same, on `nodes` where the job has several.
+    pub fn on_nodes(mut self, nodes: Option<&super::nodes::Nodes>) -> Self {
+        self.nodes = nodes.filter(|n| n.count() > 1).map(|n| n.describe());
+        self
     }
 }

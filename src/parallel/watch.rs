@@ -31,6 +31,8 @@ pub const SIGNAL_GRACE_SECONDS: f64 = 5.0;
 /// What the main loop and the watch thread share.
 pub struct Watch {
     controls: Arc<Vec<SharedBuf<u32>>>,
+    /// The world rank of the first control block's solver rank.
+    first_rank: usize,
     terminate: Option<Arc<AtomicBool>>,
     floor: f64,
     /// `--rank-timeout` was given: it is the timeout.
@@ -76,10 +78,11 @@ pub fn on_signal(second: bool) {
 }
 
 impl Watch {
-    /// A watch over `controls` (solver ranks 1, 2, …), with the rank timeout's floor
-    /// `seconds` (None: [`DEFAULT_SECONDS`]).
+    /// A watch over `controls` (solver ranks `first_rank`, `first_rank` + 1, …), with the
+    /// rank timeout's floor `seconds` (None: [`DEFAULT_SECONDS`]).
     pub fn new(
         controls: Arc<Vec<SharedBuf<u32>>>,
+        first_rank: usize,
         terminate: Option<Arc<AtomicBool>>,
         seconds: Option<f64>,
         metrics: Option<std::path::PathBuf>,
@@ -95,6 +98,7 @@ impl Watch {
             recording: std::sync::Mutex::new(()),
             closed: AtomicBool::new(false),
             controls,
+            first_rank,
             terminate,
             floor: seconds.unwrap_or(DEFAULT_SECONDS),
             given: seconds.is_some(),
@@ -179,7 +183,7 @@ impl Watch {
                 let at = *signalled_at.get_or_insert_with(Instant::now);
                 if at.elapsed().as_secs_f64() > SIGNAL_GRACE_SECONDS {
                     return Err(RunError::RankSilent {
-                        rank: k + 1,
+                        rank: k + self.first_rank,
                         step,
                         waited,
                         what: "has not taken up the solve, and a signal asked the job to \
@@ -191,7 +195,7 @@ impl Watch {
             let limit = self.limit();
             if waited > limit {
                 return Err(RunError::RankSilent {
-                    rank: k + 1,
+                    rank: k + self.first_rank,
                     step,
                     waited,
                     what: format!(
@@ -212,7 +216,7 @@ impl Watch {
             .iter()
             .enumerate()
             .filter(|(_, c)| c.word(control::SOLVED).load(Ordering::Acquire) != mark)
-            .map(|(k, _)| k + 1)
+            .map(|(k, _)| k + self.first_rank)
             .collect()
     }
 

@@ -509,7 +509,7 @@ fn drive<const D: usize, B: Backend<D>>(
             Command::Vtk { step } => {
                 let (u, pr) = be.fields()?;
                 let piece = crate::output::vtk::Piece::of(lat, u, pr, k as i32);
-                let name = format!("step{step:07}_p{k}.vtu");
+                let name = crate::output::vtk::piece_name(step, k);
                 dir.make_folder("vtk").map_err(|e| e.to_string())?;
                 dir.write(&format!("vtk/{name}"), &crate::output::vtk::vtu(&piece))
                     .map_err(|e| e.to_string())?;
@@ -521,6 +521,7 @@ fn drive<const D: usize, B: Backend<D>>(
                 send(Report::Done {
                     halo_wait_seconds: links.waited.as_secs_f64(),
                     halo_copies: be.halo_copies()?,
+                    between_nodes: links.between,
                 })?;
                 return Ok(());
             }

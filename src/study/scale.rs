@@ -4,6 +4,12 @@
 //! solver iterations against N (Fig. 14). Strong: the profile as it is. Weak: the domain
 //! (and so the particle count) grows N-fold along x, the decomposition axis (the analytic
 //! Taylor–Green and Antuono flows are periodic in x with period 1, so they stay exact).
+//!
+//! `--nodes 1,2` runs each N also on that many pretend nodes (`EISPH_PRETEND_NODES`: the
+//! same host split into contiguous groups of ranks, each with its node leader, the
+//! halos and commands between them over MPI), beside one node: what a job on several
+//! nodes costs, measured on one machine (the transport is shared memory then, so the
+//! figures are the software's cost, not a network's).
 
 use super::launch::{self, Launch};
 use crate::error::RunError;
@@ -22,6 +28,12 @@ pub enum Kind {
 #[derive(Debug, Clone, Serialize)]
 pub struct Point {
     pub partitions: usize,
+    /// The (pretend) nodes the run was split into.
+    pub nodes: usize,
+    /// The halos between nodes per step: bytes sent by all workers, and the longest wait
+    /// of one worker (s).
+    pub between_nodes_bytes_per_step: f64,
+    pub between_nodes_wait_per_step: f64,
     pub particles: u64,
     pub steps: u64,
     pub seconds_per_step: f64,
@@ -64,12 +76,14 @@ pub fn profile_for(p: &Profile, kind: Kind, n: usize, fixed: Option<u32>) -> Pro
     q
 }
 
-/// Run the series; writes scale.json, scale.md and scale.svg into `out`.
+/// Run the series (each N on each of `nodes` pretend node counts up to N); writes
+/// scale.json, scale.md and scale.svg into `out`.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     p: &Profile,
     kind: Kind,
     ns: &[usize],
+    nodes: &[usize],
     fixed: Option<u32>,
     backend: crate::backend::BackendChoice,
     oversubscribe: bool,
@@ -77,14 +91,24 @@ pub fn run(
 ) -> Result<Series, RunError> {
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
     let mut raw = Vec::new();
-    for &n in ns {
+    let runs = ns
+        .iter()
+        .flat_map(|&n| nodes.iter().filter(move |&&k| k <= n).map(move |&k| (n, k)));
+    for (n, k) in runs {
         let q = profile_for(p, kind, n, fixed);
-        let l = Launch {
+        let mut l = Launch {
             oversubscribe,
             always_mpirun: true,
             ..Launch::new(n, backend)
         };
-        let f = launch::run(&q, out, Some(&format!("np{n}")), &l)?;
+        let tag = if k > 1 {
+            l.env
+                .push((crate::parallel::nodes::PRETEND_NODES.into(), k.to_string()));
+            format!("np{n}-nodes{k}")
+        } else {
+            format!("np{n}")
+        };
+        let f = launch::run(&q, out, Some(&tag), &l)?;
         if !f.success {
             return Err(RunError::Internal(format!(
                 "the N = {n} run failed: {}",
@@ -98,6 +122,7 @@ pub fn run(
             )));
         };
         let steps = m.steps.max(1);
+        let between = &m.between_nodes;
         raw.push((
             n,
             m.particles.total as u64,
@@ -105,16 +130,32 @@ pub fn run(
             m.main_loop_seconds / steps as f64,
             m.mean_iterations().unwrap_or(0.0),
             m.partition_imbalance,
+            (
+                m.nodes,
+                between.iter().map(|b| b.bytes_sent_per_step).sum::<f64>(),
+                between
+                    .iter()
+                    .map(|b| b.wait_seconds_per_step)
+                    .fold(0.0, f64::max),
+            ),
         ));
     }
-    let (n1, p1, t1) = (raw[0].0 as f64, raw[0].1 as f64, raw[0].3);
+    let Some(first) = raw.first() else {
+        return Err(RunError::Usage(
+            "--nodes: no count ≤ the partition counts, so nothing to run".into(),
+        ));
+    };
+    let (n1, p1, t1) = (first.0 as f64, first.1 as f64, first.3);
     let points = raw
         .iter()
-        .map(|&(n, parts, steps, t, its, imb)| {
+        .map(|&(n, parts, steps, t, its, imb, (nodes, bytes, wait))| {
             // Relative to the first point (N_1 = 1 in the paper).
             let s = t1 * parts as f64 / (t * p1);
             Point {
                 partitions: n,
+                nodes,
+                between_nodes_bytes_per_step: bytes,
+                between_nodes_wait_per_step: wait,
                 particles: parts,
                 steps,
                 seconds_per_step: t,
@@ -149,6 +190,9 @@ pub fn markdown(s: &Series) -> String {
     );
     let mut t = crate::table::Table::new([
         "N",
+        "nodes",
+        "halo between nodes (B/step)",
+        "its wait (ms/step)",
         "particles",
         "s/step",
         "S_N",
@@ -159,6 +203,9 @@ pub fn markdown(s: &Series) -> String {
     for p in &s.points {
         t.row([
             p.partitions.to_string(),
+            p.nodes.to_string(),
+            format!("{:.0}", p.between_nodes_bytes_per_step),
+            format!("{:.3}", 1e3 * p.between_nodes_wait_per_step),
             p.particles.to_string(),
             format!("{:.4}", p.seconds_per_step),
             format!("{:.3}", p.speedup),
@@ -204,16 +251,28 @@ pub fn svg(s: &Series) -> String {
             a.label("ideal")
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ideal));
         }
-        let pts: Vec<(f64, f64)> = s
-            .points
-            .iter()
-            .map(|p| (p.partitions as f64, p.efficiency))
-            .collect();
-        if let Ok(a) = chart.draw_series(LineSeries::new(pts.clone(), BLUE.stroke_width(2))) {
-            a.label("measured")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
+        let mut counts: Vec<usize> = s.points.iter().map(|p| p.nodes).collect();
+        counts.sort_unstable();
+        counts.dedup();
+        for (i, &k) in counts.iter().enumerate() {
+            let c = Palette99::pick(i).to_rgba();
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .filter(|p| p.nodes == k)
+                .map(|p| (p.partitions as f64, p.efficiency))
+                .collect();
+            let label = if k == 1 {
+                "measured, one node".to_string()
+            } else {
+                format!("measured, {k} pretend nodes")
+            };
+            if let Ok(a) = chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2))) {
+                a.label(label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
+            }
+            let _ = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())));
         }
-        let _ = chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, BLUE.filled())));
         let _ = crate::plot::legend(&mut chart, SeriesLabelPosition::LowerLeft);
         let _ = root.present();
     }

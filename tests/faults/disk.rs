@@ -28,34 +28,6 @@ pub(super) fn signalled(
     (finish(child, &out, t0, Duration::from_secs(90)), dir)
 }
 
-/// The pid of MPI rank `rank` among the children of `root`, mpirun (its
-/// OMPI_COMM_WORLD_RANK).
-pub(super) fn rank_pid(root: u32, rank: usize) -> Option<i32> {
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(10) {
-        for e in std::fs::read_dir("/proc").ok()?.flatten() {
-            let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
-                continue;
-            };
-            let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
-            let want = format!("OMPI_COMM_WORLD_RANK={rank}");
-            let ours = env.split(|&b| b == 0).any(|kv| kv == want.as_bytes());
-            let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-            // The parent is the fourth field of /proc/PID/stat (the second after the name).
-            let parent = stat
-                .rsplit(')')
-                .next()
-                .and_then(|s| s.split_whitespace().nth(1))
-                .and_then(|s| s.parse::<u32>().ok());
-            if ours && parent == Some(root) {
-                return Some(pid);
-            }
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    None
-}
-
 pub(super) fn class_disk_and_signals(tmp: &Path) -> Vec<Check> {
     let mut out = Vec::new();
     // A full disk, played by a file-size limit (writes past it fail with EFBIG).
