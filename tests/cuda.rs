@@ -61,19 +61,34 @@ fn compare(v: serde_json::Value) {
     let (o, cpu) = common::run_profile_n(tmp.path(), &v, 1, &["--backend", "cpu"]);
     assert!(o.status.success(), "{}", common::text(&o));
     let cpu_fields = common::read_fields(&cpu);
-    for n in [1, 2, 4] {
+    // (partitions, pretend nodes): N = 4 also as 2 nodes, its halos between them staged
+    // through the host and sent over MPI.
+    for (n, nodes) in [(1, 1), (2, 1), (4, 1), (4, 2)] {
         let mut w = v.clone();
-        w["name"] = format!("{}-cuda", v["name"].as_str().unwrap()).into();
-        let (o, gpu) = common::run_profile_n(tmp.path(), &w, n, &["--backend", "cuda"]);
-        assert!(o.status.success(), "N = {n}: {}", common::text(&o));
+        w["name"] = format!("{}-cuda-nodes{nodes}", v["name"].as_str().unwrap()).into();
+        let (o, gpu) = common::run_profile_with(tmp.path(), &w, n, &["--backend", "cuda"], |c| {
+            c.env("EISPH_PRETEND_NODES", nodes.to_string());
+        });
+        assert!(
+            o.status.success(),
+            "N = {n}, {nodes} node(s): {}",
+            common::text(&o)
+        );
         let m = metrics(&gpu);
         assert_eq!(m["backend"], "cuda");
+        assert_eq!(m["nodes"], nodes);
         assert_eq!(m["steps"], metrics(&cpu)["steps"]);
         let (du, dp) = common::field_diff(&common::read_fields(&gpu), &cpu_fields);
         eprintln!(
-            "{}: CUDA N = {n} against CPU N = 1: velocity {du:.2e}, pressure {dp:.2e}",
+            "{}: CUDA N = {n} on {nodes} node(s) against CPU N = 1: velocity {du:.2e}, \
+             pressure {dp:.2e}",
             v["name"]
         );
+        if nodes > 1 {
+            let between = m["between_nodes"].as_array().expect("halos between nodes");
+            assert_eq!(between.len(), 2, "{between:?}");
+            eprintln!("{}: between nodes {between:?}", v["name"]);
+        }
         assert!(
             du <= 1e-10 && dp <= 1e-10,
             "N = {n}: velocity {du:e}, pressure {dp:e}"
