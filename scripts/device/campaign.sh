@@ -20,6 +20,9 @@
 #   cost       cost against size: a Taylor–Green sweep from 1e5 particles up, with
 #              --tolerance auto,1e-12 and the three operator sets (cost.md, sweep.md)
 #   cavity     the 2D cavity at Re 1000, dp = 1/256, against Botella & Peyret
+#   nodes      CPU strong scaling on the machine's cores, N = 1, 2, 4, 8, each also split
+#              into 2 and 4 pretend nodes (`eisph scale --nodes`; profiles/scaling2d.json,
+#              8 fixed iterations)
 #
 # Each part runs under `timeout` (TIMEOUT_<part> seconds, else PART_TIMEOUT, else 540:
 # TIMEOUT_setup=400 TIMEOUT_tests=170 fit both in one 10-minute call) with its output in
@@ -84,6 +87,12 @@ v["solver"]["location"] = "device"
 json.dump(v, open(f"{sys.argv[1]}/ldc2d-re1000-dp256.json", "w"))
 PY
   eisph run "$1/ldc2d-re1000-dp256.json" --backend auto --out "$1/ldc2d-re1000-dp256" --force
+}
+
+part_nodes() {
+  nproc
+  eisph scale strong profiles/scaling2d.json --partitions 1,2,4,8 --nodes 1,2,4 \
+    --fixed-iterations 8 --backend cpu --out "$1/scale-nodes" && cat "$1/scale-nodes/scale.md"
 }
 
 for part in "$@"; do

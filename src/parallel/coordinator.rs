@@ -162,6 +162,7 @@ fn run_dim<const D: usize>(
                 profile: p,
                 plan,
                 global: &lat,
+                on_node: part.index - mine.start,
                 part,
                 links,
                 inject: opts.inject,

@@ -32,6 +32,8 @@ pub struct WorkerInput<'a, const D: usize> {
     pub plan: RunPlan<D>,
     pub global: &'a Lattice<D>,
     pub part: Part,
+    /// The partition's place among its node's (its GPU: this modulo the node's count).
+    pub on_node: usize,
     pub links: Links,
     pub inject: Option<Injection>,
     pub dir: &'a crate::output::RunDir,
@@ -230,7 +232,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
         BackendKind::Cuda => {
             let cuda_err = |e: crate::backend::cuda::device::CudaError| format!("ST{k}: {e}");
             let count = device::device_count().map_err(cuda_err)?;
-            let gpu = device::Gpu::open(k % count).map_err(cuda_err)?;
+            let gpu = device::Gpu::open(w.on_node % count).map_err(cuda_err)?;
             // The host keeps the rows' layout and the boundary rows; the Laplace rows are
             // assembled on the GPU (cuda/ppe.cu), so the matrix never exists on the host.
             let (mut be, dppe) = {

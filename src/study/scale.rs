@@ -204,8 +204,16 @@ pub fn markdown(s: &Series) -> String {
         t.row([
             p.partitions.to_string(),
             p.nodes.to_string(),
-            format!("{:.0}", p.between_nodes_bytes_per_step),
-            format!("{:.3}", 1e3 * p.between_nodes_wait_per_step),
+            if p.nodes > 1 {
+                format!("{:.0}", p.between_nodes_bytes_per_step)
+            } else {
+                "–".into()
+            },
+            if p.nodes > 1 {
+                format!("{:.3}", 1e3 * p.between_nodes_wait_per_step)
+            } else {
+                "–".into()
+            },
             p.particles.to_string(),
             format!("{:.4}", p.seconds_per_step),
             format!("{:.3}", p.speedup),
