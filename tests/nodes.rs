@@ -76,6 +76,18 @@ fn agree_across_nodes(v: serde_json::Value, steps: u64) {
         let last = format!("Node {}: Process {} ST{}", k - 1, n - n / k, n - 1);
         assert!(cols.contains(&"Node 0: Process 0 MT"), "{cols:?}");
         assert!(cols.contains(&last.as_str()), "{last} in {cols:?}");
+        // Halos from another node are never read before they are copied either: every
+        // halo filled with NaN before each transfer, the same fields to the bit.
+        let mut w = v.clone();
+        w["name"] = format!("{}-poisoned", v["name"].as_str().unwrap()).into();
+        let (o, poisoned) =
+            common::run_profile_with(tmp.path(), &w, n, &["--poison-halo"], pretend(k));
+        assert!(o.status.success(), "poisoned: {}", common::text(&o));
+        assert_eq!(
+            common::read_fields(&poisoned),
+            common::read_fields(&dir),
+            "N = {n} on {k} nodes: poisoned halos changed the result"
+        );
     }
 }
 
