@@ -3,7 +3,7 @@
 
 mod common;
 
-fn series(kind: &str) -> serde_json::Value {
+fn series(kind: &str, nodes: &str) -> serde_json::Value {
     let tmp = tempfile::tempdir().unwrap();
     let v = common::profile_with("tgv2d", |v| {
         v["name"] = "sc".into();
@@ -19,6 +19,8 @@ fn series(kind: &str) -> serde_json::Value {
             path.to_str().unwrap(),
             "--partitions",
             "1,2",
+            "--nodes",
+            nodes,
             "--fixed-iterations",
             "8",
             "--oversubscribe",
@@ -40,7 +42,7 @@ fn series(kind: &str) -> serde_json::Value {
 
 #[test]
 fn strong_and_weak_series() {
-    let s = series("strong");
+    let s = series("strong", "1");
     let pts = s["points"].as_array().unwrap();
     assert_eq!(pts.len(), 2);
     assert_eq!(
@@ -55,7 +57,7 @@ fn strong_and_weak_series() {
         let n = p["partitions"].as_f64().unwrap();
         assert!(e > 0.0 && (sp / n - e).abs() < 1e-12);
     }
-    let w = series("weak");
+    let w = series("weak", "1");
     let pts = w["points"].as_array().unwrap();
     let (p1, p2) = (
         pts[0]["particles"].as_u64().unwrap(),
@@ -66,4 +68,27 @@ fn strong_and_weak_series() {
         p2 > p1 * 18 / 10,
         "weak: the problem grows with N ({p1} -> {p2})"
     );
+}
+
+/// `--nodes 1,2`: N = 2 also as two pretend nodes, with what crossed between them; N = 1
+/// has one node only.
+#[test]
+fn a_series_on_pretend_nodes() {
+    let s = series("strong", "1,2");
+    let pts = s["points"].as_array().unwrap();
+    let runs: Vec<(u64, u64)> = pts
+        .iter()
+        .map(|p| {
+            (
+                p["partitions"].as_u64().unwrap(),
+                p["nodes"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(runs, vec![(1, 1), (2, 1), (2, 2)]);
+    for p in pts {
+        let bytes = p["between_nodes_bytes_per_step"].as_f64().unwrap();
+        assert_eq!(bytes > 0.0, p["nodes"] == 2, "{p}");
+        assert_eq!(p["mean_iterations"], 8.0);
+    }
 }
