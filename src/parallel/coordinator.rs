@@ -16,8 +16,8 @@ use super::bridge;
 use super::exports::{self, StepIo};
 use super::plan::{RunPlan, backend_of, layout};
 use super::protocol::{Command, Injection, Report, SignalTo, StartUp, control};
+use super::spawn;
 use super::uses::Uses;
-use super::worker::{self, WorkerInput};
 use crate::backend::cuda::device::Gpu;
 use crate::backend::{BackendChoice, BackendKind};
 use crate::error::RunError;
@@ -152,31 +152,17 @@ fn run_dim<const D: usize>(
         BackendKind::Cpu => None,
     };
     std::thread::scope(|s| -> Result<RunOutcome, RunError> {
-        for ((part, links), commands) in dec.parts[mine.clone()]
-            .iter()
-            .cloned()
-            .zip(links)
-            .zip(cmd_rx)
-        {
-            let input = WorkerInput {
-                profile: p,
-                plan,
-                global: &lat,
-                on_node: part.index - mine.start,
-                part,
-                links,
-                inject: opts.inject,
-                dir,
-                start: opts.resume.as_deref(),
-                commands,
-                reports: rep_tx.clone(),
-            };
-            std::thread::Builder::new()
-                .name(format!("ST{}", input.part.index))
-                .spawn_scoped(s, move || worker::run(input))
-                .map_err(|e| RunError::Internal(format!("cannot spawn a worker thread: {e}")))?;
-        }
-        drop(rep_tx);
+        let node = spawn::NodeInput {
+            profile: p,
+            plan,
+            global: &lat,
+            inject: opts.inject,
+            dir,
+            start: opts.resume.as_deref(),
+            reports: rep_tx,
+        };
+        spawn::spawn(s, &node, &dec.parts[mine.clone()], links, cmd_rx)?;
+        drop(node);
         // On any error below, the coordinator and its command queues drop with this
         // closure's frame: every worker then sees its queue close and leaves, so the
         // scope's join cannot hang.

@@ -15,7 +15,7 @@ use super::plan::RunPlan;
 use super::plan::{backend_of, layout};
 use super::protocol::{Command, Exports, Injection, Report, SignalTo, StartUp, control};
 use super::solver_rank::RankRecords;
-use super::worker::{self, WorkerInput};
+use super::spawn;
 use crate::backend::BackendChoice;
 use crate::backend::cuda::device::Gpu;
 use crate::error::RunError;
@@ -154,33 +154,17 @@ fn run_dim<const D: usize>(
     };
     let bridge = Bridge::start(job.comm.clone(), (out.clone(), pending), routes)?;
     let led = std::thread::scope(|s| -> Result<(), RunError> {
-        let mut workers = Vec::new();
-        for ((part, links), commands) in dec.parts[mine.clone()]
-            .iter()
-            .cloned()
-            .zip(links)
-            .zip(cmd_rx)
-        {
-            let input = WorkerInput {
-                profile: p,
-                plan,
-                global: &lat,
-                on_node: part.index - mine.start,
-                part,
-                links,
-                inject: opts.inject,
-                dir: &dir,
-                start: resume.as_ref(),
-                commands,
-                reports: rep_tx.clone(),
-            };
-            let w = std::thread::Builder::new()
-                .name(format!("ST{}", input.part.index))
-                .spawn_scoped(s, move || worker::run(input))
-                .map_err(|e| RunError::Internal(format!("cannot spawn a worker thread: {e}")))?;
-            workers.push(w);
-        }
-        drop(rep_tx);
+        let node = spawn::NodeInput {
+            profile: p,
+            plan,
+            global: &lat,
+            inject: opts.inject,
+            dir: &dir,
+            start: resume.as_ref(),
+            reports: rep_tx,
+        };
+        let workers = spawn::spawn(s, &node, &dec.parts[mine.clone()], links, cmd_rx)?;
+        drop(node);
         // The reports go to rank 0; the exports of this node's partitions also here.
         let (exp_tx, exp_rx) = unbounded::<(usize, Exports)>();
         let relay_out = out.clone();

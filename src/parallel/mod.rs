@@ -19,6 +19,7 @@ pub mod plan;
 pub mod protocol;
 mod reports;
 pub mod solver_rank;
+mod spawn;
 pub mod split;
 pub mod uses;
 pub mod watch;
