@@ -292,7 +292,6 @@ fn route<const D: usize>(r: &Routes<D>, tag: i32, bytes: &[u8]) -> Result<(), St
     fn decode<'a, T: serde::Deserialize<'a>>(b: &'a [u8]) -> Result<T, String> {
         postcard::from_bytes(b).map_err(|e| format!("unreadable: {e}"))
     }
-    let gone = |what: &str| format!("{what} has stopped");
     match tag {
         tag::COMMAND => {
             let m: ToWorker = decode(bytes)?;
@@ -306,7 +305,8 @@ fn route<const D: usize>(r: &Routes<D>, tag: i32, bytes: &[u8]) -> Result<(), St
         tag::REPORT => {
             let m: FromWorker<D> = decode(bytes)?;
             let to = r.reports.as_ref().ok_or("a report on a rank without MT")?;
-            to.send((m.part, m.report)).map_err(|_| gone("MT"))?;
+            // An MT that has stopped is ending the job itself, with its own error.
+            let _ = to.send((m.part, m.report));
         }
         tag::HALO => {
             let m: HaloWire = decode(bytes)?;
@@ -328,7 +328,8 @@ fn route<const D: usize>(r: &Routes<D>, tag: i32, bytes: &[u8]) -> Result<(), St
                 .node
                 .as_ref()
                 .ok_or("a node order on a rank that is no leader")?;
-            to.send(m).map_err(|_| gone("the node leader"))?;
+            // A leader whose main thread has stopped is ending the job itself.
+            let _ = to.send(m);
         }
         tag::SIGNAL => {
             let m: SignalWire = decode(bytes)?;
