@@ -259,13 +259,6 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         }
     };
     let dir = dir.map_err(|e| fail(&world, e))?;
-    if let Some(j) = &job {
-        let m = parallel::leader::LeaderStart {
-            dir: dir.path.clone(),
-            resume: start.as_ref().map(|c| c.to_bytes()),
-        };
-        parallel::leader::send_starts(j, &world, &m);
-    }
     let mut record = Progress {
         status: Status::Running,
         profile: p.name.clone(),
@@ -284,6 +277,14 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
             ..record.clone()
         },
     );
+    // The other nodes' leaders start once the run's record exists (theirs may replace it).
+    if let Some(j) = &job {
+        let m = parallel::leader::LeaderStart {
+            dir: dir.path.clone(),
+            resume: start.as_ref().map(|c| c.to_bytes()),
+        };
+        parallel::leader::send_starts(j, &world, &m);
+    }
     let opts = RunOptions {
         quiet: a.quiet,
         poison_halo: a.poison_halo,
