@@ -6,11 +6,8 @@
 
 mod common;
 
+use common::metrics;
 use eisph::output::checkpoint::Checkpoint;
-
-fn metrics(dir: &std::path::Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap()
-}
 
 fn blow_up(n: usize) {
     let tmp = tempfile::tempdir().unwrap();

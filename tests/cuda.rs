@@ -7,9 +7,7 @@
 
 mod common;
 
-fn metrics(dir: &std::path::Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap()
-}
+use common::metrics;
 
 /// Whether a missing GPU or CUDA hypre fails the test rather than skipping it.
 fn required() -> bool {

@@ -6,6 +6,7 @@
 
 mod common;
 
+use common::metrics;
 use eisph::output::checkpoint::Checkpoint;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -16,10 +17,6 @@ fn pretend(k: usize) -> impl FnOnce(&mut Command) {
     move |c: &mut Command| {
         c.env("EISPH_PRETEND_NODES", k.to_string());
     }
-}
-
-fn metrics(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap()
 }
 
 /// `v` on (ranks, nodes) = (4, 2) and (3, 3) against one rank: the fields within 1e-9

@@ -155,6 +155,11 @@ pub fn run_profile_with(
     (o, out)
 }
 
+/// `metrics.json` of a run directory.
+pub fn metrics(run_dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(run_dir.join("metrics.json")).unwrap()).unwrap()
+}
+
 /// `fields.csv` of a run: (velocity components, pressure), global numbering.
 pub fn read_fields(run_dir: &Path) -> (Vec<Vec<f64>>, Vec<f64>) {
     let mut r = csv::Reader::from_path(run_dir.join("fields.csv")).unwrap();
