@@ -5,6 +5,15 @@ use crate::solver::SolverError;
 use crate::solver::result::HypreError;
 use thiserror::Error;
 
+/// `eisph: error: …` on standard error in one write: mpirun's own abort message shares the
+/// stream and would otherwise land inside the line (a pipe keeps one write of under 4 KiB
+/// whole).
+pub fn say(e: &dyn std::fmt::Display) {
+    use std::io::Write;
+    let line = format!("eisph: error: {e}\n");
+    let _ = std::io::stderr().lock().write_all(line.as_bytes());
+}
+
 #[derive(Debug, Error)]
 pub enum RunError {
     #[error(transparent)]

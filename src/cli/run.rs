@@ -16,14 +16,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-/// `eisph: error: …` on standard error in one write: mpirun's own abort message shares the
-/// stream and would otherwise land inside the line (a pipe keeps one write of under 4 KiB
-/// whole).
-pub fn say_error(e: &dyn std::fmt::Display) {
-    use std::io::Write;
-    let line = format!("eisph: error: {e}\n");
-    let _ = std::io::stderr().lock().write_all(line.as_bytes());
-}
+pub use crate::error::say as say_error;
 
 fn code(c: i32) -> ExitCode {
     ExitCode::from(u8::try_from(c).unwrap_or(1))

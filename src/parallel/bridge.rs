@@ -106,20 +106,21 @@ impl Comm {
 
     /// Send `v` to `rank` with `tag` now, from the calling thread (a solver rank's signal).
     pub fn send<T: serde::Serialize>(&self, rank: usize, tag: i32, v: &T) {
-        let b = encode(v);
+        self.send_bytes(rank, tag, &encode(v));
+    }
+
+    fn send_bytes(&self, rank: usize, tag: i32, bytes: &[u8]) {
         self.0
             .process_at_rank(rank as i32)
-            .send_with_tag(&b[..], tag);
+            .send_with_tag(bytes, tag);
     }
 
     /// End the job from any thread (MPI_Abort), after saying why.
     fn abort(&self, why: &str) -> ! {
-        use std::io::Write;
-        let line = format!(
-            "eisph: error: rank {}: the link between nodes failed: {why}\n",
+        crate::error::say(&format!(
+            "rank {}: the link between nodes failed: {why}",
             self.0.rank()
-        );
-        let _ = std::io::stderr().lock().write_all(line.as_bytes());
+        ));
         self.0.abort(70)
     }
 }
@@ -261,9 +262,7 @@ impl Drop for Bridge {
 fn uplink(comm: &Comm, rx: Receiver<Queued>) {
     while let Ok(Some((rank, tag, bytes))) = rx.recv() {
         let _s = tracing::trace_span!("uplink", rank, tag, bytes = bytes.len()).entered();
-        comm.0
-            .process_at_rank(rank as i32)
-            .send_with_tag(&bytes[..], tag);
+        comm.send_bytes(rank, tag, &bytes);
     }
 }
 

@@ -89,8 +89,8 @@ pub fn run(
 pub(super) enum Recipient {
     /// Its queue, in this process.
     Queue(Sender<Command>),
-    /// Over MPI to its node's leader (`rank`).
-    Node { out: bridge::Out, rank: usize },
+    /// Over MPI to its node's leader (`rank`), through the coordinator's uplink.
+    Node { rank: usize },
 }
 
 fn run_dim<const D: usize>(
@@ -136,10 +136,7 @@ fn run_dim<const D: usize>(
         .map(
             |k| match k.checked_sub(mine.start).and_then(|i| cmd_tx.get(i)) {
                 Some(tx) => Recipient::Queue(tx.clone()),
-                None => Recipient::Node {
-                    out: out.clone(),
-                    rank: leader_of(k),
-                },
+                None => Recipient::Node { rank: leader_of(k) },
             },
         )
         .collect();
@@ -303,12 +300,12 @@ impl<const D: usize> Coordinator<'_, D> {
         for (k, to) in self.cmd.iter().enumerate() {
             let sent = match to {
                 Recipient::Queue(tx) => tx.send(c).is_ok(),
-                Recipient::Node { out, rank } => {
+                Recipient::Node { rank } => {
                     let m = bridge::ToWorker {
                         part: k,
                         command: c,
                     };
-                    out.send(*rank, bridge::tag::COMMAND, &m).is_ok()
+                    self.out.send(*rank, bridge::tag::COMMAND, &m).is_ok()
                 }
             };
             if !sent {

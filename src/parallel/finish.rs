@@ -10,7 +10,6 @@ use crate::output::{self, Metrics, ParticleCounts, ReferenceComparison, Status};
 use crate::profile::Case;
 use mpi::point_to_point::Source;
 use mpi::topology::Communicator;
-use std::collections::BTreeMap;
 
 impl<const D: usize> Coordinator<'_, D> {
     /// The end: the solver ranks released, every rank's Table 2 records and memory
@@ -33,28 +32,15 @@ impl<const D: usize> Coordinator<'_, D> {
         drop(solve.io.take());
         // Table 2 and the memory checkpoints: this process's records, then every rank's
         // (the other nodes' leaders send theirs once their workers have stopped).
-        let mut per_rank = vec![BTreeMap::new(); n];
-        let mut mem: Vec<_> = (0..n)
-            .map(|k| memory::RankMemory::now(k, Vec::new()))
-            .collect();
-        let mut events = vec![Vec::new(); n];
-        let receive = |k: usize,
-                       per_rank: &mut Vec<BTreeMap<_, _>>,
-                       mem: &mut Vec<memory::RankMemory>,
-                       events: &mut Vec<Vec<_>>|
-         -> Result<(), RunError> {
+        let receive = |k: usize| -> Result<super::solver_rank::RankRecords, RunError> {
             let (bytes, _) = self.world.process_at_rank(k as i32).receive_vec::<u8>();
-            let r: super::solver_rank::RankRecords =
-                serde_json::from_slice(&bytes).map_err(|e| {
-                    RunError::Internal(format!("rank {k} sent unreadable records: {e}"))
-                })?;
-            per_rank[k] = r.timing;
-            mem[k] = r.memory;
-            events[k] = r.events;
-            Ok(())
+            serde_json::from_slice(&bytes)
+                .map_err(|e| RunError::Internal(format!("rank {k} sent unreadable records: {e}")))
         };
+        let mut records: Vec<Option<super::solver_rank::RankRecords>> =
+            (0..n).map(|_| None).collect();
         for k in (1..n).filter(|k| !self.leaders.contains(k)) {
-            receive(k, &mut per_rank, &mut mem, &mut events)?;
+            records[k] = Some(receive(k)?);
         }
         // The fields, in global numbering: the cores in partition order.
         let (u, pr) = self.gather_fields(false)?;
@@ -99,7 +85,7 @@ impl<const D: usize> Coordinator<'_, D> {
             _ => None,
         })?;
         for &k in &self.leaders {
-            receive(k, &mut per_rank, &mut mem, &mut events)?;
+            records[k] = Some(receive(k)?);
         }
         let halo_copies: Option<Vec<output::HaloCopyFigures>> = done
             .iter()
@@ -114,14 +100,27 @@ impl<const D: usize> Coordinator<'_, D> {
                 })
             })
             .collect();
-        per_rank[0] = trace::snapshot();
+        records[0] = Some(super::solver_rank::RankRecords {
+            timing: trace::snapshot(),
+            memory: memory::RankMemory::now(0, memory::take()),
+            events: if self.opts.trace.is_some() {
+                trace::take_events()
+            } else {
+                Vec::new()
+            },
+        });
+        let (mut per_rank, mut ranks, mut events) = (Vec::new(), Vec::new(), Vec::new());
+        for (k, r) in records.into_iter().enumerate() {
+            let r = r.ok_or_else(|| RunError::Internal(format!("no records of rank {k}")))?;
+            per_rank.push(r.timing);
+            ranks.push(r.memory);
+            events.push(r.events);
+        }
         if let Some(path) = &self.opts.trace {
-            events[0] = trace::take_events();
             let j = trace::chrome_trace(&events);
             output::rundir::write_atomic(path, j.to_string().as_bytes())?;
         }
-        mem[0] = memory::RankMemory::now(0, memory::take());
-        let mem = memory::MemoryReport { ranks: mem };
+        let mem = memory::MemoryReport { ranks };
         let dir = self.dir;
         dir.write_json("memory.json", &mem)?;
         dir.write("memory.md", memory::markdown(&mem).as_bytes())?;
@@ -146,6 +145,9 @@ impl<const D: usize> Coordinator<'_, D> {
             )?;
         }
         let (fluid, wall, dummy) = lat.counts();
+        // This process's steps (a resumed run's segment), for the per-step figures.
+        let from = self.opts.resume.as_ref().map_or(0, |c| c.step);
+        let segment_steps = h.step.saturating_sub(from).max(1) as f64;
         let wall_seconds = self.t0.elapsed().as_secs_f64();
         let uses = started.uses;
         let metrics = Metrics {
@@ -192,8 +194,7 @@ impl<const D: usize> Coordinator<'_, D> {
                 .enumerate()
                 .filter(|(_, d)| d.2.messages_sent > 0)
                 .map(|(k, d)| {
-                    let from = self.opts.resume.as_ref().map_or(0, |c| c.step);
-                    let per = |x: f64| x / h.step.saturating_sub(from).max(1) as f64;
+                    let per = |x: f64| x / segment_steps;
                     output::BetweenNodesFigures {
                         partition: k,
                         messages_sent: d.2.messages_sent,

@@ -108,10 +108,7 @@ fn fail_now(world: &SimpleCommunicator, job: &Job, start: &LeaderStart, e: RunEr
     if let Err(w) = crate::output::record_failure(&metrics, &what, e.step()) {
         tracing::warn!("rank {rank}: the failure could not be recorded: {w}");
     }
-    use std::io::Write;
-    let _ = std::io::stderr()
-        .lock()
-        .write_all(format!("eisph: error: {what}\n").as_bytes());
+    crate::error::say(&what);
     world.abort(e.exit_code())
 }
 

@@ -279,7 +279,7 @@ pub(super) fn layout<const D: usize>(
     p: &Profile,
     n: usize,
 ) -> Result<(Lattice<D>, Decomposition), RunError> {
-    let lat = super::plan::lattice::<D>(p)?;
+    let lat = lattice::<D>(p)?;
     memory::checkpoint(stage::CREATE_PARTICLES, None);
     let dec = Decomposition::new(&lat, 2.0 * p.h(), n)
         .map_err(|e| RunError::Profile(ProfileError::new("partitions", e.0)))?;

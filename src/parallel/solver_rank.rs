@@ -64,9 +64,9 @@ pub struct RankRecords {
 }
 
 /// Serve rank 0 until it rings STOP (through `leader`, this node's leader, which sends
-/// the start-up message); `name` names this rank in a failure's record. A signal this rank gets (`signalled`, set by the process's
-/// handlers) is forwarded to rank 0, which checkpoints and stops the job (over `bridge`
-/// from another node).
+/// the start-up message); `name` names this rank in a failure's record. A signal this
+/// rank gets (`signalled`, set by the process's handlers) is forwarded to rank 0, which
+/// checkpoints and stops the job (over `bridge` from another node).
 pub fn run(
     p: &Profile,
     world: &SimpleCommunicator,

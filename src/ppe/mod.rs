@@ -253,9 +253,6 @@ enum Row<'r> {
     Fixed(RowKind, f64, &'r [(u32, f64)]),
 }
 
-/// Walk the owned rows in order, telling each one's form (one place for the BC table's
-/// pressure rows, shared by the host and the device assembly); returns the rows whose
-/// right-hand side the flow rebuilds each step.
 /// The Laplace row's coefficient of neighbour j, (2/ρ) V_j G_ij p_ij, before the row is
 /// scaled by its diagonal (the formula of cuda/ppe.cu's Laplace rows).
 #[inline(always)]
@@ -274,6 +271,9 @@ pub fn laplace_product<const D: usize>(sph: &Sph<'_, D>, rho: f64, i: usize, p: 
     s
 }
 
+/// Walk the owned rows in order, telling each one's form (one place for the BC table's
+/// pressure rows, shared by the host and the device assembly); returns the rows whose
+/// right-hand side the flow rebuilds each step.
 fn rows<const D: usize>(
     sph: &Sph<'_, D>,
     bnd: &Boundaries,

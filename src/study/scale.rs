@@ -90,7 +90,7 @@ pub fn run(
     out: &Path,
 ) -> Result<Series, RunError> {
     std::fs::create_dir_all(out).map_err(|e| RunError::io(out, e))?;
-    let mut raw = Vec::new();
+    let mut points: Vec<Point> = Vec::new();
     let runs = ns
         .iter()
         .flat_map(|&n| nodes.iter().filter(move |&&k| k <= n).map(move |&k| (n, k)));
@@ -123,49 +123,40 @@ pub fn run(
         };
         let steps = m.steps.max(1);
         let between = &m.between_nodes;
-        raw.push((
-            n,
-            m.particles.total as u64,
+        // Speed-up and efficiency are filled in below, against the first point.
+        points.push(Point {
+            partitions: n,
+            nodes: m.nodes,
+            between_nodes_bytes_per_step: between.iter().map(|b| b.bytes_sent_per_step).sum(),
+            between_nodes_wait_per_step: between
+                .iter()
+                .map(|b| b.wait_seconds_per_step)
+                .fold(0.0, f64::max),
+            particles: m.particles.total as u64,
             steps,
-            m.main_loop_seconds / steps as f64,
-            m.mean_iterations().unwrap_or(0.0),
-            m.partition_imbalance,
-            (
-                m.nodes,
-                between.iter().map(|b| b.bytes_sent_per_step).sum::<f64>(),
-                between
-                    .iter()
-                    .map(|b| b.wait_seconds_per_step)
-                    .fold(0.0, f64::max),
-            ),
-        ));
+            seconds_per_step: m.main_loop_seconds / steps as f64,
+            speedup: 0.0,
+            efficiency: 0.0,
+            mean_iterations: m.mean_iterations().unwrap_or(0.0),
+            imbalance: m.partition_imbalance,
+        });
     }
-    let Some(first) = raw.first() else {
+    let Some(first) = points.first() else {
         return Err(RunError::Usage(
             "--nodes: no count ≤ the partition counts, so nothing to run".into(),
         ));
     };
-    let (n1, p1, t1) = (first.0 as f64, first.1 as f64, first.3);
-    let points = raw
-        .iter()
-        .map(|&(n, parts, steps, t, its, imb, (nodes, bytes, wait))| {
-            // Relative to the first point (N_1 = 1 in the paper).
-            let s = t1 * parts as f64 / (t * p1);
-            Point {
-                partitions: n,
-                nodes,
-                between_nodes_bytes_per_step: bytes,
-                between_nodes_wait_per_step: wait,
-                particles: parts,
-                steps,
-                seconds_per_step: t,
-                speedup: s * n1,
-                efficiency: s * n1 / n as f64,
-                mean_iterations: its,
-                imbalance: imb,
-            }
-        })
-        .collect();
+    let (n1, p1, t1) = (
+        first.partitions as f64,
+        first.particles as f64,
+        first.seconds_per_step,
+    );
+    for q in &mut points {
+        // Relative to the first point (N_1 = 1 in the paper).
+        let s = t1 * q.particles as f64 / (q.seconds_per_step * p1);
+        q.speedup = s * n1;
+        q.efficiency = s * n1 / q.partitions as f64;
+    }
     let series = Series {
         kind: format!("{kind:?}").to_lowercase(),
         profile: p.name.clone(),
