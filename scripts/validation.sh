@@ -2,14 +2,14 @@
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
 # tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
 # tolerance tolerance-bound manufactured manufactured-norms cavity-references
-# stability-closure plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# stability-closure cavity-dt plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
 # run the paper's operators (operators.gradient_correction = none) and the
 # lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
 # tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 35 min,
-# cavity-references 100 min, stability-closure 15 min, plan 40 min.
+# cavity-references 100 min, stability-closure 15 min, cavity-dt 150 min, plan 40 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -375,6 +375,36 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.
     python3 scripts/run-tables.py cavity $d/steady/*/ > docs/validation/cavity-references/re100-steady.md
     $E report $d/steady/*/ --out docs/validation/cavity-references/re100-steady > /dev/null
     python3 scripts/run-tables.py cavity $d/regularised/*/ > docs/validation/cavity-references/re100-regularised.md ;;
+  cavity-dt)  # the cavity's steady state against the time step: C = 10 and 40 (dt = dp /
+    # (C u_max)); Re 100 steady to 1e-6 with the lattice and the fourth-order sets, dp 1/32
+    # and 1/64, and at 1/32 with the regularised lid (no singular corner), with the
+    # quadratic closure too
+    local d=runs/validation/cavity-dt
+    mkdir -p $d docs/validation/cavity-references
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-dt"
+v["time"]["steady_tolerance"] = 1e-6; v["time"]["end_time"] = 300.0; json.dump(v, open(sys.argv[2], "w"), indent=2)
+v["name"] = "ldc2d-re100-dt-regularised"; v["case"]["lid"] = "regularised"; json.dump(v, open(sys.argv[3], "w"), indent=2)' \
+      profiles/validation/ldc2d-re100.json $d/ldc2d-re100-dt.json $d/ldc2d-re100-dt-regularised.json
+    $E sweep $d/ldc2d-re100-dt.json --dp 0.03125,0.015625 --operators lattice,fourth_order \
+      --dt-factors 10,40 --out $d/uniform
+    $E sweep $d/ldc2d-re100-dt-regularised.json --dp 0.03125 --operators lattice,fourth_order \
+      --dt-factors 10,40 --out $d/regularised
+    $E sweep $d/ldc2d-re100-dt-regularised.json --dp 0.03125 --operators fourth_order \
+      --wall-closures quadratic --dt-factors 10,40 --out $d/regularised
+    # The fourth-order set with the quadratic closure at C = 10 and 40: Re 100 at 1/32 and
+    # 1/64; Re 1000 at 1/64 beside the mirror, and at 1/96 with C = 40
+    $E sweep $d/ldc2d-re100-dt.json --dp 0.03125,0.015625 --operators fourth_order \
+      --wall-closures quadratic --dt-factors 10,40 --out $d/quadratic
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-dt"
+v["particles"]["dp"] = 0.015625; v["operators"] = {"gradient_correction": "fourth_order"}
+json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000.json $d/ldc2d-re1000-dt.json
+    $E sweep $d/ldc2d-re1000-dt.json --wall-closures mirror,quadratic --dt-factors 10,40 --out $d/re1000
+    $E sweep $d/ldc2d-re1000-dt.json --dp 0.010416666666666666 --wall-closures quadratic \
+      --dt-factors 40 --out $d/re1000-fine
+    python3 scripts/run-tables.py cavity $d/quadratic/*/ > docs/validation/cavity-references/re100-dt-quadratic.md
+    python3 scripts/run-tables.py cavity $d/re1000/*/ $d/re1000-fine/*/ > docs/validation/cavity-references/re1000-dt.md
+    python3 scripts/run-tables.py cavity $d/uniform/*/ > docs/validation/cavity-references/re100-dt.md
+    python3 scripts/run-tables.py cavity $d/regularised/*/ > docs/validation/cavity-references/re100-dt-regularised.md ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
     # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
     # on a miss, re-planned and run again), and a reference sweep over the same settings for
@@ -406,8 +436,8 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.
       echo "Cavity, Re 1000, against Botella & Peyret (1998) (\`$R\`):"; echo
       python3 scripts/plan-table.py $d/ldc2d-re1000-sweep $d/ldc2d-re1000-*e-2/; } \
       > docs/validation/plan-table.md ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure plan all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure plan)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt plan)
 for c in "${cases[@]}"; do run_case "$c"; done

@@ -40,7 +40,9 @@ pub struct Operators {
     /// increment at degree 2) with the fourth-order operators, and `polynomial` is not; on
     /// the manufactured flow `cubic` converges at fourth order in velocity, on the uniform
     /// lid's cavity it is less accurate than `quadratic` (docs/validation). By the uniform
-    /// lid's corners `cubic` and `polynomial` take the quadratic weights.
+    /// lid's corners `cubic` and `polynomial` take the quadratic weights. A steady state
+    /// with `quadratic` depends on the time step more than the mirror's: on the cavity it
+    /// needs `time.dt_factor` 40 (docs/validation/cavity-references).
     #[serde(default)]
     pub wall_closure: WallClosure,
 }
