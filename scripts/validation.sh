@@ -391,10 +391,12 @@ v["name"] = "ldc2d-re100-dt-regularised"; v["case"]["lid"] = "regularised"; json
       --dt-factors 10,40 --out $d/regularised
     $E sweep $d/ldc2d-re100-dt-regularised.json --dp 0.03125 --operators fourth_order \
       --wall-closures quadratic --dt-factors 10,40 --out $d/regularised
-    # The fourth-order set with the quadratic closure at C = 10 and 40: Re 100 at 1/32 and
-    # 1/64; Re 1000 at 1/64 beside the mirror, and at 1/96 with C = 40
+    # The fourth-order set with the quadratic closure: Re 100 at 1/32 and 1/64 with C = 10,
+    # at 1/32 with C = 40; Re 1000 at 1/64 beside the mirror, and at 1/96 with C = 40
     $E sweep $d/ldc2d-re100-dt.json --dp 0.03125,0.015625 --operators fourth_order \
-      --wall-closures quadratic --dt-factors 10,40 --out $d/quadratic
+      --wall-closures quadratic --dt-factors 10 --out $d/quadratic
+    $E sweep $d/ldc2d-re100-dt.json --dp 0.03125 --operators fourth_order \
+      --wall-closures quadratic --dt-factors 40 --out $d/quadratic
     python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-dt"
 v["particles"]["dp"] = 0.015625; v["operators"] = {"gradient_correction": "fourth_order"}
 json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000.json $d/ldc2d-re1000-dt.json
