@@ -31,7 +31,7 @@ fn main() -> ExitCode {
     match eisph::cli::execute(cli.command) {
         Ok(code) => code,
         Err(e) => {
-            eisph::cli::run::say_error(&e);
+            eisph::error::say(&e);
             ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(1))
         }
     }

@@ -16,8 +16,6 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-pub use crate::error::say as say_error;
-
 fn code(c: i32) -> ExitCode {
     ExitCode::from(u8::try_from(c).unwrap_or(1))
 }
@@ -26,7 +24,7 @@ fn code(c: i32) -> ExitCode {
 /// be asleep on their doorbells); alone, hand it back to be said on the way out.
 fn fail(world: &SimpleCommunicator, e: RunError) -> RunError {
     if world.size() > 1 {
-        say_error(&e);
+        crate::error::say(&e);
         world.abort(e.exit_code());
     }
     e
@@ -174,7 +172,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         // spoke), and all finalise MPI on the way out.
         Err(e) => {
             if rank == 0 {
-                say_error(&e);
+                crate::error::say(&e);
             }
             mpi::collective::CommunicatorCollectives::barrier(&world);
             return Ok(code(e.exit_code()));
@@ -210,7 +208,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
             }
         };
         if let Err(e) = served {
-            say_error(&format!("{name}: {e}"));
+            crate::error::say(&format!("{name}: {e}"));
             world.abort(e.exit_code());
         }
         return Ok(ExitCode::SUCCESS);
@@ -351,7 +349,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
             if theirs {
                 // A solver rank recorded the failure that ended the job: it stands.
             } else if let Err(w) = dir.write_json("metrics.json", &record) {
-                say_error(&format!(
+                crate::error::say(&format!(
                     "the failure record could not be written either: {w}"
                 ));
             }
