@@ -390,23 +390,23 @@ v["name"] = "ldc2d-re100-dt-regularised"; v["case"]["lid"] = "regularised"; json
     $E sweep $d/ldc2d-re100-dt-regularised.json --dp 0.03125 --operators lattice,fourth_order \
       --dt-factors 10,40 --out $d/regularised
     $E sweep $d/ldc2d-re100-dt-regularised.json --dp 0.03125 --operators fourth_order \
-      --wall-closures quadratic --dt-factors 10,40 --out $d/regularised
+      --wall-closures quadratic --dt-factors 10,40 --out $d/regularised-quadratic
     # The fourth-order set with the quadratic closure: Re 100 at 1/32 and 1/64 with C = 10,
     # at 1/32 with C = 40; Re 1000 at 1/64 beside the mirror, and at 1/96 with C = 40
     $E sweep $d/ldc2d-re100-dt.json --dp 0.03125,0.015625 --operators fourth_order \
       --wall-closures quadratic --dt-factors 10 --out $d/quadratic
     $E sweep $d/ldc2d-re100-dt.json --dp 0.03125 --operators fourth_order \
-      --wall-closures quadratic --dt-factors 40 --out $d/quadratic
+      --wall-closures quadratic --dt-factors 40 --out $d/quadratic-c40
     python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-dt"
 v["particles"]["dp"] = 0.015625; v["operators"] = {"gradient_correction": "fourth_order"}
 json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000.json $d/ldc2d-re1000-dt.json
     $E sweep $d/ldc2d-re1000-dt.json --wall-closures mirror,quadratic --dt-factors 10,40 --out $d/re1000
     $E sweep $d/ldc2d-re1000-dt.json --dp 0.010416666666666666 --wall-closures quadratic \
       --dt-factors 40 --out $d/re1000-fine
-    python3 scripts/run-tables.py cavity $d/quadratic/*/ > docs/validation/cavity-references/re100-dt-quadratic.md
+    python3 scripts/run-tables.py cavity $d/quadratic/*/ $d/quadratic-c40/*/ > docs/validation/cavity-references/re100-dt-quadratic.md
     python3 scripts/run-tables.py cavity $d/re1000/*/ $d/re1000-fine/*/ > docs/validation/cavity-references/re1000-dt.md
     python3 scripts/run-tables.py cavity $d/uniform/*/ > docs/validation/cavity-references/re100-dt.md
-    python3 scripts/run-tables.py cavity $d/regularised/*/ > docs/validation/cavity-references/re100-dt-regularised.md ;;
+    python3 scripts/run-tables.py cavity $d/regularised/*/ $d/regularised-quadratic/*/ > docs/validation/cavity-references/re100-dt-regularised.md ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
     # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
     # on a miss, re-planned and run again), and a reference sweep over the same settings for
