@@ -42,7 +42,7 @@ pub struct Operators {
     /// lid's cavity it is less accurate than `quadratic` (docs/validation). By the uniform
     /// lid's corners `cubic` and `polynomial` take the quadratic weights. A steady state
     /// with `quadratic` depends on the time step more than the mirror's: on the cavity it
-    /// needs `time.dt_factor` 40 (docs/validation/cavity-references).
+    /// needs `time.dt_factor` 40 at least (docs/validation/cavity-references).
     #[serde(default)]
     pub wall_closure: WallClosure,
 }
