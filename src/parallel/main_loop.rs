@@ -188,8 +188,9 @@ impl<const D: usize> Coordinator<'_, D> {
     /// in metrics.json as the signal's own, in case the process is killed before the
     /// run's final record.
     fn checkpoint_now(&self, solve: &Solve0, h: &History, signal: bool) -> Result<(), RunError> {
-        self.save_periodic(h)?;
-        solve.watch.checkpointed(h.step);
+        solve
+            .watch
+            .checkpointing(h.step, || self.save_periodic(h))?;
         if signal {
             solve.watch.record_signal(h.step);
         }

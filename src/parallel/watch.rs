@@ -152,9 +152,24 @@ impl Watch {
         self.progress_ms.store(self.now_ms(), Ordering::Relaxed);
     }
 
-    /// checkpoint.bin now holds `step`.
-    pub fn checkpointed(&self, step: u64) {
+    /// Write checkpoint.bin (`save`) holding `step`, and tell the watch once it is on
+    /// disk. Both happen under the lock a signal's record takes, so that a record never
+    /// names the previous checkpoint while this one is being renamed into place: a second
+    /// signal's record waits for the write (its exit is bounded by the signal thread's own
+    /// 2 s, after which the record the first signal left stands, naming the previous
+    /// checkpoint, and the write it cut short left that one in place).
+    pub fn checkpointing<E>(
+        &self,
+        step: u64,
+        save: impl FnOnce() -> Result<(), E>,
+    ) -> Result<(), E> {
+        let _held = self
+            .recording
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        save()?;
         self.checkpoint_step.store(step, Ordering::Relaxed);
+        Ok(())
     }
 
     /// A step took `seconds`.
@@ -254,7 +269,19 @@ impl Watch {
         let Some(path) = &self.metrics else {
             return;
         };
-        let _held = self.recording.lock();
+        let held = self
+            .recording
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        // A second signal's process ends once this returns: the lock stays held until
+        // then, so that no checkpoint is renamed into place after the record named the
+        // one before it ([`Watch::checkpointing`] waits on it).
+        let _held = if second {
+            std::mem::forget(held);
+            None
+        } else {
+            Some(held)
+        };
         // The run's final record, or a failure another rank recorded first, stands.
         if self.closed.load(Ordering::Relaxed) || crate::output::recorded_failure(path) {
             return;
@@ -423,5 +450,57 @@ pub fn quiet_barrier<C: mpi::collective::CommunicatorCollectives>(c: &C) {
             Err(r) => req = r,
         }
         pause.wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A second signal that comes while a checkpoint is being written names the checkpoint
+    /// that is on disk once the process ends: its record waits for the write, and no
+    /// checkpoint lands after it.
+    #[test]
+    fn a_second_signal_during_a_checkpoint_names_the_one_on_disk() {
+        let dir = tempfile::tempdir().unwrap();
+        let metrics = dir.path().join("metrics.json");
+        std::fs::write(&metrics, r#"{"status": "running"}"#).unwrap();
+        let w = Watch::new(Arc::new(Vec::new()), 1, None, None, Some(metrics.clone()));
+        w.checkpointing(5, || Ok::<(), ()>(())).unwrap();
+        w.progress(6);
+        let (started_tx, started) = std::sync::mpsc::channel();
+        let writer = {
+            let w = w.clone();
+            std::thread::spawn(move || {
+                w.checkpointing(6, || {
+                    started_tx.send(()).unwrap();
+                    std::thread::sleep(Duration::from_millis(300));
+                    Ok::<(), ()>(())
+                })
+            })
+        };
+        started.recv().unwrap();
+        w.record(6, true);
+        writer.join().unwrap().unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&metrics).unwrap()).unwrap();
+        let text = v["error"].as_str().unwrap();
+        assert!(
+            text.contains("a second signal ended the process at once")
+                && text.contains("checkpoint.bin holds step 6;"),
+            "{text}"
+        );
+        // After the record no checkpoint lands: a later write waits (the process ends).
+        let (done_tx, done) = std::sync::mpsc::channel();
+        let later = {
+            let w = w.clone();
+            std::thread::spawn(move || {
+                let r = w.checkpointing(7, || Ok::<(), ()>(()));
+                let _ = done_tx.send(());
+                r
+            })
+        };
+        assert!(done.recv_timeout(Duration::from_millis(300)).is_err());
+        drop(later);
     }
 }
