@@ -5,7 +5,8 @@
     python3 scripts/run-tables.py norms RUN_DIR...
 
 cavity: one row a cavity run: its operators, wall closure, boundary data, time scheme
-(and the time-step factor C where the runs differ in it), dp,
+(and its corner treatment, case.corners, and the time-step factor C where the runs differ
+in them), dp,
 status, steps, wall time, GMRES iterations a step; then the most accurate reference's max
 |computed - reference| on each line and its extrema's errors (computed - reference), then
 Ghia's lines beside them.
@@ -32,12 +33,13 @@ def load(d):
     ops = p.get("operators", {})
     key = (ops.get("gradient_correction", "none"), ops.get("wall_closure", "mirror"),
            p["time"].get("boundary_data", "paper"), p["time"].get("scheme", "euler"))
-    return key, p["particles"]["dp"], m, p["time"].get("dt_factor", 20.0)
+    corners = p["case"].get("corners", "discretised") if p["case"]["type"] == "lid_driven_cavity" else "–"
+    return key + (corners,), p["particles"]["dp"], m, p["time"].get("dt_factor", 20.0)
 
 
 def spacing(dp):
     n = round(1 / dp)
-    return f"1/{n}" if abs(1 / dp - n) < 1e-9 and n & (n - 1) == 0 else f"{dp:g}"
+    return f"1/{n}" if abs(1 / dp - n) < 1e-6 * n else f"{dp:g}"
 
 
 def cavity_row(m):
@@ -80,10 +82,14 @@ KINDS = {
 kind = sys.argv[1]
 tail, row = KINDS[kind]
 runs = [load(d) for d in sys.argv[2:]]
+# The cavity's corner treatment (case.corners) becomes a column where the runs differ in it.
+by_corners = len({key[-1] for key, *_ in runs}) > 1
+runs = [(key if by_corners else key[:-1], dp, m, c) for key, dp, m, c in runs]
 # Runs of several time-step factors: C (dt = dp / (C u_max)) becomes a column of the key.
 by_c = len({c for *_, c in runs}) > 1
 runs = [(key + ((f"{c:g}",) if by_c else ()), dp, m) for key, dp, m, c in runs]
-head = "| operators | closure | boundary data | scheme | " + ("C | " if by_c else "") + "dp " + tail
+head = ("| operators | closure | boundary data | scheme | " + ("corners | " if by_corners else "")
+        + ("C | " if by_c else "") + "dp " + tail)
 out = [head, "|" + "---|" * (head.count("|") - 1)]
 figures = {}
 for key, dp, m in sorted(runs, key=lambda r: (r[0], -r[1])):

@@ -2,14 +2,15 @@
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
 # tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
 # tolerance tolerance-bound manufactured manufactured-norms cavity-references
-# stability-closure cavity-dt plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# stability-closure cavity-dt cavity-corners plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
 # run the paper's operators (operators.gradient_correction = none) and the
 # lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
 # tgv-fourth 25 min, tgv-fine (dp 0.0025) 90 min, antuono 25 min, antuono-fourth 20 min,
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
 # tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 35 min,
-# cavity-references 100 min, stability-closure 15 min, cavity-dt 150 min, plan 40 min.
+# cavity-references 100 min, stability-closure 15 min, cavity-dt 150 min, cavity-corners
+# 60 min, plan 40 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -407,6 +408,37 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000
     python3 scripts/run-tables.py cavity $d/re1000/*/ $d/re1000-fine/*/ > docs/validation/cavity-references/re1000-dt.md
     python3 scripts/run-tables.py cavity $d/uniform/*/ > docs/validation/cavity-references/re100-dt.md
     python3 scripts/run-tables.py cavity $d/regularised/*/ $d/regularised-quadratic/*/ > docs/validation/cavity-references/re100-dt-regularised.md ;;
+  cavity-corners)  # the uniform lid's corner singularity subtracted (case.corners =
+    # "subtracted"): Re 100 steady to 1e-6, the lattice and fourth-order sets with the
+    # mirror (dp 1/32, 1/64) and the fourth-order set with the quadratic closure (1/32 ...
+    # 1/128), C = 10; the same at 1/32 and 1/64 with C = 20 and 40; Re 1000 against
+    # Botella & Peyret, the fourth-order set with the quadratic closure at 1/64 and 1/96
+    local d=runs/validation/cavity-corners
+    mkdir -p $d docs/validation/cavity-references
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-corners"
+v["case"]["corners"] = "subtracted"; v["time"]["steady_tolerance"] = 1e-6; v["time"]["end_time"] = 300.0
+json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.json $d/ldc2d-re100-corners.json
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-corners"
+v["case"]["corners"] = "subtracted"; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+      profiles/validation/ldc2d-re1000.json $d/ldc2d-re1000-corners.json
+    $E sweep $d/ldc2d-re100-corners.json --dp 0.03125,0.015625 --operators lattice,fourth_order \
+      --dt-factors 10 --out $d/re100-mirror
+    $E sweep $d/ldc2d-re100-corners.json --dp 0.03125,0.015625,0.0078125 --operators fourth_order \
+      --wall-closures quadratic --dt-factors 10 --out $d/re100-quadratic
+    $E sweep $d/ldc2d-re100-corners.json --dp 0.03125 --operators lattice --dt-factors 40 \
+      --out $d/re100-mirror-c40
+    $E sweep $d/ldc2d-re100-corners.json --dp 0.03125 --operators fourth_order \
+      --wall-closures quadratic --dt-factors 20,40 --out $d/re100-quadratic-c
+    $E sweep $d/ldc2d-re100-corners.json --dp 0.015625 --operators fourth_order \
+      --wall-closures quadratic --dt-factors 40 --out $d/re100-quadratic-c40
+    $E sweep $d/ldc2d-re1000-corners.json --dp 0.015625,0.010416666666666666 \
+      --operators fourth_order --wall-closures quadratic --dt-factors 10 --out $d/re1000
+    python3 scripts/run-tables.py cavity $d/re100-mirror/*/ $d/re100-quadratic/*/ \
+      > docs/validation/cavity-references/re100-corners.md
+    python3 scripts/run-tables.py cavity $d/re100-mirror/*0.03125*/ $d/re100-mirror-c40/*/ \
+      $d/re100-quadratic/*0.03125*/ $d/re100-quadratic/*0.015625*/ $d/re100-quadratic-c/*/ \
+      $d/re100-quadratic-c40/*/ > docs/validation/cavity-references/re100-corners-dt.md
+    python3 scripts/run-tables.py cavity $d/re1000/*/ > docs/validation/cavity-references/re1000-corners.md ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
     # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
     # on a miss, re-planned and run again), and a reference sweep over the same settings for
@@ -438,8 +470,8 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000
       echo "Cavity, Re 1000, against Botella & Peyret (1998) (\`$R\`):"; echo
       python3 scripts/plan-table.py $d/ldc2d-re1000-sweep $d/ldc2d-re1000-*e-2/; } \
       > docs/validation/plan-table.md ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt plan all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt plan)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners plan)
 for c in "${cases[@]}"; do run_case "$c"; done

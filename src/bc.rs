@@ -307,8 +307,10 @@ impl Boundaries {
 }
 
 /// Velocity of a wall particle at x and t.
+/// Where the cavity's corner singularity is subtracted ([`Flow::singular`]) the walls
+/// carry u_bc − u_s, continuous at the corners.
 pub fn wall_velocity<const D: usize>(b: Boundary, flow: &Flow, x: &[f64; D], t: f64) -> [f64; D] {
-    match rule(b).velocity {
+    let mut u = match rule(b).velocity {
         WallVelocity::Exact => flow.exact::<D>(x, t).map(|(u, _)| u).unwrap_or([0.0; D]),
         WallVelocity::Zero => [0.0; D],
         WallVelocity::Lid => {
@@ -316,7 +318,13 @@ pub fn wall_velocity<const D: usize>(b: Boundary, flow: &Flow, x: &[f64; D], t: 
             u[0] = flow.lid_speed::<D>(x);
             u
         }
+    };
+    if let Some((us, _)) = flow.singular_at::<D>(x) {
+        for a in 0..D {
+            u[a] -= us[a];
+        }
     }
+    u
 }
 
 /// (Δt, t_p) of `time.boundary_data = consistent`: u* gets (Δt/ρ)∇p_exact(x, t_p) where

@@ -3,7 +3,9 @@
 //! Known typos in the paper's text, corrected here: eq. 16–18 decay as e^(−3νk²t) (the
 //! paper prints k³), and eq. 10's body force enters with the sign of eq. 7.
 
-use crate::profile::{Case, DummyVelocityMode, LidProfile, Profile, WallClosure};
+pub mod corners;
+
+use crate::profile::{Case, CornerTreatment, DummyVelocityMode, LidProfile, Profile, WallClosure};
 
 /// Everything the boundary conditions and errors need to know about the case.
 #[derive(Debug, Clone, Copy)]
@@ -21,6 +23,9 @@ pub struct Flow {
     pub closure: WallClosure,
     /// u* on the walls gets (Δt/ρ)∇pⁿ (`time.boundary_data = "incremental"`).
     pub incremental: bool,
+    /// The cavity's corner singularity, subtracted (`case.corners = "subtracted"`): the
+    /// particles carry u − u_s and p − p_s.
+    pub singular: Option<corners::StokesCorners>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -67,7 +72,7 @@ impl Flow {
                     dummy_velocity,
                 )
             }
-            Case::LidDrivenCavity { lid, lid_speed } => (
+            Case::LidDrivenCavity { lid, lid_speed, .. } => (
                 FlowKind::Cavity {
                     lid,
                     speed: lid_speed,
@@ -87,6 +92,18 @@ impl Flow {
             dummy_velocity,
             closure: p.operators.wall_closure,
             incremental: p.time.boundary_data == crate::profile::BoundaryData::Incremental,
+            singular: match p.case {
+                Case::LidDrivenCavity {
+                    lid_speed,
+                    corners: CornerTreatment::Subtracted,
+                    ..
+                } if p.domain.length.len() == 2 => Some(corners::StokesCorners::new(
+                    [p.domain.length[0], p.domain.length[1]],
+                    lid_speed,
+                    p.fluid.density * p.viscosity(),
+                )),
+                _ => None,
+            },
         }
     }
 
@@ -283,6 +300,39 @@ impl Flow {
         }
     }
 
+    /// The subtracted singular velocity u_s at x and its gradient ∂u_s,c/∂x_d
+    /// ([`Flow::singular`]; 2D only), None where nothing is subtracted.
+    #[allow(clippy::type_complexity)]
+    pub fn singular_at<const D: usize>(&self, x: &[f64; D]) -> Option<([f64; D], [[f64; D]; D])> {
+        let s = self.singular.as_ref().filter(|_| D == 2)?;
+        let (u, g, _) = s.at([x[0], x[1]]);
+        Some((
+            std::array::from_fn(|a| u[a]),
+            std::array::from_fn(|a| std::array::from_fn(|b| g[a][b])),
+        ))
+    }
+
+    /// The particles' fields u − u_s, p − p_s made whole again (u_s, p_s added at each
+    /// particle), for the outputs; unchanged where nothing is subtracted.
+    pub fn add_singular<const D: usize>(
+        &self,
+        lat: &crate::lattice::Lattice<D>,
+        u: &mut [Vec<f64>; D],
+        p: &mut [f64],
+    ) {
+        let Some(s) = self.singular.as_ref().filter(|_| D == 2) else {
+            return;
+        };
+        for i in 0..p.len().min(lat.len()) {
+            let x = lat.x(i);
+            let (us, _, ps) = s.at([x[0], x[1]]);
+            for a in 0..D {
+                u[a][i] += us[a];
+            }
+            p[i] += ps;
+        }
+    }
+
     /// The lid's x-velocity at x (cavity only).
     pub fn lid_speed<const D: usize>(&self, x: &[f64; D]) -> f64 {
         match self.case {
@@ -383,6 +433,7 @@ mod tests {
             dummy_velocity: DummyVelocityMode::Extrapolated,
             closure: WallClosure::Mirror,
             incremental: false,
+            singular: None,
         };
         let psi = (0.0f64).acos();
         let an = Flow {
@@ -398,6 +449,7 @@ mod tests {
             dummy_velocity: DummyVelocityMode::Extrapolated,
             closure: WallClosure::Mirror,
             incremental: false,
+            singular: None,
         };
         residual::<2>(&tg);
         residual::<3>(&an);

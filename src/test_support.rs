@@ -27,6 +27,7 @@ pub fn cavity_flow() -> Flow {
         dummy_velocity: DummyVelocityMode::Extrapolated,
         closure: WallClosure::Mirror,
         incremental: false,
+        singular: None,
     }
 }
 
@@ -42,6 +43,7 @@ pub fn tg_flow() -> Flow {
         dummy_velocity: DummyVelocityMode::Extrapolated,
         closure: WallClosure::Mirror,
         incremental: false,
+        singular: None,
     }
 }
 

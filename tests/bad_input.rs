@@ -15,6 +15,8 @@ const CASES: &[(&str, &str)] = &[
     ("support_wider_than_dummies.json", "particles.dummy_layers"),
     ("antuono_in_2d.json", "case.type"),
     ("cavity_without_pin.json", "pressure.pin"),
+    ("corners_subtracted_in_3d.json", "case.corners"),
+    ("corners_subtracted_regularised.json", "case.corners"),
     ("dp_not_dividing_domain.json", "particles.dp"),
     ("wrong_type.json", "particles.dp"),
     ("unknown_smoother.json", "solver.amg.smoother"),

@@ -143,6 +143,75 @@ fn cavity_2d_at_re_1000_stays_within_its_recorded_distance_of_botella_and_peyret
     }
 }
 
+/// 2D cavity, Re = 100, dp = 1/32, the fourth-order set with quadratic walls and the
+/// corners' Stokes singularity subtracted (`case.corners = "subtracted"`), steady to 1e-6:
+/// the outputs are the whole field (the lid's speed at the lid, rest at the corner), the
+/// extrema are within 0.0015 of Marchi et al. (measured on the dev machine, 2026-12-21:
+/// +0.0004, −0.0007, +0.0001 at C = 10; +0.0006, −0.0010, +0.0007 at C = 20), and the
+/// steady state moves by less than 0.001 from C = 10 to C = 20. With the corners left to
+/// the lattice the same spacing is 0.0082, 0.0051, 0.0085 from Marchi at C = 10 and
+/// moves by 0.005–0.007 from C = 10 to C = 40: the corners' pressure source of O(1/Δt).
+#[test]
+fn cavity_2d_with_its_corners_subtracted_meets_marchi_whatever_the_time_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut extrema = Vec::new();
+    for c in [10.0, 20.0] {
+        let v = common::profile_with("validation/ldc2d-re100", |v| {
+            v["name"] = format!("ldc2d-re100-subtracted-c{c}").into();
+            v["particles"]["dp"] = (1.0 / 32.0).into();
+            v["case"]["corners"] = "subtracted".into();
+            v["operators"] = serde_json::json!({
+                "gradient_correction": "fourth_order", "wall_closure": "quadratic"
+            });
+            v["time"]["dt_factor"] = c.into();
+            v["time"]["steady_tolerance"] = 1e-6.into();
+            v["time"]["end_time"] = 300.0.into();
+        });
+        let m = common::run_profile(tmp.path(), &v);
+        assert_eq!(
+            m["steady_state_reached"], true,
+            "C = {c}: steady to 1e-6 by t = 300"
+        );
+        let marchi = &m["reference"];
+        assert!(
+            marchi["source"].as_str().unwrap().contains("Marchi"),
+            "{marchi}"
+        );
+        eprintln!(
+            "cavity Re 100, corners subtracted, C = {c}: {}",
+            marchi["extrema"]
+        );
+        let e: Vec<f64> = ["u_min", "v_max", "v_min"]
+            .iter()
+            .map(|q| marchi["extrema"][q]["error"].as_f64().unwrap())
+            .collect();
+        for (q, e) in ["u_min", "v_max", "v_min"].iter().zip(&e) {
+            assert!(e.abs() < 0.0015, "C = {c}, {q}: computed − Marchi = {e}");
+        }
+        extrema.push(e);
+        // The whole field in the outputs: u = 1 at the lid's end of x = 0.5, u = 0 at the
+        // bottom (without u_s added back the lid would read 1 − 2 = −1).
+        let lines = tmp
+            .path()
+            .join(format!("runs/ldc2d-re100-subtracted-c{c}/lines"));
+        let csv = std::fs::read_to_string(lines.join("u_x0.5.csv")).unwrap();
+        let rows: Vec<(f64, f64)> = csv
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let (a, b) = l.split_once(',').unwrap();
+                (a.parse().unwrap(), b.parse().unwrap())
+            })
+            .collect();
+        assert_eq!(rows.first().map(|r| r.1), Some(0.0), "{csv}");
+        assert_eq!(rows.last().map(|r| (r.0, r.1)), Some((1.0, 1.0)), "{csv}");
+    }
+    for (k, q) in ["u_min", "v_max", "v_min"].iter().enumerate() {
+        let moved = (extrema[1][k] - extrema[0][k]).abs();
+        assert!(moved < 1e-3, "{q} moved by {moved} from C = 10 to C = 20");
+    }
+}
+
 /// The cavity starts impulsively: its first pressure is the start's impulse, O(1/Δt) at
 /// the lid corners, and the incremental boundary data leave it out; and the pressure is
 /// singular where the uniform lid meets the walls, so the walls within one spacing of

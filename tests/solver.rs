@@ -34,6 +34,7 @@ fn dirichlet_ppe(dp: f64, corr: GradientCorrection) -> (Lattice<2>, Ppe) {
         dummy_velocity: eisph::profile::DummyVelocityMode::Extrapolated,
         closure: eisph::profile::WallClosure::Mirror,
         incremental: false,
+        singular: None,
     };
     let bnd = Boundaries::new(&flow, &lat);
     let ppe = Ppe::assemble(&sph, &bnd, &flow, None, None);

@@ -181,7 +181,8 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
         for i in rows {
             if lat.kind[i] == Kind::Fluid {
                 let f = self.flow.body_force_at::<D>(&lat.x(i), t);
-                let v = intermediate_velocity::at(self.sph, &self.u, nu, dt, f, i);
+                let s = self.flow.singular_at::<D>(&lat.x(i));
+                let v = intermediate_velocity::at(self.sph, &self.u, nu, dt, f, s, i);
                 for a in 0..D {
                     self.ustar[a][i] = v[a];
                 }

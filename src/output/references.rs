@@ -98,7 +98,7 @@ impl CavityProblem {
 
     /// A cavity profile's problem (None for other cases).
     pub fn of(p: &crate::profile::Profile) -> Option<Self> {
-        let crate::profile::Case::LidDrivenCavity { lid, lid_speed } = p.case else {
+        let crate::profile::Case::LidDrivenCavity { lid, lid_speed, .. } = p.case else {
             return None;
         };
         Some(Self::new(

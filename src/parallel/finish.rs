@@ -43,9 +43,11 @@ impl<const D: usize> Coordinator<'_, D> {
             records[k] = Some(receive(k)?);
         }
         // The fields, in global numbering: the cores in partition order.
-        let (u, pr) = self.gather_fields(false)?;
-        // The error norms, each partition's sums from its backend (a kernel on the GPU).
+        let (mut u, mut pr) = self.gather_fields(false)?;
         let flow = self.plan.flow;
+        // The outputs are of the whole fields: a subtracted singular part added back.
+        flow.add_singular(lat, &mut u, &mut pr);
+        // The error norms, each partition's sums from its backend (a kernel on the GPU).
         let errors = if flow.has_exact() {
             let t = h.t;
             // The partitions' sums about `shift`, added.

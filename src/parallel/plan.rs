@@ -256,6 +256,14 @@ pub(super) fn cpu_only(p: &Profile) -> Option<&'static str> {
         Some("operators.wall_closure other than \"mirror\" runs on the CPU backend only")
     } else if p.time.boundary_data == crate::profile::BoundaryData::Incremental {
         Some("time.boundary_data = \"incremental\" runs on the CPU backend only")
+    } else if matches!(
+        p.case,
+        crate::profile::Case::LidDrivenCavity {
+            corners: crate::profile::CornerTreatment::Subtracted,
+            ..
+        }
+    ) {
+        Some("case.corners = \"subtracted\" runs on the CPU backend only")
     } else if p.output.settle_pressure > 0 {
         Some("output.settle_pressure runs on the CPU backend only")
     } else {

@@ -218,6 +218,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
             drive(
                 be,
                 &lat,
+                &flow,
                 w.dir,
                 &mut w.links,
                 &w.commands,
@@ -318,6 +319,7 @@ fn body<const D: usize>(mut w: WorkerInput<'_, D>) -> Result<(), Failure> {
             let r = drive(
                 be,
                 &lat,
+                &flow,
                 w.dir,
                 &mut w.links,
                 &w.commands,
@@ -365,6 +367,7 @@ fn wait_for(commands: &Receiver<Command>, next: Command, before: &str) -> Result
 fn drive<const D: usize, B: Backend<D>>(
     mut be: B,
     lat: &Lattice<D>,
+    flow: &crate::flows::Flow,
     dir: &crate::output::RunDir,
     links: &mut Links,
     commands: &Receiver<Command>,
@@ -510,7 +513,15 @@ fn drive<const D: usize, B: Backend<D>>(
             Command::ErrorSums { t, shift } => send(Report::ErrorSums(be.error_sums(t, shift)?))?,
             Command::Vtk { step } => {
                 let (u, pr) = be.fields()?;
-                let piece = crate::output::vtk::Piece::of(lat, u, pr, k as i32);
+                let piece = match &flow.singular {
+                    // The whole fields: the subtracted singular part added back.
+                    Some(_) => {
+                        let (mut u, mut pr) = (u.clone(), pr.to_vec());
+                        flow.add_singular(lat, &mut u, &mut pr);
+                        crate::output::vtk::Piece::of(lat, &u, &pr, k as i32)
+                    }
+                    None => crate::output::vtk::Piece::of(lat, u, pr, k as i32),
+                };
                 let name = crate::output::vtk::piece_name(step, k);
                 dir.make_folder("vtk").map_err(|e| e.to_string())?;
                 dir.write(&format!("vtk/{name}"), &crate::output::vtk::vtu(&piece))

@@ -3,7 +3,7 @@
 
 use super::bounds::{err, positive, within};
 use super::numbers::num;
-use super::{Case, Profile, ProfileError};
+use super::{Case, CornerTreatment, LidProfile, Profile, ProfileError};
 
 /// The checks of `p.case`.
 pub(super) fn case(p: &Profile) -> Result<(), ProfileError> {
@@ -31,8 +31,28 @@ pub(super) fn case(p: &Profile) -> Result<(), ProfileError> {
             resolvable(*wavenumber, p.particles.dp)?;
             within("case.phase_r", *phase_r, -1e6, 1e6, "a phase parameter")?;
         }
-        Case::LidDrivenCavity { lid_speed, .. } => {
+        Case::LidDrivenCavity {
+            lid_speed,
+            lid,
+            corners,
+        } => {
             positive("case.lid_speed", *lid_speed)?;
+            if *corners == CornerTreatment::Subtracted {
+                if dim != 2 {
+                    return err(
+                        "case.corners",
+                        "\"subtracted\" is the 2D corners' Stokes flow: set `dimensions` to 2, \
+                         or leave case.corners out",
+                    );
+                }
+                if *lid != LidProfile::Uniform {
+                    return err(
+                        "case.corners",
+                        "\"subtracted\" removes the uniform lid's corner singularity; the \
+                         regularised lid has none: leave case.corners out",
+                    );
+                }
+            }
             within(
                 "case.lid_speed",
                 *lid_speed,

@@ -41,8 +41,10 @@ pub struct Operators {
     /// the manufactured flow `cubic` converges at fourth order in velocity, on the uniform
     /// lid's cavity it is less accurate than `quadratic` (docs/validation). By the uniform
     /// lid's corners `cubic` and `polynomial` take the quadratic weights. A steady state
-    /// with `quadratic` depends on the time step more than the mirror's: on the cavity it
-    /// needs `time.dt_factor` 40 at least (docs/validation/cavity-references).
+    /// with `quadratic` depends on the time step more than the mirror's where the corners
+    /// are discretised: on the cavity it needs `time.dt_factor` 40 at least, or
+    /// `case.corners = "subtracted"`, with which C = 10 is as accurate
+    /// (docs/validation/cavity-references).
     #[serde(default)]
     pub wall_closure: WallClosure,
 }

@@ -36,6 +36,9 @@ pub enum Case {
         /// Lid speed (u_ref); the Reynolds number uses it.
         #[serde(default = "one_f64")]
         lid_speed: f64,
+        /// How the uniform lid's singular top corners are treated (2D).
+        #[serde(default)]
+        corners: CornerTreatment,
     },
     /// 2D manufactured flow in the unit square (Roache; Salari & Knupp), for the order of
     /// the whole method, walls and corners included: the stream function
@@ -83,6 +86,27 @@ pub enum LidProfile {
     /// u = U (1 − (2x − 1)¹⁴)² in 2D (eq. 20), and U (1 − (2x − 1)¹⁴)² (1 − (2y − 1)¹⁴)²
     /// in 3D (x, y scaled by the domain length), following Lind & Stansby.
     Regularised,
+}
+
+/// `case.corners` of the lid-driven cavity.
+#[derive(
+    Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum CornerTreatment {
+    /// The lattice resolves the corners as it can: the walls' velocity jumps from U to 0
+    /// at each top corner, where p ~ 1/r.
+    #[default]
+    Discretised,
+    /// The corners' leading singular part, the Stokes flow of a sliding wall meeting a wall
+    /// at rest (u ~ r⁰, p ~ 1/r; Botella & Peyret 1998), is known in closed form and
+    /// subtracted: the particles carry u − u_s, whose wall values are continuous, the
+    /// momentum equation gains the convection of and by u_s, and every output (lines,
+    /// fields, VTK, probes) is the sum again (the pressure pin holds p − p_s, so the
+    /// whole pressure there is p_s's). 2D, uniform lid, CPU backend. Its steady
+    /// state does not carry the corner pressure's O(1/Δt) source that makes the
+    /// discretised corners' answer depend on `time.dt_factor`.
+    Subtracted,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, schemars::JsonSchema)]

@@ -11,7 +11,8 @@ pub struct Time {
     pub end_time: f64,
     /// C in Δt = dp / (C u_max) (dimensionless), > 0; 20 in the paper, 10 for its cavity.
     /// A steady state depends on it too, the projection being approximate: its error is
-    /// of order Δt (docs/validation/cavity-references).
+    /// of order Δt, on the uniform-lid cavity largest by its singular corners unless
+    /// `case.corners = "subtracted"` (docs/validation/cavity-references).
     #[serde(default = "twenty")]
     pub dt_factor: f64,
     /// C_ν in Δt ≤ C_ν dp² / ν (dimensionless), > 0: the viscous limit of the explicit step.

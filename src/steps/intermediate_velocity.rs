@@ -5,14 +5,19 @@
 
 use crate::operators::Sph;
 
-/// u*_i for fluid particle i.
+/// u*_i for fluid particle i. `singular`: the subtracted singular velocity u_s at x_i
+/// and its gradient (`case.corners = "subtracted"`), where the particles carry u − u_s:
+/// the convection is then (u·∇)u with u = u_i + u_s, the gradient of u_s exact; the
+/// viscous and pressure terms of u_s cancel (it is a Stokes flow).
 #[inline]
+#[allow(clippy::type_complexity)]
 pub fn at<const D: usize>(
     sph: &Sph<'_, D>,
     u: &[Vec<f64>; D],
     nu: f64,
     dt: f64,
     force: Option<[f64; D]>,
+    singular: Option<([f64; D], [[f64; D]; D])>,
     i: usize,
 ) -> [f64; D] {
     let ui: [f64; D] = std::array::from_fn(|a| u[a][i]);
@@ -28,8 +33,19 @@ pub fn at<const D: usize>(
             }
         }
     });
+    let a: [f64; D] = match &singular {
+        Some((us, gs)) => {
+            for c in 0..D {
+                for d in 0..D {
+                    grad[c][d] += gs[c][d];
+                }
+            }
+            std::array::from_fn(|d| ui[d] + us[d])
+        }
+        None => ui,
+    };
     std::array::from_fn(|c| {
-        let adv: f64 = (0..D).map(|d| ui[d] * grad[c][d]).sum();
+        let adv: f64 = (0..D).map(|d| a[d] * grad[c][d]).sum();
         let f = force.map_or(0.0, |f| f[c]);
         ui[c] + (nu * lap[c] - adv + f) * dt
     })
