@@ -412,7 +412,8 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000
     # "subtracted"): Re 100 steady to 1e-6, the lattice and fourth-order sets with the
     # mirror (dp 1/32, 1/64) and the fourth-order set with the quadratic closure (1/32 ...
     # 1/128), C = 10; the same at 1/32 and 1/64 with C = 20 and 40; Re 1000 against
-    # Botella & Peyret, the fourth-order set with the quadratic closure at 1/64 and 1/96
+    # Botella & Peyret, the fourth-order set with the quadratic closure at 1/64 and 1/96;
+    # then with the incremental boundary data
     local d=runs/validation/cavity-corners
     mkdir -p $d docs/validation/cavity-references
     python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-corners"
@@ -433,12 +434,28 @@ v["case"]["corners"] = "subtracted"; json.dump(v, open(sys.argv[2], "w"), indent
       --wall-closures quadratic --dt-factors 40 --out $d/re100-quadratic-c40
     $E sweep $d/ldc2d-re1000-corners.json --dp 0.015625,0.010416666666666666 \
       --operators fourth_order --wall-closures quadratic --dt-factors 10 --out $d/re1000
+    # The incremental boundary data with the corners subtracted: C = 10 and 40 at 1/32,
+    # then C = 10 at 1/64 and 1/128 (Re 100), C = 10 at 1/64 (Re 1000)
+    for re in 100 1000; do
+      python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] += "-incremental"
+v["time"]["boundary_data"] = "incremental"; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
+        $d/ldc2d-re$re-corners.json $d/ldc2d-re$re-corners-incremental.json
+    done
+    $E sweep $d/ldc2d-re100-corners-incremental.json --dp 0.03125 --operators fourth_order \
+      --wall-closures quadratic,mirror --dt-factors 10,40 --out $d/re100-incremental
+    $E sweep $d/ldc2d-re100-corners-incremental.json --dp 0.015625,0.0078125 \
+      --operators fourth_order --wall-closures quadratic --dt-factors 10 --out $d/re100-incremental-fine
+    $E sweep $d/ldc2d-re1000-corners-incremental.json --dp 0.015625 --operators fourth_order \
+      --wall-closures quadratic --dt-factors 10 --out $d/re1000-incremental
     python3 scripts/run-tables.py cavity $d/re100-mirror/*/ $d/re100-quadratic/*/ \
       > docs/validation/cavity-references/re100-corners.md
     python3 scripts/run-tables.py cavity $d/re100-mirror/*0.03125*/ $d/re100-mirror-c40/*/ \
       $d/re100-quadratic/*0.03125*/ $d/re100-quadratic/*0.015625*/ $d/re100-quadratic-c/*/ \
       $d/re100-quadratic-c40/*/ > docs/validation/cavity-references/re100-corners-dt.md
-    python3 scripts/run-tables.py cavity $d/re1000/*/ > docs/validation/cavity-references/re1000-corners.md ;;
+    python3 scripts/run-tables.py cavity $d/re100-incremental/*/ $d/re100-incremental-fine/*/ \
+      > docs/validation/cavity-references/re100-corners-incremental.md
+    python3 scripts/run-tables.py cavity $d/re1000/*/ $d/re1000-incremental/*/ \
+      > docs/validation/cavity-references/re1000-corners.md ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
     # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
     # on a miss, re-planned and run again), and a reference sweep over the same settings for
