@@ -452,6 +452,19 @@ v["time"]["boundary_data"] = "incremental"; json.dump(v, open(sys.argv[2], "w"),
     python3 scripts/run-tables.py cavity $d/re100-mirror/*0.03125*/ $d/re100-mirror-c40/*/ \
       $d/re100-quadratic/*0.03125*/ $d/re100-quadratic/*0.015625*/ $d/re100-quadratic-c/*/ \
       $d/re100-quadratic-c40/*/ > docs/validation/cavity-references/re100-corners-dt.md
+    # The stability map of the cavity with the corners subtracted, the mirror and the
+    # quadratic closure (as `stability` and `stability-closure` map them discretised)
+    for c in mirror quadratic; do
+      python3 -c 'import json, sys; v = json.load(open("profiles/ldc2d.json")); v["name"] = "ldc2d-corners-" + sys.argv[1]
+v["particles"]["dp"] = 0.03125; v["time"]["viscous_dt_factor"] = 10.0; v["time"].pop("steady_tolerance")
+v["case"]["corners"] = "subtracted"; v["operators"] = {"wall_closure": sys.argv[1]}
+json.dump(v, open(sys.argv[2], "w"), indent=2)' $c $d/stab-ldc2d-corners-$c.json
+      $E stability $d/stab-ldc2d-corners-$c.json --dt-factors 20,10,5,2,1 \
+        --reynolds 10,100,1000,10000 --flow-times 5 --operators none,lattice,fourth_order \
+        --out $d/stability-$c
+      cp $d/stability-$c/stability.svg docs/validation/stability-ldc2d-corners-$c.svg
+      cp $d/stability-$c/stability.md docs/validation/stability-ldc2d-corners-$c.md
+    done
     python3 scripts/run-tables.py cavity $d/re100-incremental/*/ $d/re100-incremental-fine/*/ \
       > docs/validation/cavity-references/re100-corners-incremental.md
     python3 scripts/run-tables.py cavity $d/re1000/*/ $d/re1000-incremental/*/ \
