@@ -10,7 +10,7 @@
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
 # tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 35 min,
 # cavity-references 100 min, stability-closure 15 min, cavity-dt 150 min, cavity-corners
-# 60 min, plan 40 min.
+# 75 min, plan 40 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
