@@ -64,6 +64,20 @@ fn cavity_2d_partitions_agree_with_one() {
     agree(v, &[2, 3, 4], 20);
 }
 
+/// The corners' singularity subtracted: each partition adds the same u_s where it is
+/// needed (the walls, the convection) and the fields written are whole.
+#[test]
+fn cavity_2d_with_its_corners_subtracted_partitions_agree_with_one() {
+    let v = common::profile_with("ldc2d", |v| {
+        v["name"] = "ldc2d-corners-eq".into();
+        v["case"]["corners"] = "subtracted".into();
+        v["particles"]["dp"] = 0.03125.into();
+        v["time"]["end_time"] = (20.0 * 0.03125 / 10.0).into();
+        v["time"]["steady_tolerance"] = serde_json::Value::Null;
+    });
+    agree(v, &[2, 3], 20);
+}
+
 #[test]
 fn taylor_green_3d_partitions_agree_with_one() {
     let v = common::profile_with("tgv3d", |v| {
