@@ -56,6 +56,9 @@ pub struct Watch {
     /// The run's final record is written (or being written): no signal's record may
     /// replace it.
     closed: AtomicBool,
+    /// A second signal came: the process ends within moments, and its record goes first
+    /// ([`Watch::yield_to_second`]).
+    second: AtomicBool,
 }
 
 /// The watch of this process's run, for the signal thread ([`on_signal`]); a weak
@@ -73,6 +76,9 @@ pub fn on_signal(second: bool) {
         .ok()
         .and_then(|w| w.as_ref().and_then(std::sync::Weak::upgrade));
     if let Some(w) = watch {
+        if second {
+            w.second.store(true, Ordering::SeqCst);
+        }
         w.record(w.step.load(Ordering::Relaxed), second);
     }
 }
@@ -97,6 +103,7 @@ impl Watch {
             metrics,
             recording: std::sync::Mutex::new(()),
             closed: AtomicBool::new(false),
+            second: AtomicBool::new(false),
             controls,
             first_rank,
             terminate,
@@ -117,6 +124,7 @@ impl Watch {
     /// The run's final record is about to be written: no signal's record replaces it
     /// from now on. Hold the guard while it is written (a second signal's exit waits).
     pub fn close(&self) -> std::sync::MutexGuard<'_, ()> {
+        self.yield_to_second();
         let held = self
             .recording
             .lock()
@@ -163,6 +171,7 @@ impl Watch {
         step: u64,
         save: impl FnOnce() -> Result<(), E>,
     ) -> Result<(), E> {
+        self.yield_to_second();
         let _held = self
             .recording
             .lock()
@@ -259,7 +268,19 @@ impl Watch {
     /// it again once the signal's own checkpoint is on disk, since the loop may see the
     /// signal, checkpoint and end (stopping this thread) before the thread has looked.
     pub fn record_signal(&self, step: u64) {
+        self.yield_to_second();
         self.record(step, false);
+    }
+
+    /// After a second signal the process ends as soon as its record is written (the
+    /// signal thread's exit, bounded by 2 s): the main loop writes nothing more (no
+    /// checkpoint, no record of its own), so that it cannot take the record's lock first
+    /// and leave the record naming a checkpoint older than the file, or the run's final
+    /// record in place of the second signal's.
+    fn yield_to_second(&self) {
+        while self.second.load(Ordering::SeqCst) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
     }
 
     /// [`Watch::record_signal`]; `second`: a second signal, which ends the process at once.

@@ -126,7 +126,8 @@ pub(super) fn class_disk_and_signals(tmp: &Path) -> Vec<Check> {
         ));
     }
     // A second signal ends the run at once, and says so in metrics.json, naming the
-    // checkpoint that is on disk.
+    // checkpoint that is on disk; where the run's final record was written before the
+    // second signal's could be, that record stands, its steps those of the checkpoint.
     let (e, dir) = signalled(tmp, "sigtwice", 1, &[libc::SIGINT, libc::SIGINT], 0);
     let m = metrics(&dir);
     let text = m["error"].as_str().unwrap_or("");
@@ -144,9 +145,12 @@ pub(super) fn class_disk_and_signals(tmp: &Path) -> Vec<Check> {
             } else if e.code != Some(1) {
                 UnclearError
             } else if m["status"] == "terminated"
-                && text.contains("a second signal ended the process at once")
-                && named.is_some()
-                && named == held
+                && ((text.contains("a second signal ended the process at once")
+                    && named.is_some()
+                    && named == held)
+                    || (!text.contains("a second signal")
+                        && held.is_some()
+                        && m["steps"].as_u64() == held))
             {
                 Handled
             } else {
