@@ -10,7 +10,7 @@
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
 # tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 35 min,
 # cavity-references 100 min, stability-closure 15 min, cavity-dt 150 min, cavity-corners
-# 75 min, plan 40 min.
+# 110 min, plan 40 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -412,7 +412,7 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000
     # "subtracted"): Re 100 steady to 1e-6, the lattice and fourth-order sets with the
     # mirror (dp 1/32, 1/64) and the fourth-order set with the quadratic closure (1/32 ...
     # 1/128), C = 10; the same at 1/32 and 1/64 with C = 20 and 40; Re 1000 against
-    # Botella & Peyret, the fourth-order set with the quadratic closure at 1/64 and 1/96;
+    # Botella & Peyret, the fourth-order set with the quadratic closure at 1/64, 1/96, 1/128;
     # then with the incremental boundary data
     local d=runs/validation/cavity-corners
     mkdir -p $d docs/validation/cavity-references
@@ -432,7 +432,7 @@ v["case"]["corners"] = "subtracted"; json.dump(v, open(sys.argv[2], "w"), indent
       --wall-closures quadratic --dt-factors 20,40 --out $d/re100-quadratic-c
     $E sweep $d/ldc2d-re100-corners.json --dp 0.015625 --operators fourth_order \
       --wall-closures quadratic --dt-factors 40 --out $d/re100-quadratic-c40
-    $E sweep $d/ldc2d-re1000-corners.json --dp 0.015625,0.010416666666666666 \
+    $E sweep $d/ldc2d-re1000-corners.json --dp 0.015625,0.010416666666666666,0.0078125 \
       --operators fourth_order --wall-closures quadratic --dt-factors 10 --out $d/re1000
     # The incremental boundary data with the corners subtracted: C = 10 and 40 at 1/32,
     # then C = 10 at 1/64 and 1/128 (Re 100), C = 10 at 1/64 (Re 1000)
