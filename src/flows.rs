@@ -7,6 +7,10 @@ pub mod corners;
 
 use crate::profile::{Case, CornerTreatment, DummyVelocityMode, LidProfile, Profile, WallClosure};
 
+/// A subtracted singular velocity u_s at a point and its gradient ∂u_s,c/∂x_d
+/// ([`Flow::singular_at`]).
+pub type Singular<const D: usize> = ([f64; D], [[f64; D]; D]);
+
 /// Everything the boundary conditions and errors need to know about the case.
 #[derive(Debug, Clone, Copy)]
 pub struct Flow {
@@ -302,8 +306,7 @@ impl Flow {
 
     /// The subtracted singular velocity u_s at x and its gradient ∂u_s,c/∂x_d
     /// ([`Flow::singular`]; 2D only), None where nothing is subtracted.
-    #[allow(clippy::type_complexity)]
-    pub fn singular_at<const D: usize>(&self, x: &[f64; D]) -> Option<([f64; D], [[f64; D]; D])> {
+    pub fn singular_at<const D: usize>(&self, x: &[f64; D]) -> Option<Singular<D>> {
         let s = self.singular.as_ref().filter(|_| D == 2)?;
         let (u, g, _) = s.at([x[0], x[1]]);
         Some((

@@ -2,7 +2,7 @@
 
 use super::{Backend, BackendError, BackendResult, HaloField, Velocity};
 use crate::bc::{self, Boundaries};
-use crate::flows::Flow;
+use crate::flows::{Flow, Singular};
 use crate::lattice::Kind;
 use crate::operators::Sph;
 use crate::ppe::Ppe;
@@ -37,6 +37,9 @@ pub struct CpuBackend<'a, const D: usize, S = Vec<f64>> {
     impulsive: bool,
     /// The pressure before a settling solve ([`Backend::settle_velocity`]).
     settled: Vec<f64>,
+    /// The subtracted singular velocity and its gradient at each local particle
+    /// ([`Flow::singular_at`]), evaluated once: the particles do not move.
+    singular: Option<Vec<Singular<D>>>,
 }
 
 impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
@@ -59,6 +62,11 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
             "one right-hand side per owned row"
         );
         let impulsive = flow.starts_impulsively() && p.iter().all(|&v| v == 0.0);
+        let lat = sph.lat;
+        // None at once where nothing is subtracted.
+        let singular = (0..lat.len())
+            .map(|i| flow.singular_at::<D>(&lat.x(i)))
+            .collect();
         CpuBackend {
             sph,
             bnd,
@@ -76,6 +84,7 @@ impl<'a, const D: usize, S: DerefMut<Target = [f64]>> CpuBackend<'a, D, S> {
             intermediate_bcs: 0,
             impulsive,
             settled: Vec::new(),
+            singular,
         }
     }
 
@@ -181,7 +190,7 @@ impl<const D: usize, S: DerefMut<Target = [f64]>> Backend<D> for CpuBackend<'_, 
         for i in rows {
             if lat.kind[i] == Kind::Fluid {
                 let f = self.flow.body_force_at::<D>(&lat.x(i), t);
-                let s = self.flow.singular_at::<D>(&lat.x(i));
+                let s = self.singular.as_ref().map(|s| s[i]);
                 let v = intermediate_velocity::at(self.sph, &self.u, nu, dt, f, s, i);
                 for a in 0..D {
                     self.ustar[a][i] = v[a];
