@@ -3,6 +3,7 @@
 //! every component. A body-force field f(x, t) (the manufactured flow) adds f Δt; a
 //! uniform body force enters in step 3 instead.
 
+use crate::flows::Singular;
 use crate::operators::Sph;
 
 /// u*_i for fluid particle i. `singular`: the subtracted singular velocity u_s at x_i
@@ -10,14 +11,13 @@ use crate::operators::Sph;
 /// the convection is then (u·∇)u with u = u_i + u_s, the gradient of u_s exact; the
 /// viscous and pressure terms of u_s cancel (it is a Stokes flow).
 #[inline]
-#[allow(clippy::type_complexity)]
 pub fn at<const D: usize>(
     sph: &Sph<'_, D>,
     u: &[Vec<f64>; D],
     nu: f64,
     dt: f64,
     force: Option<[f64; D]>,
-    singular: Option<([f64; D], [[f64; D]; D])>,
+    singular: Option<Singular<D>>,
     i: usize,
 ) -> [f64; D] {
     let ui: [f64; D] = std::array::from_fn(|a| u[a][i]);
