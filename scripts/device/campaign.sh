@@ -73,7 +73,7 @@ part_table2() { OUT=$1 bash scripts/device/table2-gpu.sh; }
 part_capacity() { OUT=$1 CAP_TIMEOUT=$((limit / 2 - 10)) bash scripts/device/capacity.sh 8 "2 3"; }
 
 part_cost() {
-  eisph sweep profiles/tgv2d.json --dp 0.003,0.0015,0.00075,0.0005 --tolerance auto,1e-12 \
+  eisph sweep profiles/tgv2d.json --dp 0.004,0.002,0.001 --tolerance auto,1e-12 \
     --operators none,lattice,fourth_order --backend cuda --out "$1/sweep-tgv2d-gpu"
 }
 

@@ -38,7 +38,8 @@ url=https://deb.debian.org/debian/pool/main/h/hypre/hypre_${version}.orig.tar.gz
 prefix=$HOME/.local
 source=
 arch=
-jobs=$(nproc)
+# nproc alone honours OMP_NUM_THREADS, which a batch environment may set to 1.
+jobs=$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc)
 work=
 while [ $# -gt 0 ]; do
   case $1 in
@@ -55,6 +56,10 @@ t0=$(date +%s)
 
 # The source, checked against the pinned checksum.
 cache=${XDG_CACHE_HOME:-$HOME/.cache}/eisph
+if [ -n "$source" ]; then
+  # Absolute: the build unpacks it from inside its work directory.
+  source=$(readlink -f "$source")
+fi
 if [ -z "$source" ]; then
   source=$cache/hypre_${version}.orig.tar.gz
   if [ ! -f "$source" ]; then
