@@ -390,9 +390,15 @@ fn drive<const D: usize, B: Backend<D>>(
     })?;
     let inner = part.inner.clone();
     let [b0, b1] = part.boundary_rows();
+    // The main loop starts with the first command, as the coordinator's and the solver
+    // ranks' do: the wait for the others' set-up before it is not the loop's time.
+    let Ok(first) = commands.recv() else {
+        return Ok(());
+    };
+    let mut first = Some(first);
     let main_loop = info_span!(stage::MAIN_LOOP).entered();
     loop {
-        let cmd = match commands.recv() {
+        let cmd = match first.take().map_or_else(|| commands.recv(), Ok) {
             Ok(c) => c,
             Err(_) => return Ok(()),
         };
