@@ -235,6 +235,24 @@ fn the_cavity_starts_calmly_with_incremental_boundary_data() {
         let m = common::run_profile(tmp.path(), &v);
         assert_eq!(m["status"], "completed", "{ops}");
         assert!(m["steps"].as_u64().unwrap() > 20, "{ops}");
+        // The outputs give the walls their velocity, not the step's u* = u_bc + (Δt/ρ)∇pⁿ
+        // (the lid's middle read 0.99965 at Re 1000, dp = 1/64, C = 5).
+        let lines = tmp
+            .path()
+            .join(format!("runs/ldc2d-incremental-start-{ops}/lines"));
+        for (line, first, last) in [("u_x0.5", 0.0, 1.0), ("v_y0.5", 0.0, 0.0)] {
+            let csv = std::fs::read_to_string(lines.join(format!("{line}.csv"))).unwrap();
+            let rows: Vec<f64> = csv
+                .lines()
+                .skip(1)
+                .map(|l| l.split_once(',').unwrap().1.parse().unwrap())
+                .collect();
+            assert_eq!(
+                (rows[0], rows[rows.len() - 1]),
+                (first, last),
+                "{ops}, {line}: the walls' values"
+            );
+        }
     }
 }
 

@@ -396,6 +396,10 @@ fn drive<const D: usize, B: Backend<D>>(
         return Ok(());
     };
     let mut first = Some(first);
+    // The time of the state the backend holds. A step leaves u* on the walls and dummies
+    // (eq. 8's boundary values; with the incremental or consistent data u_bc + (Δt/ρ)∇p,
+    // not the wall's velocity): an output sets them to uⁿ's first, as the next step does.
+    let mut t_now = t_start;
     let main_loop = info_span!(stage::MAIN_LOOP).entered();
     loop {
         let cmd = match first.take().map_or_else(|| commands.recv(), Ok) {
@@ -471,12 +475,14 @@ fn drive<const D: usize, B: Backend<D>>(
                     device_time(&mut be)?;
                     change
                 };
+                t_now = if this.keep > 0.0 { this.t_end } else { t + dt };
                 send(Report::Ready {
                     umax: be.max_speed()?,
                     change,
                 })?;
             }
             Command::Settle { step, t, dt } => {
+                t_now = t;
                 {
                     let _s = info_span!(stage::INTERMEDIATE_VELOCITY).entered();
                     step_one(links, &mut be, step, t, dt, &inner, [&b0, &b1])?;
@@ -515,9 +521,18 @@ fn drive<const D: usize, B: Backend<D>>(
                     change: be.settle_change()?,
                 })?;
             }
-            Command::Gather { good } => send_fields(&mut be, part, good, send)?,
-            Command::ErrorSums { t, shift } => send(Report::ErrorSums(be.error_sums(t, shift)?))?,
+            Command::Gather { good } => {
+                if !good {
+                    be.velocity_bc(Velocity::Current, t_now, None)?;
+                }
+                send_fields(&mut be, part, good, send)?
+            }
+            Command::ErrorSums { t, shift } => {
+                be.velocity_bc(Velocity::Current, t_now, None)?;
+                send(Report::ErrorSums(be.error_sums(t, shift)?))?
+            }
             Command::Vtk { step } => {
+                be.velocity_bc(Velocity::Current, t_now, None)?;
                 let (u, pr) = be.fields()?;
                 let piece = match &flow.singular {
                     // The whole fields: the subtracted singular part added back.
