@@ -170,6 +170,7 @@ impl<const D: usize> Coordinator<'_, D> {
             }
         }
         drop(main_loop);
+        self.broadcast(Command::EndLoop)?;
         memory::checkpoint(
             stage::END_MAIN_LOOP,
             solve.gpu.as_deref().and_then(Gpu::used_bytes),

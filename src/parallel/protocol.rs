@@ -34,6 +34,9 @@ pub enum Command {
     ErrorSums { t: f64, shift: [f64; 2] },
     /// Write this partition's VTK piece of step `step`.
     Vtk { step: u64 },
+    /// The time loop is over: the workers' Main Loop span ends here, as the MT's does
+    /// (Table 2's Main Loop is the time loop's, not the outputs' after it).
+    EndLoop,
     /// Leave.
     Stop,
 }

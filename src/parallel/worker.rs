@@ -400,7 +400,7 @@ fn drive<const D: usize, B: Backend<D>>(
     // (eq. 8's boundary values; with the incremental or consistent data u_bc + (Δt/ρ)∇p,
     // not the wall's velocity): an output sets them to uⁿ's first, as the next step does.
     let mut t_now = t_start;
-    let main_loop = info_span!(stage::MAIN_LOOP).entered();
+    let mut main_loop = Some(info_span!(stage::MAIN_LOOP).entered());
     loop {
         let cmd = match first.take().map_or_else(|| commands.recv(), Ok) {
             Ok(c) => c,
@@ -549,9 +549,15 @@ fn drive<const D: usize, B: Backend<D>>(
                     .map_err(|e| e.to_string())?;
                 send(Report::VtkWritten(name))?;
             }
+            Command::EndLoop => {
+                if main_loop.take().is_some() {
+                    memory::checkpoint(stage::END_MAIN_LOOP, gpu.and_then(device::Gpu::used_bytes));
+                }
+            }
             Command::Stop => {
-                drop(main_loop);
-                memory::checkpoint(stage::END_MAIN_LOOP, gpu.and_then(device::Gpu::used_bytes));
+                if main_loop.take().is_some() {
+                    memory::checkpoint(stage::END_MAIN_LOOP, gpu.and_then(device::Gpu::used_bytes));
+                }
                 send(Report::Done {
                     halo_wait_seconds: links.waited.as_secs_f64(),
                     halo_copies: be.halo_copies()?,
