@@ -48,10 +48,25 @@ pub fn auto_tolerance(p: &crate::profile::Profile) -> AutoTolerance {
         let kernel = crate::kernel::Wendland::new(D, h);
         truncation_error::<D>(&kernel, dp, &PairWeight::new::<D>(&kernel, dp, set), k)
     }
-    let truncation_error = if p.dimensions == 3 {
-        error::<3>(h, dp, set, wavenumber)
-    } else {
-        error::<2>(h, dp, set, wavenumber)
+    let of = |set| {
+        if p.dimensions == 3 {
+            error::<3>(h, dp, set, wavenumber)
+        } else {
+            error::<2>(h, dp, set, wavenumber)
+        }
+    };
+    // The paper's set: its symbol levels off at the lattice-moment plateau while its
+    // solutions' errors go on falling with dp (at t = 0.2 on the Taylor–Green flow they
+    // are close to the lattice set's), and a tolerance held at the plateau lets the
+    // previous step's pressure pass unsolved once its change a step (∝ Δt) falls below it:
+    // on the H200 at dp = 0.001 (1.5 iterations a step) the pressure error came out 11 %
+    // above the 1e-12 solve's. So its estimate is the smaller of its own and the
+    // consistent set's, which falls as dp².
+    let truncation_error = match set {
+        crate::profile::GradientCorrection::None => {
+            of(set).min(of(crate::profile::GradientCorrection::Lattice))
+        }
+        _ => of(set),
     };
     let (lo, hi) = AUTO_TOLERANCE_BOUNDS;
     AutoTolerance {
@@ -92,12 +107,12 @@ mod tests {
         );
         let c = profile(tgv, 0.01, GradientCorrection::FourthOrder);
         assert!(c.tolerance < 1e-3 * b.tolerance, "{c:?}");
-        // The paper's set levels off at its plateau; a coarse one is held to the bound.
+        // The paper's set's symbol levels off at its plateau: its estimate is the lattice
+        // set's where that is smaller, so that it falls with dp as the lattice set's does.
         let d = profile(tgv, 0.001, GradientCorrection::None);
-        assert!(
-            d.truncation_error > 7e-3 && d.truncation_error < 9e-3,
-            "{d:?}"
-        );
+        let l = profile(tgv, 0.001, GradientCorrection::Lattice);
+        assert_eq!(d.tolerance, l.tolerance, "{d:?} {l:?}");
+        assert!(d.tolerance < 2e-8, "{d:?}");
         let short = r#"{"type": "taylor_green", "wavenumber": 60.0}"#;
         let e = profile(short, 0.02, GradientCorrection::None);
         assert_eq!(e.tolerance, AUTO_TOLERANCE_BOUNDS.1, "{e:?}");

@@ -15,7 +15,8 @@ pub struct SolverOptions {
     pub restart: u32,
     /// GMRES's relative residual tolerance ‖r‖/‖b‖: a number in (0, 1), or `"auto"`:
     /// the operators' relative truncation error at the case's wavenumber and this dp
-    /// (what `eisph check` prints), times [`AUTO_TOLERANCE_FACTOR`], within 1e-12 ..= 1e-5
+    /// (what `eisph check` prints; for the paper's operators the smaller of their plateau
+    /// and the lattice set's), times [`AUTO_TOLERANCE_FACTOR`], within 1e-12 ..= 1e-5
     /// (`crate::ppe::auto_tolerance`; the start-up line and `metrics.json` give the value
     /// used).
     #[serde(default = "tol_default")]
@@ -192,7 +193,8 @@ impl schemars::JsonSchema for Tolerance {
                     "const": "auto",
                     "description": format!(
                         "The operators' relative truncation error at the case's wavenumber \
-                         and this dp, times {AUTO_TOLERANCE_FACTOR:e}, within {:e} ..= {:e}.",
+                         and this dp (for the paper's operators the smaller of their plateau \
+                         and the lattice set's), times {AUTO_TOLERANCE_FACTOR:e}, within {:e} ..= {:e}.",
                         AUTO_TOLERANCE_BOUNDS.0, AUTO_TOLERANCE_BOUNDS.1
                     )
                 }
