@@ -56,7 +56,11 @@ def cavity_row(m):
         b["source"].split(",")[0] + ": "
         + ", ".join(f"{k} {v:.4f}" for k, v in b["max_abs_error"].items())
         for b in m.get("references_beside", []) if b is not r)
-    cells = (f"{m['steps']} | {m['wall_seconds']:.0f} | {sum(its) / len(its):.1f} "
+    # Where the run ended: its time, and whether a steady state stopped it; the wall time
+    # of every part of a resumed run.
+    end = f"{m['end_time']:.4g}" + (", steady" if m.get("steady_state_reached") else "")
+    wall = m.get("wall_seconds_total") or m["wall_seconds"]
+    cells = (f"{m['steps']} (t {end}) | {wall:.0f} | {sum(its) / len(its):.1f} "
              f"| {r['source'].split(',')[0]}{other} | {lines} | {ext} | {beside}")
     if other:
         return cells, {}
@@ -73,7 +77,7 @@ def norms_row(m):
 
 
 KINDS = {
-    "cavity": ("| steps | wall s | GMRES its/step | reference | lines: max abs error "
+    "cavity": ("| steps (to t) | wall s | GMRES its/step | reference | lines: max abs error "
                "| extrema: computed − reference | beside |", cavity_row),
     "norms": ("| u L2 | u L∞ | u L∞ wall | p L2 | p L∞ | p L∞ wall | GMRES its/step "
               "| wall s |", norms_row),

@@ -2,7 +2,7 @@
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
 # tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
 # tolerance tolerance-bound manufactured manufactured-norms cavity-references
-# stability-closure cavity-dt cavity-corners plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# stability-closure cavity-dt cavity-corners cavity-corners-steady plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
 # run the paper's operators (operators.gradient_correction = none) and the
 # lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
@@ -10,7 +10,7 @@
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
 # tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 35 min,
 # cavity-references 100 min, stability-closure 15 min, cavity-dt 150 min, cavity-corners
-# 110 min, plan 40 min.
+# 110 min, cavity-corners-steady 70 min, plan 40 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -469,6 +469,20 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' $c $d/stab-ldc2d-corners-$c.json
       > docs/validation/cavity-references/re100-corners-incremental.md
     python3 scripts/run-tables.py cavity $d/re1000/*/ $d/re1000-incremental/*/ \
       > docs/validation/cavity-references/re1000-corners.md ;;
+  cavity-corners-steady)  # Re 1000 against Botella & Peyret to the steady state: the
+    # corners subtracted, the incremental boundary data, the fourth-order set with the
+    # quadratic closure, C = 5 (the steady state does not depend on it), steady to 1e-6
+    # (by t = 140 at dp = 1/64), at 1/64, 1/96 and 1/128
+    local d=runs/validation/cavity-corners
+    mkdir -p $d docs/validation/cavity-references
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-corners-steady"
+v["case"]["corners"] = "subtracted"; v["time"]["boundary_data"] = "incremental"
+v["time"]["steady_tolerance"] = 1e-6; v["time"]["end_time"] = 300.0
+json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000.json $d/ldc2d-re1000-corners-steady.json
+    $E sweep $d/ldc2d-re1000-corners-steady.json --dp 0.015625,0.010416666666666666,0.0078125 \
+      --operators fourth_order --wall-closures quadratic --dt-factors 5 --out $d/re1000-steady
+    python3 scripts/run-tables.py cavity $d/re1000-steady/*/ \
+      > docs/validation/cavity-references/re1000-corners-steady.md ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
     # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
     # on a miss, re-planned and run again), and a reference sweep over the same settings for
@@ -500,8 +514,8 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' $c $d/stab-ldc2d-corners-$c.json
       echo "Cavity, Re 1000, against Botella & Peyret (1998) (\`$R\`):"; echo
       python3 scripts/plan-table.py $d/ldc2d-re1000-sweep $d/ldc2d-re1000-*e-2/; } \
       > docs/validation/plan-table.md ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners plan all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners cavity-corners-steady plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners plan)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners cavity-corners-steady plan)
 for c in "${cases[@]}"; do run_case "$c"; done
