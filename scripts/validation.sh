@@ -2,7 +2,7 @@
 # Regenerate docs/validation/ on the CPU: `scripts/validation.sh CASE…` with CASE one of
 # tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability
 # tolerance tolerance-bound manufactured manufactured-norms cavity-references
-# stability-closure cavity-dt cavity-corners cavity-corners-steady plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
+# stability-closure cavity-dt cavity-corners cavity-corners-steady cavity-closures plan (or all). Runs go to runs/validation/, reports and figures to docs/validation/. The cases
 # run the paper's operators (operators.gradient_correction = none) and the
 # lattice-consistent ones (lattice); tgv-fourth and antuono-fourth the lattice and the
 # fourth-order ones (fourth_order), stability all three. Times on the 2-core dev machine: tgv 10 min,
@@ -10,7 +10,7 @@
 # cavity 25 min, cavity-fine 20 min, hdp 1 min, unpinned 2 min, stability 5 min,
 # tolerance 25 min, tolerance-bound 40 min, manufactured 10 min, manufactured-norms 35 min,
 # cavity-references 100 min, stability-closure 15 min, cavity-dt 150 min, cavity-corners
-# 110 min, cavity-corners-steady 70 min, plan 40 min.
+# 110 min, cavity-corners-steady 70 min, cavity-closures 10 min, plan 40 min.
 # The 3D cavity runs on the GPU machine: scripts/device/cavity3d.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -483,6 +483,17 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000
       --operators fourth_order --wall-closures quadratic --dt-factors 5 --out $d/re1000-steady
     python3 scripts/run-tables.py cavity $d/re1000-steady/*/ \
       > docs/validation/cavity-references/re1000-corners-steady.md ;;
+  cavity-closures)  # the speed-accuracy chart of the cavity per wall closure: Re 100
+    # against Marchi, the corners subtracted, steady to 1e-6, the lattice and fourth-order
+    # sets with the mirror and the quadratic closure at dp 1/32 and 1/64, C = 10
+    local d=runs/validation/cavity-corners
+    mkdir -p $d docs/validation/cavity-references/closures
+    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-corners"
+v["case"]["corners"] = "subtracted"; v["time"]["steady_tolerance"] = 1e-6; v["time"]["end_time"] = 300.0
+json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.json $d/ldc2d-re100-corners.json
+    $E sweep $d/ldc2d-re100-corners.json --dp 0.03125,0.015625 --operators lattice,fourth_order \
+      --wall-closures mirror,quadratic --dt-factors 10 --out $d/re100-closures
+    cp $d/re100-closures/{sweep.md,sweep.svg,sweep.png} docs/validation/cavity-references/closures/ ;;
   plan)  # eisph plan against the truth: the Taylor-Green flow (exact-state walls) at three
     # targets and the Re 100 cavity (Marchi et al.) at two, each chosen setting run (--run:
     # on a miss, re-planned and run again), and a reference sweep over the same settings for
@@ -514,8 +525,8 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000
       echo "Cavity, Re 1000, against Botella & Peyret (1998) (\`$R\`):"; echo
       python3 scripts/plan-table.py $d/ldc2d-re1000-sweep $d/ldc2d-re1000-*e-2/; } \
       > docs/validation/plan-table.md ;;
-  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners cavity-corners-steady plan all)" >&2; exit 2 ;;
+  *) echo "validation: unknown case $1 (tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners cavity-corners-steady cavity-closures plan all)" >&2; exit 2 ;;
   esac
 }
-cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners cavity-corners-steady plan)
+cases=("$@"); [ ${#cases[@]} -eq 0 ] || [ "${cases[0]}" = all ] && cases=(tgv tgv-fourth tgv-fine antuono antuono-fourth cavity cavity-fine hdp unpinned stability tolerance tolerance-bound manufactured manufactured-norms manufactured-times manufactured-dt manufactured-settled manufactured-cubic cavity-cubic cavity-references cavity-converged stability-closure cavity-dt cavity-corners cavity-corners-steady cavity-closures plan)
 for c in "${cases[@]}"; do run_case "$c"; done
