@@ -24,6 +24,7 @@ pub mod split;
 pub mod uses;
 pub mod watch;
 pub mod worker;
+mod worker_loop;
 
 pub use coordinator::{RunOptions, RunOutcome, run};
 pub use plan::{preflight, resolve_profile};
