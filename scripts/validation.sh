@@ -18,6 +18,13 @@ mkdir -p runs/validation
 E=${EISPH:-target/release/eisph}
 [ -x "$E" ] || cargo build --release
 R2=1.4142135623730951 R3=1.7320508075688772
+# The Re 100 cavity with its corners subtracted, steady to 1e-6 (cavity-corners and
+# cavity-closures): written to $1.
+re100_corners() {
+  python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-corners"
+v["case"]["corners"] = "subtracted"; v["time"]["steady_tolerance"] = 1e-6; v["time"]["end_time"] = 300.0
+json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.json "$1"
+}
 run_case() {
   case "$1" in
   manufactured)  # no-slip walls: the three operator sets, the paper's and the incremental
@@ -416,9 +423,7 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000
     # then with the incremental boundary data
     local d=runs/validation/cavity-corners
     mkdir -p $d docs/validation/cavity-references
-    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-corners"
-v["case"]["corners"] = "subtracted"; v["time"]["steady_tolerance"] = 1e-6; v["time"]["end_time"] = 300.0
-json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.json $d/ldc2d-re100-corners.json
+    re100_corners $d/ldc2d-re100-corners.json
     python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re1000-corners"
 v["case"]["corners"] = "subtracted"; json.dump(v, open(sys.argv[2], "w"), indent=2)' \
       profiles/validation/ldc2d-re1000.json $d/ldc2d-re1000-corners.json
@@ -488,9 +493,7 @@ json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re1000
     # sets with the mirror and the quadratic closure at dp 1/32 and 1/64, C = 10
     local d=runs/validation/cavity-corners
     mkdir -p $d docs/validation/cavity-references/closures
-    python3 -c 'import json, sys; v = json.load(open(sys.argv[1])); v["name"] = "ldc2d-re100-corners"
-v["case"]["corners"] = "subtracted"; v["time"]["steady_tolerance"] = 1e-6; v["time"]["end_time"] = 300.0
-json.dump(v, open(sys.argv[2], "w"), indent=2)' profiles/validation/ldc2d-re100.json $d/ldc2d-re100-corners.json
+    re100_corners $d/ldc2d-re100-corners.json
     $E sweep $d/ldc2d-re100-corners.json --dp 0.03125,0.015625 --operators lattice,fourth_order \
       --wall-closures mirror,quadratic --dt-factors 10 --out $d/re100-closures
     cp $d/re100-closures/{sweep.md,sweep.svg,sweep.png} docs/validation/cavity-references/closures/ ;;
