@@ -135,16 +135,9 @@ pub(super) fn drive<const D: usize, B: Backend<D>>(
                 }
                 {
                     let _s = info_span!(stage::SET_RHS).entered();
-                    exchange(
-                        links,
-                        &mut be,
-                        HaloField::Intermediate,
-                        step,
-                        |be, r| be.set_rhs(dt, if this.consistent { t } else { t + dt }, r),
-                        &inner,
-                        [&b0, &b1],
-                    )?;
-                    be.rhs_ready()?;
+                    step_two(links, &mut be, step, &inner, [&b0, &b1], |be, r| {
+                        be.set_rhs(dt, if this.consistent { t } else { t + dt }, r)
+                    })?;
                     device_time(&mut be)?;
                 }
                 send(Report::RhsReady)?;
@@ -188,16 +181,9 @@ pub(super) fn drive<const D: usize, B: Backend<D>>(
                 }
                 {
                     let _s = info_span!(stage::SET_RHS).entered();
-                    exchange(
-                        links,
-                        &mut be,
-                        HaloField::Intermediate,
-                        step,
-                        |be, r| be.set_rhs_settle(dt, t, r),
-                        &inner,
-                        [&b0, &b1],
-                    )?;
-                    be.rhs_ready()?;
+                    step_two(links, &mut be, step, &inner, [&b0, &b1], |be, r| {
+                        be.set_rhs_settle(dt, t, r)
+                    })?;
                 }
                 send(Report::RhsReady)?;
                 if !await_pressure(&mut be, commands, send, part, step)? {
@@ -288,6 +274,28 @@ fn step_one<const D: usize, B: Backend<D>>(
         inner,
         boundary,
     )
+}
+
+/// Step 2: the right-hand side (`compute`: a step's or a settling solve's) around the
+/// intermediate velocity's halo, then handed to the solve.
+fn step_two<const D: usize, B: Backend<D>>(
+    links: &mut Links,
+    be: &mut B,
+    step: u64,
+    inner: &std::ops::Range<usize>,
+    boundary: [&std::ops::Range<usize>; 2],
+    compute: impl FnMut(&mut B, std::ops::Range<usize>) -> crate::backend::BackendResult<()>,
+) -> Result<(), Failure> {
+    exchange(
+        links,
+        be,
+        HaloField::Intermediate,
+        step,
+        compute,
+        inner,
+        boundary,
+    )?;
+    Ok(be.rhs_ready()?)
 }
 
 /// Fig. 5 around one step: poison (if on) → post my halo → compute the inner rows → wait
